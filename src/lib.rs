@@ -1,0 +1,3 @@
+//! zubov: certified safe robust regions of attraction for discrete-time uncertain systems.
+pub mod num;
+pub mod problem;

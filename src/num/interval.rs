@@ -1,0 +1,420 @@
+//! A sound interval type: every operation rounds its bounds outward, so the set of real
+//! results is always contained in the computed interval. NaN never appears in a bound: an
+//! operation whose result is undefined somewhere on its input returns the whole line.
+
+use super::Scalar;
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// How far (in ulps) the bounds of a `libm` elementary function are widened. `libm`'s
+/// routines are documented to within 1 ulp; DESIGN §5 asks for at least 2 more.
+const LIBM_WIDEN_ULPS: u32 = 4;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interval {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+#[inline]
+fn down(x: f64) -> f64 {
+    x.next_down()
+}
+
+#[inline]
+fn up(x: f64) -> f64 {
+    x.next_up()
+}
+
+fn down_n(mut x: f64, n: u32) -> f64 {
+    for _ in 0..n {
+        x = x.next_down();
+    }
+    x
+}
+
+fn up_n(mut x: f64, n: u32) -> f64 {
+    for _ in 0..n {
+        x = x.next_up();
+    }
+    x
+}
+
+impl Interval {
+    pub const ENTIRE: Interval = Interval { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
+    pub const ZERO: Interval = Interval { lo: 0.0, hi: 0.0 };
+
+    /// The interval `[lo, hi]`; panics on inverted or NaN bounds (a programming error).
+    pub fn new(lo: f64, hi: f64) -> Self {
+        assert!(lo <= hi, "inverted interval [{lo}, {hi}]");
+        Interval { lo, hi }
+    }
+
+    pub fn point(x: f64) -> Self {
+        if x.is_nan() {
+            Self::ENTIRE
+        } else {
+            Interval { lo: x, hi: x }
+        }
+    }
+
+    /// Bounds computed by an operation: NaN anywhere means the result is not bounded.
+    fn checked(lo: f64, hi: f64) -> Self {
+        if lo.is_nan() || hi.is_nan() {
+            Self::ENTIRE
+        } else {
+            Interval { lo: lo.min(f64::MAX), hi: hi.max(f64::MIN) }
+        }
+    }
+
+    /// A monotone elementary function's value at a bound, widened by `LIBM_WIDEN_ULPS`.
+    fn libm_bounds(lo_value: f64, hi_value: f64) -> Self {
+        Self::checked(down_n(lo_value, LIBM_WIDEN_ULPS), up_n(hi_value, LIBM_WIDEN_ULPS))
+    }
+
+    pub fn width(self) -> f64 {
+        up(self.hi - self.lo)
+    }
+
+    pub fn mid(self) -> f64 {
+        if self.lo.is_infinite() || self.hi.is_infinite() {
+            if self.lo == self.hi {
+                return self.lo;
+            }
+            return if self.lo.is_finite() {
+                self.lo
+            } else if self.hi.is_finite() {
+                self.hi
+            } else {
+                0.0
+            };
+        }
+        let m = 0.5 * self.lo + 0.5 * self.hi;
+        m.clamp(self.lo, self.hi)
+    }
+
+    pub fn contains(self, x: f64) -> bool {
+        self.lo <= x && x <= self.hi
+    }
+
+    pub fn contains_zero(self) -> bool {
+        self.contains(0.0)
+    }
+
+    pub fn is_subset_of(self, other: Interval) -> bool {
+        other.lo <= self.lo && self.hi <= other.hi
+    }
+
+    pub fn hull(self, other: Interval) -> Self {
+        Interval { lo: self.lo.min(other.lo), hi: self.hi.max(other.hi) }
+    }
+
+    /// Intersection, or `None` if empty.
+    pub fn intersect(self, other: Interval) -> Option<Self> {
+        let lo = self.lo.max(other.lo);
+        let hi = self.hi.min(other.hi);
+        (lo <= hi).then_some(Interval { lo, hi })
+    }
+
+    fn clamp_to(self, lo: f64, hi: f64) -> Self {
+        Interval { lo: self.lo.clamp(lo, hi), hi: self.hi.clamp(lo, hi) }
+    }
+
+    /// `x^n` for `x >= 0`, each multiplication rounded down (`round_up = false`) or up.
+    fn pow_nonneg(x: f64, n: u32, round_up: bool) -> f64 {
+        let round = |v: f64| if round_up { up(v) } else { down(v).max(0.0) };
+        let (mut result, mut base, mut k) = (1.0_f64, x, n);
+        let mut first = true;
+        while k > 0 {
+            if k & 1 == 1 {
+                result = if first { base } else { round(result * base) };
+                first = false;
+            }
+            k >>= 1;
+            if k > 0 {
+                base = round(base * base);
+            }
+        }
+        result
+    }
+
+    fn recip(self) -> Self {
+        Interval::point(1.0) / self
+    }
+}
+
+/// Whether `[lo, hi]` may contain a point `phase + k * period`, `k` an integer. Errs on the
+/// side of "yes": the division is inexact and `phase`, `period` are rounded, so a relative
+/// slack far above those errors is applied. Huge arguments therefore always answer yes.
+fn may_contain_periodic(lo: f64, hi: f64, phase: f64, period: f64) -> bool {
+    let a = (lo - phase) / period;
+    let b = (hi - phase) / period;
+    let slack = 1e-9 * (1.0 + a.abs().max(b.abs()));
+    (a - slack).ceil() <= (b + slack).floor()
+}
+
+impl Add for Interval {
+    type Output = Interval;
+    fn add(self, o: Interval) -> Interval {
+        Interval::checked(down(self.lo + o.lo), up(self.hi + o.hi))
+    }
+}
+
+impl Sub for Interval {
+    type Output = Interval;
+    fn sub(self, o: Interval) -> Interval {
+        Interval::checked(down(self.lo - o.hi), up(self.hi - o.lo))
+    }
+}
+
+impl Neg for Interval {
+    type Output = Interval;
+    fn neg(self) -> Interval {
+        Interval { lo: -self.hi, hi: -self.lo }
+    }
+}
+
+/// A product of two bounds; `0 * inf` is 0 because an infinite bound stands for
+/// "unbounded", not for a value.
+#[inline]
+fn bound_mul(a: f64, b: f64) -> f64 {
+    if a == 0.0 || b == 0.0 {
+        0.0
+    } else {
+        a * b
+    }
+}
+
+impl Mul for Interval {
+    type Output = Interval;
+    fn mul(self, o: Interval) -> Interval {
+        let p = [
+            bound_mul(self.lo, o.lo),
+            bound_mul(self.lo, o.hi),
+            bound_mul(self.hi, o.lo),
+            bound_mul(self.hi, o.hi),
+        ];
+        if p.iter().any(|v| v.is_nan()) {
+            return Interval::ENTIRE;
+        }
+        let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        // Exact zeros stay zero: rounding them outward would only lose tightness.
+        let lo = if lo == 0.0 { 0.0 } else { down(lo) };
+        let hi = if hi == 0.0 { 0.0 } else { up(hi) };
+        Interval::checked(lo, hi)
+    }
+}
+
+impl Div for Interval {
+    type Output = Interval;
+    fn div(self, o: Interval) -> Interval {
+        if o.contains_zero() {
+            return Interval::ENTIRE;
+        }
+        let q = [self.lo / o.lo, self.lo / o.hi, self.hi / o.lo, self.hi / o.hi];
+        if q.iter().any(|v| v.is_nan()) {
+            return Interval::ENTIRE;
+        }
+        let lo = q.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Interval::checked(down(lo), up(hi))
+    }
+}
+
+impl Scalar for Interval {
+    fn constant(value: f64, exact: bool) -> Self {
+        if exact {
+            Interval::point(value)
+        } else {
+            // The nearest f64 is within half an ulp of the real constant.
+            Interval::checked(down(value), up(value))
+        }
+    }
+
+    fn sin(self) -> Self {
+        if !(self.hi - self.lo < 2.0 * PI) {
+            return Interval::new(-1.0, 1.0);
+        }
+        let (a, b) = (libm::sin(self.lo), libm::sin(self.hi));
+        let mut r = Interval::libm_bounds(a.min(b), a.max(b));
+        if may_contain_periodic(self.lo, self.hi, FRAC_PI_2, 2.0 * PI) {
+            r.hi = 1.0;
+        }
+        if may_contain_periodic(self.lo, self.hi, -FRAC_PI_2, 2.0 * PI) {
+            r.lo = -1.0;
+        }
+        r.clamp_to(-1.0, 1.0)
+    }
+
+    fn cos(self) -> Self {
+        if !(self.hi - self.lo < 2.0 * PI) {
+            return Interval::new(-1.0, 1.0);
+        }
+        let (a, b) = (libm::cos(self.lo), libm::cos(self.hi));
+        let mut r = Interval::libm_bounds(a.min(b), a.max(b));
+        if may_contain_periodic(self.lo, self.hi, 0.0, 2.0 * PI) {
+            r.hi = 1.0;
+        }
+        if may_contain_periodic(self.lo, self.hi, PI, 2.0 * PI) {
+            r.lo = -1.0;
+        }
+        r.clamp_to(-1.0, 1.0)
+    }
+
+    fn tan(self) -> Self {
+        if !(self.hi - self.lo < PI) || may_contain_periodic(self.lo, self.hi, FRAC_PI_2, PI) {
+            return Interval::ENTIRE;
+        }
+        Interval::libm_bounds(libm::tan(self.lo), libm::tan(self.hi))
+    }
+
+    fn exp(self) -> Self {
+        let r = Interval::libm_bounds(libm::exp(self.lo), libm::exp(self.hi));
+        Interval { lo: r.lo.max(0.0), hi: r.hi }
+    }
+
+    fn ln(self) -> Self {
+        if self.lo < 0.0 || self.lo.is_nan() {
+            return Interval::ENTIRE;
+        }
+        let lo = if self.lo == 0.0 { f64::NEG_INFINITY } else { libm::log(self.lo) };
+        Interval::libm_bounds(lo, libm::log(self.hi))
+    }
+
+    fn sqrt(self) -> Self {
+        if self.lo < 0.0 {
+            return Interval::ENTIRE;
+        }
+        let r = Interval::libm_bounds(libm::sqrt(self.lo), libm::sqrt(self.hi));
+        Interval { lo: r.lo.max(0.0), hi: r.hi }
+    }
+
+    fn tanh(self) -> Self {
+        Interval::libm_bounds(libm::tanh(self.lo), libm::tanh(self.hi)).clamp_to(-1.0, 1.0)
+    }
+
+    fn abs(self) -> Self {
+        if self.lo >= 0.0 {
+            self
+        } else if self.hi <= 0.0 {
+            -self
+        } else {
+            Interval { lo: 0.0, hi: (-self.lo).max(self.hi) }
+        }
+    }
+
+    fn min(self, o: Self) -> Self {
+        Interval { lo: self.lo.min(o.lo), hi: self.hi.min(o.hi) }
+    }
+
+    fn max(self, o: Self) -> Self {
+        Interval { lo: self.lo.max(o.lo), hi: self.hi.max(o.hi) }
+    }
+
+    fn powi(self, n: i32) -> Self {
+        if n == 0 {
+            return Interval::point(1.0);
+        }
+        if n < 0 {
+            return self.powi(-n).recip();
+        }
+        let k = n as u32;
+        let pow_signed = |x: f64, round_up: bool| {
+            if x >= 0.0 {
+                Interval::pow_nonneg(x, k, round_up)
+            } else {
+                -Interval::pow_nonneg(-x, k, !round_up)
+            }
+        };
+        if k % 2 == 1 {
+            Interval::checked(pow_signed(self.lo, false), pow_signed(self.hi, true))
+        } else {
+            let m = self.abs();
+            Interval::checked(
+                Interval::pow_nonneg(m.lo, k, false),
+                Interval::pow_nonneg(m.hi, k, true),
+            )
+        }
+    }
+
+    fn powf(self, p: f64) -> Self {
+        if self.lo < 0.0 {
+            return Interval::ENTIRE;
+        }
+        let (a, b) = (libm::pow(self.lo, p), libm::pow(self.hi, p));
+        let r = Interval::libm_bounds(a.min(b), a.max(b));
+        Interval { lo: r.lo.max(0.0), hi: r.hi }
+    }
+
+    fn sign(self) -> Self {
+        Interval { lo: Scalar::sign(self.lo), hi: Scalar::sign(self.hi) }
+    }
+
+    fn step(self) -> Self {
+        let lo = if self.lo > 0.0 { 1.0 } else { 0.0 };
+        let hi = if self.hi >= 0.0 { 1.0 } else { 0.0 };
+        Interval { lo, hi }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sin_covers_the_extremes_inside_the_interval() {
+        let r = Interval::new(1.0, 2.0).sin();
+        assert_eq!(r.hi, 1.0);
+        assert!(r.lo <= 1.0f64.sin());
+        let r = Interval::new(4.0, 5.0).sin();
+        assert_eq!(r.lo, -1.0);
+        assert_eq!(Interval::new(0.0, 7.0).sin(), Interval::new(-1.0, 1.0));
+        assert_eq!(Interval::new(-1e300, 1e300).cos(), Interval::new(-1.0, 1.0));
+    }
+
+    #[test]
+    fn tan_across_a_pole_is_unbounded() {
+        assert_eq!(Interval::new(1.5, 1.6).tan(), Interval::ENTIRE);
+        assert!(Interval::new(-1.0, 1.0).tan().hi < 1.6);
+    }
+
+    #[test]
+    fn even_powers_stay_non_negative() {
+        let r = Interval::new(-2.0, 1.0).powi(2);
+        assert_eq!(r.lo, 0.0);
+        assert!(r.hi >= 4.0 && r.hi < 4.0001);
+        let r = Interval::new(-2.0, -1.0).powi(3);
+        assert!(r.lo <= -8.0 && r.hi >= -1.0 && r.hi < -0.9999);
+    }
+
+    #[test]
+    fn division_by_an_interval_with_zero_is_the_whole_line() {
+        assert_eq!(Interval::new(1.0, 2.0) / Interval::new(-1.0, 1.0), Interval::ENTIRE);
+        assert_eq!(Interval::new(1.0, 2.0) / Interval::new(0.0, 1.0), Interval::ENTIRE);
+    }
+
+    #[test]
+    fn undefined_results_never_carry_nan() {
+        assert_eq!(Interval::new(-1.0, 1.0).sqrt(), Interval::ENTIRE);
+        assert_eq!(Interval::new(-1.0, 1.0).ln(), Interval::ENTIRE);
+        let inf = Interval::new(f64::NEG_INFINITY, f64::INFINITY);
+        let r = inf * Interval::ZERO;
+        assert_eq!(r, Interval::ZERO);
+    }
+
+    #[test]
+    fn inexact_constants_enclose_the_real_number() {
+        let tenth = Interval::constant(0.1, false);
+        assert!(tenth.lo < 0.1 && 0.1 < tenth.hi);
+        assert_eq!(Interval::constant(0.5, true), Interval::point(0.5));
+    }
+
+    #[test]
+    fn step_and_sign_hull_their_jumps() {
+        assert_eq!(Interval::new(-1.0, 1.0).step(), Interval::new(0.0, 1.0));
+        assert_eq!(Interval::new(-1.0, 1.0).sign(), Interval::new(-1.0, 1.0));
+        assert_eq!(Interval::new(0.5, 1.0).step(), Interval::point(1.0));
+        assert_eq!(Interval::new(-2.0, -1.0).step(), Interval::point(0.0));
+    }
+}

@@ -1,0 +1,154 @@
+//! Numbers: the `Scalar` trait that the one generic tape evaluator runs over, and its
+//! implementations — `f64`, the outward-rounded `Interval`, the forward-mode `Dual<S>` and
+//! the lane pack `Pack<N>` used to run many trajectories in lockstep.
+
+mod dual;
+mod interval;
+mod pack;
+
+pub use dual::{Dual, DUAL_MAX};
+pub use interval::Interval;
+pub use pack::Pack;
+
+use std::fmt::Debug;
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// The operations a tape may contain. Every function of a problem is evaluated through this
+/// trait only, so one definition serves simulation (`f64`, `Pack`), proof (`Interval`) and
+/// Jacobians (`Dual<_>`).
+pub trait Scalar:
+    Copy
+    + Debug
+    + Send
+    + Sync
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    /// A constant of the problem. `exact` is false when `value` is only the nearest f64 to
+    /// the real number written (e.g. `0.1`, `pi`); sound types then enclose both neighbours.
+    fn constant(value: f64, exact: bool) -> Self;
+    fn sin(self) -> Self;
+    fn cos(self) -> Self;
+    fn tan(self) -> Self;
+    fn exp(self) -> Self;
+    fn ln(self) -> Self;
+    fn sqrt(self) -> Self;
+    fn tanh(self) -> Self;
+    fn abs(self) -> Self;
+    fn min(self, other: Self) -> Self;
+    fn max(self, other: Self) -> Self;
+    /// Integer power; even powers are non-negative.
+    fn powi(self, n: i32) -> Self;
+    /// Real power with an exactly representable exponent; defined for `self >= 0`.
+    fn powf(self, p: f64) -> Self;
+    /// Sign, the (Clarke) derivative of `abs`: -1, 0 or 1 (intervals: their hull).
+    fn sign(self) -> Self;
+    /// Heaviside step: 0 below 0, 1 above, 1/2 at 0 (intervals containing 0: [0, 1]).
+    fn step(self) -> Self;
+
+    fn from_f64(value: f64) -> Self {
+        Self::constant(value, true)
+    }
+}
+
+impl Scalar for f64 {
+    fn constant(value: f64, _exact: bool) -> Self {
+        value
+    }
+    fn sin(self) -> Self {
+        f64::sin(self)
+    }
+    fn cos(self) -> Self {
+        f64::cos(self)
+    }
+    fn tan(self) -> Self {
+        f64::tan(self)
+    }
+    fn exp(self) -> Self {
+        f64::exp(self)
+    }
+    fn ln(self) -> Self {
+        f64::ln(self)
+    }
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    fn tanh(self) -> Self {
+        f64::tanh(self)
+    }
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    fn min(self, other: Self) -> Self {
+        nan_min(self, other)
+    }
+    fn max(self, other: Self) -> Self {
+        nan_max(self, other)
+    }
+    fn powi(self, n: i32) -> Self {
+        f64::powi(self, n)
+    }
+    fn powf(self, p: f64) -> Self {
+        f64::powf(self, p)
+    }
+    fn sign(self) -> Self {
+        sign_f64(self)
+    }
+    fn step(self) -> Self {
+        step_f64(self)
+    }
+}
+
+/// `min` that propagates NaN (f64::min would hide it, and a hidden NaN could make an
+/// unsafe state look safe).
+#[inline]
+pub fn nan_min(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `max` that propagates NaN.
+#[inline]
+pub fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+#[inline]
+fn sign_f64(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else if x == 0.0 {
+        0.0
+    } else {
+        f64::NAN
+    }
+}
+
+#[inline]
+fn step_f64(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        0.0
+    } else if x == 0.0 {
+        0.5
+    } else {
+        f64::NAN
+    }
+}

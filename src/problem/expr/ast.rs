@@ -1,0 +1,330 @@
+//! Expression trees. Constructors simplify the trivial cases (`x*1`, `x+0`, folding of
+//! small exact integers) so that symbolic derivatives stay small and affine-ness in a
+//! variable can be read off the derivative.
+
+use std::fmt;
+use std::rc::Rc;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Func {
+    Sin,
+    Cos,
+    Tan,
+    Exp,
+    Ln,
+    Sqrt,
+    Tanh,
+    Abs,
+    Sign,
+    Step,
+}
+
+impl Func {
+    pub fn name(self) -> &'static str {
+        match self {
+            Func::Sin => "sin",
+            Func::Cos => "cos",
+            Func::Tan => "tan",
+            Func::Exp => "exp",
+            Func::Ln => "log",
+            Func::Sqrt => "sqrt",
+            Func::Tanh => "tanh",
+            Func::Abs => "abs",
+            Func::Sign => "sign",
+            Func::Step => "step",
+        }
+    }
+}
+
+/// An expression over numbered variables. Subtrees are shared (`Rc`), so substitution and
+/// differentiation do not copy whole trees.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Expr {
+    /// A real constant: its nearest f64 and whether that f64 is the constant exactly.
+    Const { value: f64, exact: bool },
+    Var(usize),
+    Neg(Rc<Expr>),
+    Add(Rc<Expr>, Rc<Expr>),
+    Sub(Rc<Expr>, Rc<Expr>),
+    Mul(Rc<Expr>, Rc<Expr>),
+    Div(Rc<Expr>, Rc<Expr>),
+    Pow(Rc<Expr>, Rc<Expr>),
+    Min(Rc<Expr>, Rc<Expr>),
+    Max(Rc<Expr>, Rc<Expr>),
+    Call(Func, Rc<Expr>),
+}
+
+/// Exact integers up to this size are folded as constants.
+const FOLD_LIMIT: f64 = 9.0e15;
+
+impl Expr {
+    pub fn num(value: f64) -> Expr {
+        Expr::Const { value, exact: true }
+    }
+
+    pub fn zero() -> Expr {
+        Expr::num(0.0)
+    }
+
+    pub fn one() -> Expr {
+        Expr::num(1.0)
+    }
+
+    /// The value of an exact constant.
+    pub fn exact_value(&self) -> Option<f64> {
+        match self {
+            Expr::Const { value, exact: true } => Some(*value),
+            _ => None,
+        }
+    }
+
+    fn is_value(&self, v: f64) -> bool {
+        self.exact_value() == Some(v)
+    }
+
+    fn exact_int(&self) -> Option<f64> {
+        self.exact_value().filter(|v| v.fract() == 0.0 && v.abs() <= FOLD_LIMIT)
+    }
+
+    fn fold(a: &Expr, b: &Expr, op: impl Fn(f64, f64) -> f64) -> Option<Expr> {
+        let r = op(a.exact_int()?, b.exact_int()?);
+        (r.abs() <= FOLD_LIMIT).then(|| Expr::num(r))
+    }
+
+    pub fn neg(a: Expr) -> Expr {
+        match a {
+            Expr::Const { value, exact } => Expr::Const { value: -value, exact },
+            Expr::Neg(inner) => (*inner).clone(),
+            other => Expr::Neg(Rc::new(other)),
+        }
+    }
+
+    pub fn add(a: Expr, b: Expr) -> Expr {
+        if a.is_value(0.0) {
+            return b;
+        }
+        if b.is_value(0.0) {
+            return a;
+        }
+        if let Some(c) = Expr::fold(&a, &b, |x, y| x + y) {
+            return c;
+        }
+        if let Expr::Neg(nb) = &b {
+            return Expr::Sub(Rc::new(a), nb.clone());
+        }
+        Expr::Add(Rc::new(a), Rc::new(b))
+    }
+
+    pub fn sub(a: Expr, b: Expr) -> Expr {
+        if b.is_value(0.0) {
+            return a;
+        }
+        if a.is_value(0.0) {
+            return Expr::neg(b);
+        }
+        if let Some(c) = Expr::fold(&a, &b, |x, y| x - y) {
+            return c;
+        }
+        if let Expr::Neg(nb) = &b {
+            return Expr::Add(Rc::new(a), nb.clone());
+        }
+        Expr::Sub(Rc::new(a), Rc::new(b))
+    }
+
+    pub fn mul(a: Expr, b: Expr) -> Expr {
+        if a.is_value(0.0) || b.is_value(0.0) {
+            return Expr::zero();
+        }
+        if a.is_value(1.0) {
+            return b;
+        }
+        if b.is_value(1.0) {
+            return a;
+        }
+        if a.is_value(-1.0) {
+            return Expr::neg(b);
+        }
+        if b.is_value(-1.0) {
+            return Expr::neg(a);
+        }
+        if let Some(c) = Expr::fold(&a, &b, |x, y| x * y) {
+            return c;
+        }
+        Expr::Mul(Rc::new(a), Rc::new(b))
+    }
+
+    pub fn div(a: Expr, b: Expr) -> Expr {
+        if a.is_value(0.0) {
+            return Expr::zero();
+        }
+        if b.is_value(1.0) {
+            return a;
+        }
+        Expr::Div(Rc::new(a), Rc::new(b))
+    }
+
+    pub fn pow(a: Expr, b: Expr) -> Expr {
+        if b.is_value(0.0) {
+            return Expr::one();
+        }
+        if b.is_value(1.0) {
+            return a;
+        }
+        if let (Some(x), Some(n)) = (a.exact_int(), b.exact_int()) {
+            if (0.0..=64.0).contains(&n) {
+                let r = x.powi(n as i32);
+                if r.abs() <= FOLD_LIMIT {
+                    return Expr::num(r);
+                }
+            }
+        }
+        Expr::Pow(Rc::new(a), Rc::new(b))
+    }
+
+    pub fn min(a: Expr, b: Expr) -> Expr {
+        Expr::Min(Rc::new(a), Rc::new(b))
+    }
+
+    pub fn max(a: Expr, b: Expr) -> Expr {
+        Expr::Max(Rc::new(a), Rc::new(b))
+    }
+
+    pub fn call(f: Func, a: Expr) -> Expr {
+        if matches!(f, Func::Sign | Func::Step) && a.exact_value().is_some() {
+            let v = a.exact_value().unwrap_or(0.0);
+            let r = if f == Func::Sign { <f64 as crate::num::Scalar>::sign(v) } else {
+                <f64 as crate::num::Scalar>::step(v)
+            };
+            return Expr::num(r);
+        }
+        Expr::Call(f, Rc::new(a))
+    }
+
+    /// Whether variable `var` occurs in the expression.
+    pub fn depends_on(&self, var: usize) -> bool {
+        self.any_var(&|v| v == var)
+    }
+
+    /// Whether any variable satisfying `pred` occurs.
+    pub fn any_var(&self, pred: &dyn Fn(usize) -> bool) -> bool {
+        match self {
+            Expr::Const { .. } => false,
+            Expr::Var(v) => pred(*v),
+            Expr::Neg(a) | Expr::Call(_, a) => a.any_var(pred),
+            Expr::Add(a, b)
+            | Expr::Sub(a, b)
+            | Expr::Mul(a, b)
+            | Expr::Div(a, b)
+            | Expr::Pow(a, b)
+            | Expr::Min(a, b)
+            | Expr::Max(a, b) => a.any_var(pred) || b.any_var(pred),
+        }
+    }
+
+    /// Replace every variable `v` by `f(v)` (a variable it maps to itself stays).
+    pub fn substitute(&self, f: &dyn Fn(usize) -> Option<Expr>) -> Expr {
+        let bin = |a: &Rc<Expr>, b: &Rc<Expr>, k: fn(Expr, Expr) -> Expr| {
+            k(a.substitute(f), b.substitute(f))
+        };
+        match self {
+            Expr::Const { .. } => self.clone(),
+            Expr::Var(v) => f(*v).unwrap_or_else(|| self.clone()),
+            Expr::Neg(a) => Expr::neg(a.substitute(f)),
+            Expr::Call(func, a) => Expr::call(*func, a.substitute(f)),
+            Expr::Add(a, b) => bin(a, b, Expr::add),
+            Expr::Sub(a, b) => bin(a, b, Expr::sub),
+            Expr::Mul(a, b) => bin(a, b, Expr::mul),
+            Expr::Div(a, b) => bin(a, b, Expr::div),
+            Expr::Pow(a, b) => bin(a, b, Expr::pow),
+            Expr::Min(a, b) => bin(a, b, Expr::min),
+            Expr::Max(a, b) => bin(a, b, Expr::max),
+        }
+    }
+
+    /// The symbolic partial derivative with respect to variable `var`. Non-smooth functions
+    /// get their Clarke derivatives (`abs' = sign`, `min`/`max` through `step`), which keep
+    /// interval mean-value enclosures sound.
+    pub fn derivative(&self, var: usize) -> Expr {
+        if !self.depends_on(var) {
+            return Expr::zero();
+        }
+        let d = |e: &Rc<Expr>| e.derivative(var);
+        let c = |e: &Rc<Expr>| (**e).clone();
+        match self {
+            Expr::Const { .. } => Expr::zero(),
+            Expr::Var(_) => Expr::one(),
+            Expr::Neg(a) => Expr::neg(d(a)),
+            Expr::Add(a, b) => Expr::add(d(a), d(b)),
+            Expr::Sub(a, b) => Expr::sub(d(a), d(b)),
+            Expr::Mul(a, b) => Expr::add(Expr::mul(d(a), c(b)), Expr::mul(c(a), d(b))),
+            Expr::Div(a, b) => {
+                // (a/b)' = a'/b - a b' / b^2
+                let first = Expr::div(d(a), c(b));
+                let second = Expr::div(Expr::mul(c(a), d(b)), Expr::pow(c(b), Expr::num(2.0)));
+                Expr::sub(first, second)
+            }
+            Expr::Pow(a, b) if !b.depends_on(var) => {
+                // (a^b)' = b a^(b-1) a'
+                let exponent = Expr::sub(c(b), Expr::one());
+                Expr::mul(Expr::mul(c(b), Expr::pow(c(a), exponent)), d(a))
+            }
+            Expr::Pow(a, b) => {
+                // a^b = exp(b ln a): (a^b)' = a^b (b' ln a + b a' / a)
+                let ln_a = Expr::call(Func::Ln, c(a));
+                let inner = Expr::add(Expr::mul(d(b), ln_a), Expr::div(Expr::mul(c(b), d(a)), c(a)));
+                Expr::mul(self.clone(), inner)
+            }
+            Expr::Min(a, b) => {
+                let s = Expr::call(Func::Step, Expr::sub(c(a), c(b)));
+                Expr::add(d(a), Expr::mul(s, Expr::sub(d(b), d(a))))
+            }
+            Expr::Max(a, b) => {
+                let s = Expr::call(Func::Step, Expr::sub(c(b), c(a)));
+                Expr::add(d(a), Expr::mul(s, Expr::sub(d(b), d(a))))
+            }
+            Expr::Call(f, a) => Expr::mul(Expr::call_slope(*f, c(a)), d(a)),
+        }
+    }
+
+    /// g'(a) for an elementary function g.
+    fn call_slope(f: Func, a: Expr) -> Expr {
+        let g = || Expr::call(f, a.clone());
+        match f {
+            Func::Sin => Expr::call(Func::Cos, a),
+            Func::Cos => Expr::neg(Expr::call(Func::Sin, a)),
+            Func::Tan => Expr::add(Expr::one(), Expr::pow(g(), Expr::num(2.0))),
+            Func::Exp => g(),
+            Func::Ln => Expr::div(Expr::one(), a),
+            Func::Sqrt => Expr::div(Expr::num(0.5), g()),
+            Func::Tanh => Expr::sub(Expr::one(), Expr::pow(g(), Expr::num(2.0))),
+            Func::Abs => Expr::call(Func::Sign, a),
+            Func::Sign | Func::Step => Expr::zero(),
+        }
+    }
+
+    /// Evaluate over any scalar by walking the tree (tests and one-off uses; the tape is the
+    /// fast path).
+    pub fn eval<S: crate::num::Scalar>(&self, vars: &[S]) -> S {
+        Tape::compile(std::slice::from_ref(self), vars.len()).eval_one(vars)
+    }
+}
+
+use super::tape::Tape;
+
+impl fmt::Display for Expr {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Expr::Const { value, .. } => write!(f, "{value:?}"),
+            Expr::Var(v) => write!(f, "v{v}"),
+            Expr::Neg(a) => write!(f, "(-{a})"),
+            Expr::Add(a, b) => write!(f, "({a} + {b})"),
+            Expr::Sub(a, b) => write!(f, "({a} - {b})"),
+            Expr::Mul(a, b) => write!(f, "({a} * {b})"),
+            Expr::Div(a, b) => write!(f, "({a} / {b})"),
+            Expr::Pow(a, b) => write!(f, "({a} ^ {b})"),
+            Expr::Min(a, b) => write!(f, "min({a}, {b})"),
+            Expr::Max(a, b) => write!(f, "max({a}, {b})"),
+            Expr::Call(func, a) => write!(f, "{}({a})", func.name()),
+        }
+    }
+}

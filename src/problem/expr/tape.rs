@@ -1,0 +1,263 @@
+//! The compiled form of one or more expressions: a straight-line list of operations on
+//! registers, with common subexpressions shared, run by one evaluator generic over `Scalar`.
+
+use super::ast::{Expr, Func};
+use crate::num::Scalar;
+use std::collections::HashMap;
+use std::rc::Rc;
+
+/// One instruction; operands are indices of earlier instructions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Op {
+    Const { value: f64, exact: bool },
+    Input(u32),
+    Neg(u32),
+    Add(u32, u32),
+    Sub(u32, u32),
+    Mul(u32, u32),
+    Div(u32, u32),
+    PowI(u32, i32),
+    PowF(u32, f64),
+    Min(u32, u32),
+    Max(u32, u32),
+    Call(Func, u32),
+}
+
+#[derive(Clone, Debug)]
+pub struct Tape {
+    pub n_inputs: usize,
+    pub ops: Vec<Op>,
+    pub outputs: Vec<u32>,
+}
+
+/// Hashable identity of an instruction (f64 fields by their bits).
+#[derive(PartialEq, Eq, Hash)]
+enum Key {
+    Const(u64, bool),
+    Input(u32),
+    Unary(u8, u32),
+    Binary(u8, u32, u32),
+    PowI(u32, i32),
+    PowF(u32, u64),
+    Call(Func, u32),
+}
+
+fn key_of(op: &Op) -> Key {
+    match *op {
+        Op::Const { value, exact } => Key::Const(value.to_bits(), exact),
+        Op::Input(i) => Key::Input(i),
+        Op::Neg(a) => Key::Unary(0, a),
+        Op::Add(a, b) => Key::Binary(0, a.min(b), a.max(b)),
+        Op::Sub(a, b) => Key::Binary(1, a, b),
+        Op::Mul(a, b) => Key::Binary(2, a.min(b), a.max(b)),
+        Op::Div(a, b) => Key::Binary(3, a, b),
+        Op::Min(a, b) => Key::Binary(4, a.min(b), a.max(b)),
+        Op::Max(a, b) => Key::Binary(5, a.min(b), a.max(b)),
+        Op::PowI(a, n) => Key::PowI(a, n),
+        Op::PowF(a, p) => Key::PowF(a, p.to_bits()),
+        Op::Call(f, a) => Key::Call(f, a),
+    }
+}
+
+struct Builder {
+    ops: Vec<Op>,
+    seen: HashMap<Key, u32>,
+    /// Already-compiled shared subtrees, by address (an `Rc` subtree compiles once).
+    nodes: HashMap<*const Expr, u32>,
+}
+
+impl Builder {
+    fn push(&mut self, op: Op) -> u32 {
+        let key = key_of(&op);
+        if let Some(&r) = self.seen.get(&key) {
+            return r;
+        }
+        let r = self.ops.len() as u32;
+        self.ops.push(op);
+        self.seen.insert(key, r);
+        r
+    }
+
+    fn node(&mut self, e: &Rc<Expr>) -> u32 {
+        let ptr = Rc::as_ptr(e);
+        if let Some(&r) = self.nodes.get(&ptr) {
+            return r;
+        }
+        let r = self.expr(e);
+        self.nodes.insert(ptr, r);
+        r
+    }
+
+    fn expr(&mut self, e: &Expr) -> u32 {
+        let op = match e {
+            Expr::Const { value, exact } => Op::Const { value: *value, exact: *exact },
+            Expr::Var(v) => Op::Input(*v as u32),
+            Expr::Neg(a) => Op::Neg(self.node(a)),
+            Expr::Add(a, b) => Op::Add(self.node(a), self.node(b)),
+            Expr::Sub(a, b) => Op::Sub(self.node(a), self.node(b)),
+            Expr::Mul(a, b) => Op::Mul(self.node(a), self.node(b)),
+            Expr::Div(a, b) => Op::Div(self.node(a), self.node(b)),
+            Expr::Min(a, b) => Op::Min(self.node(a), self.node(b)),
+            Expr::Max(a, b) => Op::Max(self.node(a), self.node(b)),
+            Expr::Call(f, a) => Op::Call(*f, self.node(a)),
+            Expr::Pow(a, b) => return self.pow(a, b),
+        };
+        self.push(op)
+    }
+
+    /// Integer exponents become `PowI` (exact, sign-aware), other exact constants `PowF`
+    /// (base ≥ 0), anything else `exp(b ln a)`.
+    fn pow(&mut self, a: &Rc<Expr>, b: &Rc<Expr>) -> u32 {
+        let base = self.node(a);
+        match b.exact_value() {
+            Some(p) if p.fract() == 0.0 && p.abs() <= 1.0e6 => self.push(Op::PowI(base, p as i32)),
+            Some(p) => self.push(Op::PowF(base, p)),
+            None => {
+                let exponent = self.node(b);
+                let ln = self.push(Op::Call(Func::Ln, base));
+                let prod = self.push(Op::Mul(exponent, ln));
+                self.push(Op::Call(Func::Exp, prod))
+            }
+        }
+    }
+}
+
+impl Tape {
+    /// Compile `outputs`, expressions over variables `0..n_inputs`.
+    pub fn compile(outputs: &[Expr], n_inputs: usize) -> Tape {
+        let mut b = Builder { ops: Vec::new(), seen: HashMap::new(), nodes: HashMap::new() };
+        let outs = outputs.iter().map(|e| b.expr(e)).collect();
+        let tape = Tape { n_inputs, ops: b.ops, outputs: outs };
+        assert!(
+            tape.ops.iter().all(|op| !matches!(op, Op::Input(i) if *i as usize >= n_inputs)),
+            "expression uses a variable beyond the tape's {n_inputs} inputs"
+        );
+        tape
+    }
+
+    pub fn n_outputs(&self) -> usize {
+        self.outputs.len()
+    }
+
+    /// Evaluate every output. `regs` is scratch space, reused across calls.
+    #[inline]
+    pub fn eval<S: Scalar>(&self, inputs: &[S], regs: &mut Vec<S>, out: &mut [S]) {
+        debug_assert_eq!(inputs.len(), self.n_inputs);
+        regs.clear();
+        regs.reserve(self.ops.len());
+        for op in &self.ops {
+            let r = |i: &u32| regs[*i as usize];
+            let v = match op {
+                Op::Const { value, exact } => S::constant(*value, *exact),
+                Op::Input(i) => inputs[*i as usize],
+                Op::Neg(a) => -r(a),
+                Op::Add(a, b) => r(a) + r(b),
+                Op::Sub(a, b) => r(a) - r(b),
+                Op::Mul(a, b) => r(a) * r(b),
+                Op::Div(a, b) => r(a) / r(b),
+                Op::PowI(a, n) => r(a).powi(*n),
+                Op::PowF(a, p) => r(a).powf(*p),
+                Op::Min(a, b) => r(a).min(r(b)),
+                Op::Max(a, b) => r(a).max(r(b)),
+                Op::Call(f, a) => call(*f, r(a)),
+            };
+            regs.push(v);
+        }
+        for (o, &i) in out.iter_mut().zip(&self.outputs) {
+            *o = regs[i as usize];
+        }
+    }
+
+    /// Evaluate the first output, allocating scratch (convenience; not for hot loops).
+    pub fn eval_one<S: Scalar>(&self, inputs: &[S]) -> S {
+        self.eval_vec(inputs)[0]
+    }
+
+    /// Evaluate every output into a new vector (convenience; not for hot loops).
+    pub fn eval_vec<S: Scalar>(&self, inputs: &[S]) -> Vec<S> {
+        let mut regs = Vec::new();
+        let mut out = vec![S::from_f64(0.0); self.outputs.len()];
+        self.eval(inputs, &mut regs, &mut out);
+        out
+    }
+}
+
+#[inline]
+fn call<S: Scalar>(f: Func, a: S) -> S {
+    match f {
+        Func::Sin => a.sin(),
+        Func::Cos => a.cos(),
+        Func::Tan => a.tan(),
+        Func::Exp => a.exp(),
+        Func::Ln => a.ln(),
+        Func::Sqrt => a.sqrt(),
+        Func::Tanh => a.tanh(),
+        Func::Abs => a.abs(),
+        Func::Sign => a.sign(),
+        Func::Step => a.step(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::num::{Dual, Interval};
+    use crate::problem::expr::parse;
+
+    fn xy(name: &str) -> Option<Expr> {
+        match name {
+            "x" => Some(Expr::Var(0)),
+            "y" => Some(Expr::Var(1)),
+            _ => None,
+        }
+    }
+
+    #[test]
+    fn common_subexpressions_are_shared() {
+        let e = parse("sin(x*y) + sin(x*y)^2 + y*x", &xy).unwrap();
+        let t = Tape::compile(&[e], 2);
+        let sins = t.ops.iter().filter(|o| matches!(o, Op::Call(Func::Sin, _))).count();
+        let muls = t.ops.iter().filter(|o| matches!(o, Op::Mul(..))).count();
+        assert_eq!((sins, muls), (1, 1));
+    }
+
+    #[test]
+    fn symbolic_derivative_matches_dual_numbers() {
+        let texts = ["x^3*y - sin(x)/y", "exp(x*y) + sqrt(x) + tanh(y)^2", "x^y", "abs(x - 2*y) + max(x, y^2)"];
+        for text in texts {
+            let e = parse(text, &xy).unwrap();
+            let grads = [e.derivative(0), e.derivative(1)];
+            let (x, y) = (0.7, 1.3);
+            let dual = Tape::compile(&[e], 2)
+                .eval_one(&[Dual::variable(x, 0, 2), Dual::variable(y, 1, 2)]);
+            for (i, g) in grads.iter().enumerate() {
+                let sym: f64 = g.eval(&[x, y]);
+                assert!((sym - dual.d[i]).abs() < 1e-12, "{text}: d/d{i} {sym} vs {}", dual.d[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn interval_evaluation_encloses_point_values() {
+        let e = parse("x^2 - 2*x*y + sin(3*y)/(1 + x^2)", &xy).unwrap();
+        let t = Tape::compile(&[e], 2);
+        let bx = [Interval::new(-1.0, 0.5), Interval::new(0.2, 0.9)];
+        let enclosure = t.eval_one(&bx);
+        for i in 0..=20 {
+            for j in 0..=20 {
+                let x = -1.0 + 1.5 * i as f64 / 20.0;
+                let y = 0.2 + 0.7 * j as f64 / 20.0;
+                let v: f64 = t.eval_one(&[x, y]);
+                assert!(enclosure.contains(v), "{v} outside {enclosure:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn affine_dependence_is_visible_in_the_derivative() {
+        let e = parse("x - 0.2*(y*x + sin(x))", &xy).unwrap();
+        assert!(!e.derivative(1).depends_on(1));
+        let e = parse("x*y^2", &xy).unwrap();
+        assert!(e.derivative(1).depends_on(1));
+    }
+}
