@@ -1,1 +1,90 @@
-fn main(){}
+//! Value data for the two-machine example at the seed's sizes (N_d = 5000, N_traj = 1000,
+//! N_s = 500; seed Table I: 278 s in MATLAB), and the tape evaluator against the same map
+//! written as a native Rust closure. Run: `cargo bench --bench value_data`.
+//! Prints medians of 5 runs; `ZUBOV_BENCH_RUNS` changes the count.
+
+use std::time::Instant;
+use zubov::lyapunov::initial_nu;
+use zubov::num::Pack;
+use zubov::problem::expr::Tape;
+use zubov::problem::Problem;
+use zubov::sim::{padded, uniform_points, value_data, Kernel, Signals, LANES};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn runs() -> usize {
+    std::env::var("ZUBOV_BENCH_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(5)
+}
+
+fn main() {
+    let problem = Problem::two_machine();
+    let nu = initial_nu(&problem).expect("nu");
+    let alpha = problem.alpha_expr(&nu);
+    let kernel = Kernel::new(&problem, Some(&alpha));
+    let v = &problem.value;
+    let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
+    let points = uniform_points(&problem.learn, problem.train.data_points, problem.train.seed);
+
+    let mut times = Vec::new();
+    for r in 0..runs() {
+        let t = Instant::now();
+        let w = value_data(&kernel, &signals, v.horizon, &points, &|| {});
+        times.push(t.elapsed().as_secs_f64());
+        let mean = w.iter().sum::<f64>() / w.len() as f64;
+        eprintln!("run {r}: {:.2} s (mean W = {mean:.4})", times[r]);
+    }
+    println!(
+        "value data, two-machine, N_d = {}, N_traj = {}, N_s = {}, {} threads: median {:.2} s (seed: 278 s)",
+        points.len(),
+        v.trajectories,
+        v.horizon,
+        rayon::current_num_threads(),
+        median(times)
+    );
+
+    tape_vs_native(&problem);
+}
+
+/// The map alone, 10⁷ evaluations: tape over Pack<LANES> vs a native closure over f64.
+fn tape_vs_native(problem: &Problem) {
+    let n_eval = 10_000_000usize;
+    let tape = Tape::compile(&problem.map, 3);
+    let native = |x1: f64, x2: f64, w: f64| -> (f64, f64) {
+        let dt = 0.2;
+        let s = (std::f64::consts::PI / 3.0).sin();
+        (x1 + dt * x2, x2 - dt * (w * x2 + (x1 + std::f64::consts::PI / 3.0).sin() - s))
+    };
+    let mut tape_times = Vec::new();
+    let mut native_times = Vec::new();
+    for _ in 0..runs() {
+        let mut x = [Pack::<LANES>([0.3; LANES]), Pack([0.1; LANES])];
+        let w = Pack([0.5; LANES]);
+        let mut regs = zubov::problem::expr::Registers::new();
+        let mut out = [Pack([0.0; LANES]); 2];
+        let t = Instant::now();
+        for _ in 0..n_eval / LANES {
+            tape.eval(&[x[0], x[1], w], &mut regs, &mut out);
+            x = [out[0], out[1]];
+        }
+        tape_times.push(t.elapsed().as_secs_f64());
+        std::hint::black_box(x);
+
+        let (mut a, mut b) = (0.3, 0.1);
+        let t = Instant::now();
+        for _ in 0..n_eval {
+            (a, b) = native(std::hint::black_box(a), b, 0.5);
+        }
+        native_times.push(t.elapsed().as_secs_f64());
+        std::hint::black_box((a, b));
+    }
+    let (tt, nt) = (median(tape_times), median(native_times));
+    println!(
+        "map evaluations: tape {:.1} ns/eval, native closure {:.1} ns/eval, ratio tape/native {:.2}",
+        tt / n_eval as f64 * 1e9,
+        nt / n_eval as f64 * 1e9,
+        tt / nt
+    );
+}

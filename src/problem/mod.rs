@@ -1,2 +1,186 @@
-//! What the user states: the problem file and the typed `Problem` built from it.
+//! What the user states: the problem file (DESIGN §2) and the typed `Problem` built from it.
+//!
+//! Variable numbering, used by every tape built from a problem: the states are variables
+//! `0..n`, the disturbances `n..n+m`. `alpha` is over the states and `nu` (variable `n`).
+
+pub mod control;
 pub mod expr;
+mod load;
+mod spec;
+
+pub use control::Control;
+pub use load::ProblemError;
+
+use expr::Expr;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GammaMode {
+    /// γ = γ0 + 1/ReLU(1 − max_i g_i) (Remark 2 with g = max g_i).
+    Max,
+    /// γ = Σ_i (γ0 + 1/ReLU(1 − g_i)) (Remark 3).
+    Sum,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Embedding {
+    Point,
+    Box,
+    Zonotope,
+    Auto,
+}
+
+/// How disturbance signals are drawn (DESIGN §5, seed §VI-A).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SignalKind {
+    /// i.i.d. uniform on W at every step (the seed's choice).
+    Uniform,
+    /// Constant at a vertex of W (cycling through the vertices).
+    Vertex,
+    /// Each component at lo or hi, switching at random times.
+    BangBang,
+}
+
+#[derive(Clone, Debug)]
+pub enum Initial {
+    /// ν = xᵀPx from the LMI; `box_` optionally fixes the theorem's box B.
+    Quadratic { box_: Option<Vec<[f64; 2]>> },
+    /// ν and c1 stated by the user: an assumption, never a proved fact.
+    Given { nu: Expr, c1: f64 },
+}
+
+#[derive(Clone, Debug)]
+pub struct ValueSettings {
+    pub alpha: Expr,
+    pub horizon: usize,
+    pub trajectories: usize,
+    pub embedding: Embedding,
+    pub signals: SignalKind,
+    pub seed: u64,
+}
+
+#[derive(Clone, Debug)]
+pub struct TrainSettings {
+    pub hidden: Vec<usize>,
+    pub data_points: usize,
+    pub collocation_points: usize,
+    pub data_weight: f64,
+    pub physics_weight: f64,
+    pub seed: u64,
+}
+
+impl Default for TrainSettings {
+    fn default() -> Self {
+        TrainSettings {
+            hidden: vec![20, 20],
+            data_points: 5000,
+            collocation_points: 5000,
+            data_weight: 0.1,
+            physics_weight: 1.0,
+            seed: 1,
+        }
+    }
+}
+
+/// The empirical domain of attraction (simulation, not proof).
+#[derive(Clone, Debug)]
+pub struct DoaSettings {
+    pub points: usize,
+    pub horizon: usize,
+    /// Radius of the ball around 0 that counts as converged.
+    pub ball: f64,
+    pub signals: usize,
+}
+
+#[derive(Clone, Debug)]
+pub struct Problem {
+    pub name: String,
+    pub description: String,
+    pub states: Vec<String>,
+    pub disturbances: Vec<String>,
+    /// W as one `[lo, hi]` per disturbance.
+    pub w_box: Vec<[f64; 2]>,
+    /// f, over [x, w], closed loop already substituted.
+    pub map: Vec<Expr>,
+    /// g_i, over x; X = {x : g_i(x) < 1 ∀i}. Empty for X = Rⁿ.
+    pub safe: Vec<Expr>,
+    pub gamma: GammaMode,
+    pub gamma0: f64,
+    pub learn: Vec<[f64; 2]>,
+    pub verify: Vec<[f64; 2]>,
+    pub initial: Initial,
+    pub value: ValueSettings,
+    pub train: TrainSettings,
+    pub doa: DoaSettings,
+    pub control: Option<Control>,
+    /// The resolved constants, for reports and certificates.
+    pub constants: Vec<(String, Expr)>,
+}
+
+/// The two-machine example, embedded so that `zubov` runs with no file.
+pub const TWO_MACHINE: &str = include_str!("../../examples/two_machine.toml");
+
+impl Problem {
+    pub fn n(&self) -> usize {
+        self.states.len()
+    }
+
+    pub fn m(&self) -> usize {
+        self.disturbances.len()
+    }
+
+    pub fn two_machine() -> Problem {
+        Problem::from_str(TWO_MACHINE, "examples/two_machine.toml").expect("the embedded example is valid")
+    }
+
+    pub fn w_centre(&self) -> Vec<f64> {
+        self.w_box.iter().map(|[lo, hi]| 0.5 * (lo + hi)).collect()
+    }
+
+    /// Scenario 1 / nominal training: W reduced to its centre.
+    pub fn nominal(&self) -> Problem {
+        let mut p = self.clone();
+        p.w_box = self.w_centre().iter().map(|&c| [c, c]).collect();
+        p
+    }
+
+    /// γ(x) per Remarks 2–3: γ0 + 1/ReLU(1 − g(x)), with 1/0 = ∞. With no safe set, γ = 1.
+    pub fn gamma_expr(&self) -> Expr {
+        let term = |g: Expr| {
+            let relu = Expr::max(Expr::sub(Expr::one(), g), Expr::zero());
+            Expr::add(Expr::num(self.gamma0), Expr::div(Expr::one(), relu))
+        };
+        match (self.safe.is_empty(), self.gamma) {
+            (true, _) => Expr::one(),
+            (false, GammaMode::Max) => term(self.safe.iter().cloned().reduce(Expr::max).unwrap_or_else(Expr::zero)),
+            (false, GammaMode::Sum) => self.safe.iter().cloned().map(term).reduce(Expr::add).unwrap_or_else(Expr::one),
+        }
+    }
+
+    /// α(x) with the initial Lyapunov function `nu` (an expression over x) substituted.
+    pub fn alpha_expr(&self, nu: &Expr) -> Expr {
+        let n = self.n();
+        self.value.alpha.substitute(&|v| (v == n).then(|| nu.clone()))
+    }
+
+    /// Whether f is affine in every disturbance (read off the symbolic derivative).
+    pub fn affine_in_w(&self) -> bool {
+        let (n, m) = (self.n(), self.m());
+        self.map.iter().all(|f| {
+            (n..n + m).all(|w| {
+                let d = f.derivative(w);
+                (n..n + m).all(|v| !d.depends_on(v))
+            })
+        })
+    }
+
+    /// Sizes reduced for `--quick` runs (tests, smoke checks): a tenth of the points and
+    /// trajectories, with floors that keep the results meaningful.
+    pub fn quick(mut self) -> Problem {
+        self.value.trajectories = (self.value.trajectories / 10).max(10);
+        self.train.data_points = (self.train.data_points / 10).max(200);
+        self.train.collocation_points = (self.train.collocation_points / 10).max(200);
+        self.doa.points = (self.doa.points / 10).max(1000);
+        self.doa.signals = (self.doa.signals / 4).max(8);
+        self
+    }
+}

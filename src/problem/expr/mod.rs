@@ -9,4 +9,4 @@ mod tape;
 pub use ast::{Expr, Func};
 pub use literal::parse_literal;
 pub use parse::{parse, ParseError};
-pub use tape::{Op, Tape};
+pub use tape::{Op, Registers, Tape};

@@ -4,6 +4,7 @@
 use super::ast::{Expr, Func};
 use crate::num::Scalar;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::rc::Rc;
 
 /// One instruction; operands are indices of earlier instructions.
@@ -26,8 +27,35 @@ pub enum Op {
 #[derive(Clone, Debug)]
 pub struct Tape {
     pub n_inputs: usize,
+    /// The first `n_constant` operations depend on no input; they are evaluated once per
+    /// `Registers` and kept.
     pub ops: Vec<Op>,
+    pub n_constant: usize,
     pub outputs: Vec<u32>,
+    id: u64,
+}
+
+static NEXT_TAPE_ID: AtomicU64 = AtomicU64::new(1);
+
+/// Scratch registers for evaluating tapes over `S`. They remember which tape last filled
+/// them, so the input-independent prefix of that tape (constants such as `sin(pi/3)`) is
+/// computed once, not at every evaluation.
+#[derive(Clone, Debug)]
+pub struct Registers<S> {
+    values: Vec<S>,
+    tape: u64,
+}
+
+impl<S> Default for Registers<S> {
+    fn default() -> Self {
+        Registers { values: Vec::new(), tape: 0 }
+    }
+}
+
+impl<S> Registers<S> {
+    pub fn new() -> Self {
+        Self::default()
+    }
 }
 
 /// Hashable identity of an instruction (f64 fields by their bits).
@@ -126,8 +154,8 @@ impl Tape {
     /// Compile `outputs`, expressions over variables `0..n_inputs`.
     pub fn compile(outputs: &[Expr], n_inputs: usize) -> Tape {
         let mut b = Builder { ops: Vec::new(), seen: HashMap::new(), nodes: HashMap::new() };
-        let outs = outputs.iter().map(|e| b.expr(e)).collect();
-        let tape = Tape { n_inputs, ops: b.ops, outputs: outs };
+        let outs: Vec<u32> = outputs.iter().map(|e| b.expr(e)).collect();
+        let tape = Tape::constants_first(n_inputs, b.ops, outs);
         assert!(
             tape.ops.iter().all(|op| !matches!(op, Op::Input(i) if *i as usize >= n_inputs)),
             "expression uses a variable beyond the tape's {n_inputs} inputs"
@@ -135,18 +163,70 @@ impl Tape {
         tape
     }
 
+    /// Reorder so that input-independent operations come first (a stable partition: an
+    /// operation's operands still precede it).
+    fn constants_first(n_inputs: usize, ops: Vec<Op>, outputs: Vec<u32>) -> Tape {
+        let mut constant = vec![false; ops.len()];
+        for (i, op) in ops.iter().enumerate() {
+            constant[i] = match *op {
+                Op::Const { .. } => true,
+                Op::Input(_) => false,
+                Op::Neg(a) | Op::PowI(a, _) | Op::PowF(a, _) | Op::Call(_, a) => constant[a as usize],
+                Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Min(a, b) | Op::Max(a, b) => {
+                    constant[a as usize] && constant[b as usize]
+                }
+            };
+        }
+        let order: Vec<usize> = (0..ops.len()).filter(|&i| constant[i]).chain((0..ops.len()).filter(|&i| !constant[i])).collect();
+        let mut new_index = vec![0u32; ops.len()];
+        for (new, &old) in order.iter().enumerate() {
+            new_index[old] = new as u32;
+        }
+        let m = |r: u32| new_index[r as usize];
+        let ops = order
+            .iter()
+            .map(|&i| match ops[i] {
+                Op::Neg(a) => Op::Neg(m(a)),
+                Op::Add(a, b) => Op::Add(m(a), m(b)),
+                Op::Sub(a, b) => Op::Sub(m(a), m(b)),
+                Op::Mul(a, b) => Op::Mul(m(a), m(b)),
+                Op::Div(a, b) => Op::Div(m(a), m(b)),
+                Op::Min(a, b) => Op::Min(m(a), m(b)),
+                Op::Max(a, b) => Op::Max(m(a), m(b)),
+                Op::PowI(a, n) => Op::PowI(m(a), n),
+                Op::PowF(a, p) => Op::PowF(m(a), p),
+                Op::Call(f, a) => Op::Call(f, m(a)),
+                op @ (Op::Const { .. } | Op::Input(_)) => op,
+            })
+            .collect();
+        Tape {
+            n_inputs,
+            ops,
+            n_constant: constant.iter().filter(|&&c| c).count(),
+            outputs: outputs.into_iter().map(m).collect(),
+            id: NEXT_TAPE_ID.fetch_add(1, Ordering::Relaxed),
+        }
+    }
+
     pub fn n_outputs(&self) -> usize {
         self.outputs.len()
     }
 
-    /// Evaluate every output. `regs` is scratch space, reused across calls.
+    /// Evaluate every output into `out`.
     #[inline]
-    pub fn eval<S: Scalar>(&self, inputs: &[S], regs: &mut Vec<S>, out: &mut [S]) {
+    pub fn eval<S: Scalar>(&self, inputs: &[S], regs: &mut Registers<S>, out: &mut [S]) {
         debug_assert_eq!(inputs.len(), self.n_inputs);
-        regs.clear();
-        regs.reserve(self.ops.len());
-        for op in &self.ops {
-            let r = |i: &u32| regs[*i as usize];
+        let first = if regs.tape == self.id {
+            self.n_constant
+        } else {
+            regs.values.clear();
+            regs.values.resize(self.ops.len(), S::from_f64(0.0));
+            regs.tape = self.id;
+            0
+        };
+        let values = &mut regs.values;
+        for (i, op) in self.ops.iter().enumerate().skip(first) {
+            let r = |j: &u32| values[*j as usize];
             let v = match op {
                 Op::Const { value, exact } => S::constant(*value, *exact),
                 Op::Input(i) => inputs[*i as usize],
@@ -161,10 +241,10 @@ impl Tape {
                 Op::Max(a, b) => r(a).max(r(b)),
                 Op::Call(f, a) => call(*f, r(a)),
             };
-            regs.push(v);
+            values[i] = v;
         }
         for (o, &i) in out.iter_mut().zip(&self.outputs) {
-            *o = regs[i as usize];
+            *o = values[i as usize];
         }
     }
 
@@ -175,7 +255,7 @@ impl Tape {
 
     /// Evaluate every output into a new vector (convenience; not for hot loops).
     pub fn eval_vec<S: Scalar>(&self, inputs: &[S]) -> Vec<S> {
-        let mut regs = Vec::new();
+        let mut regs = Registers::new();
         let mut out = vec![S::from_f64(0.0); self.outputs.len()];
         self.eval(inputs, &mut regs, &mut out);
         out
@@ -216,6 +296,8 @@ mod tests {
     fn common_subexpressions_are_shared() {
         let e = parse("sin(x*y) + sin(x*y)^2 + y*x", &xy).unwrap();
         let t = Tape::compile(&[e], 2);
+        let constants_first = t.ops[..t.n_constant].iter().all(|o| !matches!(o, Op::Input(_)));
+        assert!(constants_first);
         let sins = t.ops.iter().filter(|o| matches!(o, Op::Call(Func::Sin, _))).count();
         let muls = t.ops.iter().filter(|o| matches!(o, Op::Mul(..))).count();
         assert_eq!((sins, muls), (1, 1));

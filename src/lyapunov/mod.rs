@@ -1,0 +1,85 @@
+//! Quadratic Lyapunov functions ν(x) = xᵀPx for the initial ROA.
+
+use crate::num::{Dual, Scalar};
+use crate::problem::expr::{Expr, Tape};
+use crate::problem::{Initial, Problem};
+use nalgebra::DMatrix;
+
+/// D_x f(0, w): the Jacobian of the map at the origin for disturbance `w`, by forward-mode
+/// differentiation through the map's tape.
+pub fn jacobian_at_origin(problem: &Problem, w: &[f64]) -> DMatrix<f64> {
+    let (n, m) = (problem.n(), problem.m());
+    let tape = Tape::compile(&problem.map, n + m);
+    let mut inputs: Vec<Dual<f64>> = (0..n).map(|i| Dual::variable(0.0, i, n)).collect();
+    inputs.extend(w.iter().map(|&v| Dual::from_f64(v)));
+    let f = tape.eval_vec(&inputs);
+    DMatrix::from_fn(n, n, |i, j| f[i].d[j])
+}
+
+/// The solution of the discrete Lyapunov equation AᵀPA − P = −I (by the Kronecker form), or
+/// `None` when A is not Schur stable.
+pub fn discrete_lyapunov(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n = a.nrows();
+    let at = a.transpose();
+    let kron = at.kronecker(&at);
+    let lhs = DMatrix::<f64>::identity(n * n, n * n) - kron;
+    let rhs = DMatrix::<f64>::identity(n, n);
+    let vec_rhs = nalgebra::DVector::from_column_slice(rhs.as_slice());
+    let sol = lhs.lu().solve(&vec_rhs)?;
+    let p = DMatrix::from_column_slice(n, n, sol.as_slice());
+    let p = (&p + p.transpose()) * 0.5;
+    let eig = p.clone().symmetric_eigenvalues();
+    eig.iter().all(|&e| e > 0.0).then_some(p)
+}
+
+/// P scaled so that its largest eigenvalue is 1 (so ν(x) ≤ |x|²; α = c·ν then has the
+/// scale of the states rather than of the solver's normalisation).
+pub fn normalised(p: DMatrix<f64>) -> DMatrix<f64> {
+    let top = p.clone().symmetric_eigenvalues().iter().copied().fold(0.0, f64::max);
+    p / top
+}
+
+/// xᵀPx as an expression over the states.
+pub fn quadratic_form(p: &DMatrix<f64>) -> Expr {
+    let n = p.nrows();
+    let mut terms = Vec::new();
+    for i in 0..n {
+        for j in i..n {
+            let coef = if i == j { p[(i, i)] } else { p[(i, j)] + p[(j, i)] };
+            if coef != 0.0 {
+                terms.push(Expr::mul(Expr::num(coef), Expr::mul(Expr::Var(i), Expr::Var(j))));
+            }
+        }
+    }
+    terms.into_iter().reduce(Expr::add).unwrap_or_else(Expr::zero)
+}
+
+/// The initial Lyapunov function ν named by `alpha`. For `method = "given"` it is the file's
+/// ν. For `method = "quadratic"` this is, for now, the Lyapunov-equation P of the
+/// linearisation at the centre of W; the robust LMI of the seed's Appendix replaces it.
+pub fn initial_nu(problem: &Problem) -> Result<Expr, String> {
+    match &problem.initial {
+        Initial::Given { nu, .. } => Ok(nu.clone()),
+        Initial::Quadratic { .. } => {
+            let a = jacobian_at_origin(problem, &problem.w_centre());
+            let p = discrete_lyapunov(&a).ok_or(
+                "the linearisation at the origin is not Schur stable (spectral radius >= 1): no quadratic Lyapunov function",
+            )?;
+            Ok(quadratic_form(&normalised(p)))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lyapunov_equation_holds() {
+        let a = DMatrix::from_row_slice(2, 2, &[0.9, 0.2, -0.1, 0.8]);
+        let p = discrete_lyapunov(&a).unwrap();
+        let residual = a.transpose() * &p * &a - &p + DMatrix::identity(2, 2);
+        assert!(residual.abs().max() < 1e-12);
+        assert!(discrete_lyapunov(&DMatrix::from_row_slice(1, 1, &[1.1])).is_none());
+    }
+}

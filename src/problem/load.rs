@@ -1,0 +1,514 @@
+//! From the parsed file to a validated `Problem`. Every mistake a user can make in a file is
+//! reported as `file:line: plain sentence` — never a panic, never ignored.
+
+use super::control::{self, Control, ControlGain};
+use super::expr::{parse, parse_literal, Expr, Tape};
+use super::spec::*;
+use super::{DoaSettings, Embedding, GammaMode, Initial, Problem, SignalKind, TrainSettings, ValueSettings};
+use crate::num::Interval;
+use std::collections::HashMap;
+use toml::Spanned;
+use std::fmt;
+use std::ops::Range;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProblemError {
+    pub file: String,
+    pub line: usize,
+    pub message: String,
+}
+
+impl fmt::Display for ProblemError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}: {}", self.file, self.line, self.message)
+    }
+}
+
+impl std::error::Error for ProblemError {}
+
+pub type Result<T> = std::result::Result<T, ProblemError>;
+
+/// Names reserved by the expression language.
+const RESERVED: &[&str] = &[
+    "pi", "e", "nu", "sin", "cos", "tan", "exp", "log", "ln", "sqrt", "tanh", "abs", "min", "max", "norm2",
+];
+
+/// How far from 0 the interval enclosure of f(0, W) may reach and still count as 0: the
+/// rounding of a few elementary functions, not a modelling error.
+const EQUILIBRIUM_TOLERANCE: f64 = 1e-12;
+
+pub(crate) struct Ctx<'a> {
+    pub file: &'a str,
+    pub src: &'a str,
+}
+
+impl Ctx<'_> {
+    pub fn line(&self, offset: usize) -> usize {
+        let end = offset.min(self.src.len());
+        1 + self.src.as_bytes()[..end].iter().filter(|&&b| b == b'\n').count()
+    }
+
+    pub fn error(&self, span: Range<usize>, message: impl Into<String>) -> ProblemError {
+        ProblemError { file: self.file.to_string(), line: self.line(span.start), message: message.into() }
+    }
+
+    pub fn fail<T>(&self, span: Range<usize>, message: impl Into<String>) -> Result<T> {
+        Err(self.error(span, message))
+    }
+}
+
+/// Which names an expression may use, and what they stand for.
+struct Scope<'a> {
+    names: &'a HashMap<String, Expr>,
+    allowed: &'a dyn Fn(&Expr) -> Option<&'static str>,
+}
+
+impl Problem {
+    /// Load a problem from a file on disk.
+    pub fn from_file(path: &std::path::Path) -> Result<Problem> {
+        let label = path.display().to_string();
+        let src = std::fs::read_to_string(path).map_err(|e| ProblemError {
+            file: label.clone(),
+            line: 0,
+            message: format!("cannot read the problem file: {e}"),
+        })?;
+        Problem::from_str(&src, &label)
+    }
+
+    /// Load a problem from TOML text; `file` names it in error messages.
+    pub fn from_str(src: &str, file: &str) -> Result<Problem> {
+        let ctx = Ctx { file, src };
+        let spec: FileSpec = toml::from_str(src).map_err(|e| {
+            let line = e.span().map(|s| ctx.line(s.start)).unwrap_or(0);
+            ProblemError { file: file.to_string(), line, message: e.message().trim().to_string() }
+        })?;
+        build(&ctx, spec)
+    }
+}
+
+fn build(ctx: &Ctx, spec: FileSpec) -> Result<Problem> {
+    let system = spec.system.get_ref();
+    let mut names: HashMap<String, Expr> = HashMap::new();
+    let declare = |name: &Text, value: Expr, names: &mut HashMap<String, Expr>| -> Result<()> {
+        let n = name.get_ref();
+        if !is_identifier(n) {
+            return ctx.fail(name.span(), format!("`{n}` is not a valid name (letters, digits, `_`)"));
+        }
+        if RESERVED.contains(&n.as_str()) {
+            return ctx.fail(name.span(), format!("`{n}` is reserved by the expression language"));
+        }
+        if names.insert(n.clone(), value).is_some() {
+            return ctx.fail(name.span(), format!("`{n}` is declared twice"));
+        }
+        Ok(())
+    };
+
+    let states: Vec<String> = system.state.get_ref().iter().map(|s| s.get_ref().clone()).collect();
+    if states.is_empty() {
+        return ctx.fail(system.state.span(), "`state` must name at least one state variable");
+    }
+    let n = states.len();
+    for (i, s) in system.state.get_ref().iter().enumerate() {
+        declare(s, Expr::Var(i), &mut names)?;
+    }
+
+    let mut disturbances = Vec::new();
+    let mut w_box = Vec::new();
+    for (name, bounds) in system.disturbance.iter().flat_map(|d| d.0.iter()) {
+        let [lo, hi] = pair(ctx, bounds, &names, false)?;
+        declare(name, Expr::Var(n + disturbances.len()), &mut names)?;
+        disturbances.push(name.get_ref().clone());
+        w_box.push([lo, hi]);
+    }
+    let m = disturbances.len();
+
+    let mut constants = Vec::new();
+    for (name, value) in system.constants.iter().flat_map(|c| c.0.iter()) {
+        let e = constant_value(ctx, value, &names)?;
+        declare(name, e.clone(), &mut names)?;
+        constants.push((name.get_ref().clone(), e));
+    }
+
+    let inputs: Vec<Text> = system.input.clone().unwrap_or_default();
+    for (k, u) in inputs.iter().enumerate() {
+        declare(u, Expr::Var(n + m + k), &mut names)?;
+    }
+    let n_vars = n + m + inputs.len();
+
+    // The map: states, disturbances, constants, inputs.
+    let any = |_: &Expr| None;
+    let map_scope = Scope { names: &names, allowed: &any };
+    let map_texts = system.map.get_ref();
+    if map_texts.len() != n {
+        return ctx.fail(
+            system.map.span(),
+            format!("`map` has {} entries but there are {n} states; give one expression per state", map_texts.len()),
+        );
+    }
+    let mut map = map_texts.iter().map(|t| expression(ctx, t, &map_scope)).collect::<Result<Vec<_>>>()?;
+
+    // The safe set: no disturbances.
+    let no_w = |e: &Expr| -> Option<&'static str> {
+        e.any_var(&|v| v >= n && v < n + m).then_some("the safe set may not depend on a disturbance")
+    };
+    let safe_scope = Scope { names: &names, allowed: &no_w };
+    let (mut safe, gamma, gamma0) = match &spec.safe {
+        None => (Vec::new(), GammaMode::Max, 1.0),
+        Some(s) => safe_set(ctx, s.get_ref(), &safe_scope)?,
+    };
+
+    // Closed loop: u = -K x substituted everywhere.
+    let control = closed_loop(ctx, &spec, &inputs, &map, n, m, &w_box)?;
+    if let Some(c) = &control {
+        let law = c.law(n, m);
+        map = map.iter().map(|e| e.substitute(&law)).collect();
+        safe = safe.iter().map(|e| e.substitute(&law)).collect();
+    }
+
+    check_equilibrium(ctx, &spec, &map, n, &w_box)?;
+    check_origin_safe(ctx, &spec, &safe, n)?;
+
+    let domain = spec.domain.get_ref();
+    let learn = domain_box(ctx, &domain.learn, &names, n, "learn")?;
+    let verify = match &domain.verify {
+        Some(b) => domain_box(ctx, b, &names, n, "verify")?,
+        None => learn.clone(),
+    };
+
+    // `nu` gets a slot past every declared variable; alpha ends up over [x, nu].
+    let nu_slot = n_vars;
+    let mut alpha_names = names.clone();
+    alpha_names.insert("nu".into(), Expr::Var(nu_slot));
+    let initial = initial(ctx, &spec, &names, n, m, &no_w)?;
+    let mut value = value_settings(ctx, &spec, &alpha_names, &no_w)?;
+    if let Some(c) = &control {
+        value.alpha = value.alpha.substitute(&c.law(n, m));
+    }
+    value.alpha = value.alpha.substitute(&|v| (v == nu_slot).then_some(Expr::Var(n)));
+    let train = train_settings(ctx, &spec)?;
+    let doa = doa_settings(ctx, &spec, &value, &verify)?;
+
+    Ok(Problem {
+        name: spec.name.get_ref().clone(),
+        description: spec.description.clone(),
+        states,
+        disturbances,
+        w_box,
+        map,
+        safe,
+        gamma,
+        gamma0,
+        learn,
+        verify,
+        initial,
+        value,
+        train,
+        doa,
+        control,
+        constants,
+    })
+}
+
+fn is_identifier(s: &str) -> bool {
+    let mut c = s.chars();
+    matches!(c.next(), Some(ch) if ch.is_ascii_alphabetic() || ch == '_')
+        && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_')
+}
+
+/// Parse one expression string of the file, with errors at its line.
+fn expression(ctx: &Ctx, text: &Text, scope: &Scope) -> Result<Expr> {
+    let resolve = |name: &str| scope.names.get(name).cloned();
+    let e = parse(text.get_ref(), &resolve).map_err(|pe| {
+        // +1 skips the opening quote; the line of the string is what matters.
+        let at = text.span().start + 1 + pe.pos;
+        let names = {
+            let mut v: Vec<&String> = scope.names.keys().collect();
+            v.sort();
+            v.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+        };
+        let hint = if pe.message.starts_with("undeclared") { format!("; declared names: {names}") } else { String::new() };
+        ctx.error(at..at, format!("in `{}`: {}{hint}", text.get_ref(), pe))
+    })?;
+    if let Some(why) = (scope.allowed)(&e) {
+        return ctx.fail(text.span(), format!("in `{}`: {why}", text.get_ref()));
+    }
+    Ok(e)
+}
+
+/// A constant: a literal number (exactness read from its source text) or an expression of
+/// earlier constants.
+fn constant_value(ctx: &Ctx, value: &Bound, names: &HashMap<String, Expr>) -> Result<Expr> {
+    match value.get_ref() {
+        toml::Value::Integer(i) => Ok(Expr::Const { value: *i as f64, exact: i.unsigned_abs() < (1u64 << 53) }),
+        toml::Value::Float(f) => {
+            let raw = &ctx.src[value.span()];
+            let (v, exact) = parse_literal(raw).unwrap_or((*f, false));
+            if !v.is_finite() {
+                return ctx.fail(value.span(), "a constant must be a finite number");
+            }
+            Ok(Expr::Const { value: v, exact })
+        }
+        toml::Value::String(s) => {
+            let only_consts = |e: &Expr| e.any_var(&|_| true).then_some("a constant may only use numbers and earlier constants");
+            let scope = Scope { names, allowed: &only_consts };
+            expression(ctx, &Spanned::new(value.span(), s.clone()), &scope)
+        }
+        _ => ctx.fail(value.span(), "a constant must be a number or a string expression"),
+    }
+}
+
+/// A bound of a box: a number or a constant expression, as the nearest f64.
+fn bound_value(ctx: &Ctx, b: &Bound, names: &HashMap<String, Expr>) -> Result<f64> {
+    let e = constant_value(ctx, b, names)?;
+    let v: f64 = e.eval::<f64>(&[]);
+    if !v.is_finite() {
+        return ctx.fail(b.span(), "a bound must be a finite number");
+    }
+    Ok(v)
+}
+
+/// `[lo, hi]`; `strict` demands lo < hi (a domain), else lo <= hi (a disturbance).
+fn pair(ctx: &Ctx, b: &Spanned<Vec<Bound>>, names: &HashMap<String, Expr>, strict: bool) -> Result<[f64; 2]> {
+    let v = b.get_ref();
+    if v.len() != 2 {
+        return ctx.fail(b.span(), format!("an interval is written [lo, hi]; this one has {} entries", v.len()));
+    }
+    let (lo, hi) = (bound_value(ctx, &v[0], names)?, bound_value(ctx, &v[1], names)?);
+    if lo > hi {
+        return ctx.fail(b.span(), format!("the interval [{lo}, {hi}] is inverted (lo > hi)"));
+    }
+    if strict && lo == hi {
+        return ctx.fail(b.span(), format!("the interval [{lo}, {hi}] is empty (lo = hi)"));
+    }
+    Ok([lo, hi])
+}
+
+fn domain_box(ctx: &Ctx, b: &BoxSpec, names: &HashMap<String, Expr>, n: usize, what: &str) -> Result<Vec<[f64; 2]>> {
+    let rows = b.get_ref();
+    if rows.len() != n {
+        return ctx.fail(b.span(), format!("the `{what}` box has {} intervals but there are {n} states", rows.len()));
+    }
+    let bx = rows.iter().map(|r| pair(ctx, r, names, true)).collect::<Result<Vec<_>>>()?;
+    if bx.iter().any(|[lo, hi]| *lo > 0.0 || *hi < 0.0) {
+        return ctx.fail(b.span(), format!("the `{what}` box must contain the origin (the equilibrium)"));
+    }
+    Ok(bx)
+}
+
+fn safe_set(ctx: &Ctx, s: &SafeSpec, scope: &Scope) -> Result<(Vec<Expr>, GammaMode, f64)> {
+    let g = s.g.iter().map(|t| expression(ctx, t, scope)).collect::<Result<Vec<_>>>()?;
+    let gamma = match s.gamma.as_ref().map(|t| (t.get_ref().as_str(), t.span())) {
+        None | Some(("max", _)) => GammaMode::Max,
+        Some(("sum", _)) => GammaMode::Sum,
+        Some((other, span)) => return ctx.fail(span, format!("`gamma` is \"max\" or \"sum\", not \"{other}\"")),
+    };
+    let gamma0 = match &s.gamma0 {
+        None => 1.0,
+        Some(v) if *v.get_ref() > 0.0 && v.get_ref().is_finite() => *v.get_ref(),
+        Some(v) => return ctx.fail(v.span(), "`gamma0` must be a positive number"),
+    };
+    Ok((g, gamma, gamma0))
+}
+
+fn closed_loop(
+    ctx: &Ctx,
+    spec: &FileSpec,
+    inputs: &[Text],
+    map: &[Expr],
+    n: usize,
+    m: usize,
+    w_box: &[[f64; 2]],
+) -> Result<Option<Control>> {
+    let system_span = spec.system.span();
+    match (&spec.control, inputs.is_empty()) {
+        (None, true) => Ok(None),
+        (None, false) => ctx.fail(system_span, "the system declares inputs but there is no [control] section"),
+        (Some(c), true) => ctx.fail(c.span(), "[control] is given but the system declares no `input`"),
+        (Some(c), false) => {
+            let names: Vec<String> = inputs.iter().map(|t| t.get_ref().clone()).collect();
+            let cs = c.get_ref();
+            let gain = match (&cs.gain, &cs.lqr) {
+                (Some(k), None) => ControlGain::Given(k.get_ref().clone()),
+                (None, Some(l)) => {
+                    let q = control::weight_matrix(l.get_ref().q.get_ref(), n)
+                        .map_err(|msg| ctx.error(l.get_ref().q.span(), format!("`q`: {msg}")))?;
+                    let r = control::weight_matrix(l.get_ref().r.get_ref(), names.len())
+                        .map_err(|msg| ctx.error(l.get_ref().r.span(), format!("`r`: {msg}")))?;
+                    ControlGain::Lqr { q, r }
+                }
+                _ => return ctx.fail(c.span(), "[control] needs exactly one of `gain` or `lqr`"),
+            };
+            let w_centre: Vec<f64> = w_box.iter().map(|[lo, hi]| 0.5 * (lo + hi)).collect();
+            Control::resolve(names, gain, map, n, m, &w_centre).map(Some).map_err(|msg| ctx.error(c.span(), msg))
+        }
+    }
+}
+
+fn check_equilibrium(ctx: &Ctx, spec: &FileSpec, map: &[Expr], n: usize, w_box: &[[f64; 2]]) -> Result<()> {
+    let tape = Tape::compile(map, n + w_box.len());
+    let mut inputs = vec![Interval::ZERO; n];
+    inputs.extend(w_box.iter().map(|[lo, hi]| Interval::new(*lo, *hi)));
+    let fx = tape.eval_vec(&inputs);
+    for (i, v) in fx.iter().enumerate() {
+        if !(v.lo >= -EQUILIBRIUM_TOLERANCE && v.hi <= EQUILIBRIUM_TOLERANCE) {
+            let what = if w_box.is_empty() { String::new() } else { " for every disturbance in W".to_string() };
+            return ctx.fail(
+                spec.system.get_ref().map.span(),
+                format!(
+                    "the origin is not an equilibrium{what}: component {} of the map at x = 0 lies in [{:.3e}, {:.3e}], not 0",
+                    i + 1,
+                    v.lo,
+                    v.hi
+                ),
+            );
+        }
+    }
+    Ok(())
+}
+
+fn check_origin_safe(ctx: &Ctx, spec: &FileSpec, safe: &[Expr], n: usize) -> Result<()> {
+    let zero = vec![Interval::ZERO; n];
+    for (i, g) in safe.iter().enumerate() {
+        let v: Interval = g.eval(&zero);
+        if !(v.hi < 1.0) {
+            let s = spec.safe.as_ref().map(|s| s.get_ref().g[i].span()).unwrap_or(0..0);
+            return ctx.fail(
+                s,
+                format!("the safe set excludes the origin: g{}(0) = {:.6} is not < 1", i + 1, v.mid()),
+            );
+        }
+    }
+    Ok(())
+}
+
+fn initial(
+    ctx: &Ctx,
+    spec: &FileSpec,
+    names: &HashMap<String, Expr>,
+    n: usize,
+    m: usize,
+    no_w: &dyn Fn(&Expr) -> Option<&'static str>,
+) -> Result<Initial> {
+    let Some(init) = &spec.initial else { return Ok(Initial::Quadratic { box_: None }) };
+    let s = init.get_ref();
+    match s.method.get_ref().as_str() {
+        "quadratic" => {
+            if let Some(nu) = &s.nu {
+                return ctx.fail(nu.span(), "`nu` is only used with method = \"given\"");
+            }
+            if let Some(c1) = &s.c1 {
+                return ctx.fail(c1.span(), "`c1` is only used with method = \"given\"");
+            }
+            let box_ = s.box_.as_ref().map(|b| domain_box(ctx, b, names, n, "initial.box")).transpose()?;
+            Ok(Initial::Quadratic { box_ })
+        }
+        "given" => {
+            let (Some(nu), Some(c1)) = (&s.nu, &s.c1) else {
+                return ctx.fail(init.span(), "method = \"given\" needs both `nu` and `c1`");
+            };
+            let no_inputs = |e: &Expr| -> Option<&'static str> {
+                no_w(e).or_else(|| e.any_var(&|v| v >= n + m).then_some("`nu` may only use the states"))
+            };
+            let nu_expr = expression(ctx, nu, &Scope { names, allowed: &no_inputs })?;
+            if !(*c1.get_ref() > 0.0 && c1.get_ref().is_finite()) {
+                return ctx.fail(c1.span(), "`c1` must be a positive number");
+            }
+            Ok(Initial::Given { nu: nu_expr, c1: *c1.get_ref() })
+        }
+        other => ctx.fail(s.method.span(), format!("`method` is \"quadratic\" or \"given\", not \"{other}\"")),
+    }
+}
+
+/// A positive integer setting, or its default.
+fn positive(ctx: &Ctx, v: &Option<Spanned<i64>>, default: usize, what: &str) -> Result<usize> {
+    match v {
+        None => Ok(default),
+        Some(s) if *s.get_ref() >= 1 => Ok(*s.get_ref() as usize),
+        Some(s) => ctx.fail(s.span(), format!("`{what}` must be a positive integer")),
+    }
+}
+
+fn value_settings(
+    ctx: &Ctx,
+    spec: &FileSpec,
+    alpha_names: &HashMap<String, Expr>,
+    allowed: &dyn Fn(&Expr) -> Option<&'static str>,
+) -> Result<ValueSettings> {
+    let default_seed = spec.train.as_ref().and_then(|t| t.get_ref().seed.as_ref()).map(|s| *s.get_ref()).unwrap_or(1);
+    let empty = ValueSpec { alpha: None, horizon: None, trajectories: None, embedding: None, signals: None, seed: None };
+    let v = spec.value.as_ref().map(|v| v.get_ref()).unwrap_or(&empty);
+    let scope = Scope { names: alpha_names, allowed };
+    let alpha = match &v.alpha {
+        Some(t) => expression(ctx, t, &scope)?,
+        None => expression(ctx, &Spanned::new(0..0, "0.1*nu".to_string()), &scope)?,
+    };
+    let embedding = match v.embedding.as_ref().map(|t| (t.get_ref().as_str(), t.span())) {
+        None | Some(("auto", _)) => Embedding::Auto,
+        Some(("point", _)) => Embedding::Point,
+        Some(("box", _)) => Embedding::Box,
+        Some(("zonotope", _)) => Embedding::Zonotope,
+        Some((other, span)) => {
+            return ctx.fail(span, format!("`embedding` is point, box, zonotope or auto, not \"{other}\""))
+        }
+    };
+    let signals = match v.signals.as_ref().map(|t| (t.get_ref().as_str(), t.span())) {
+        None | Some(("uniform", _)) => SignalKind::Uniform,
+        Some(("vertex", _)) => SignalKind::Vertex,
+        Some(("bangbang", _)) => SignalKind::BangBang,
+        Some((other, span)) => {
+            return ctx.fail(span, format!("`signals` is uniform, vertex or bangbang, not \"{other}\""))
+        }
+    };
+    Ok(ValueSettings {
+        alpha,
+        horizon: positive(ctx, &v.horizon, 500, "horizon")?,
+        trajectories: positive(ctx, &v.trajectories, 1000, "trajectories")?,
+        embedding,
+        signals,
+        seed: v.seed.as_ref().map(|s| *s.get_ref()).unwrap_or(default_seed) as u64,
+    })
+}
+
+fn train_settings(ctx: &Ctx, spec: &FileSpec) -> Result<TrainSettings> {
+    let Some(t) = &spec.train else { return Ok(TrainSettings::default()) };
+    let t = t.get_ref();
+    let d = TrainSettings::default();
+    let hidden = match &t.hidden {
+        None => d.hidden,
+        Some(h) if !h.get_ref().is_empty() && h.get_ref().iter().all(|&w| w >= 1) => {
+            h.get_ref().iter().map(|&w| w as usize).collect()
+        }
+        Some(h) => return ctx.fail(h.span(), "`hidden` is a non-empty list of positive layer widths"),
+    };
+    let (data_weight, physics_weight) = match &t.loss_weights {
+        None => (d.data_weight, d.physics_weight),
+        Some(w) if w.get_ref().data >= 0.0 && w.get_ref().physics >= 0.0 => (w.get_ref().data, w.get_ref().physics),
+        Some(w) => return ctx.fail(w.span(), "loss weights must be non-negative"),
+    };
+    Ok(TrainSettings {
+        hidden,
+        data_points: positive(ctx, &t.data_points, d.data_points, "data_points")?,
+        collocation_points: positive(ctx, &t.collocation_points, d.collocation_points, "collocation_points")?,
+        data_weight,
+        physics_weight,
+        seed: t.seed.as_ref().map(|s| *s.get_ref() as u64).unwrap_or(d.seed),
+    })
+}
+
+fn doa_settings(ctx: &Ctx, spec: &FileSpec, value: &ValueSettings, verify: &[[f64; 2]]) -> Result<DoaSettings> {
+    let scale = verify.iter().map(|[lo, hi]| lo.abs().max(hi.abs())).fold(0.0, f64::max);
+    let default = DoaSettings { points: 20_000, horizon: 4 * value.horizon, ball: 1e-3 * scale, signals: 32 };
+    let Some(d) = &spec.doa else { return Ok(default) };
+    let d = d.get_ref();
+    let ball = match &d.ball {
+        None => default.ball,
+        Some(b) if *b.get_ref() > 0.0 => *b.get_ref(),
+        Some(b) => return ctx.fail(b.span(), "`ball` must be a positive radius"),
+    };
+    Ok(DoaSettings {
+        points: positive(ctx, &d.points, default.points, "points")?,
+        horizon: positive(ctx, &d.horizon, default.horizon, "horizon")?,
+        ball,
+        signals: positive(ctx, &d.signals, default.signals, "signals")?,
+    })
+}

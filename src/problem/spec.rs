@@ -1,0 +1,139 @@
+//! The problem file as written (TOML, DESIGN §2), with source spans kept for error messages.
+//! Unknown keys are rejected by serde; everything semantic is checked in `load`.
+
+use serde::de::{Deserializer, MapAccess, Visitor};
+use serde::Deserialize;
+use std::fmt;
+use toml::Spanned;
+
+/// A number, or a string holding a constant expression (`"pi/4"`).
+pub type Bound = Spanned<toml::Value>;
+/// `[[lo, hi], …]`, one pair per state.
+pub type BoxSpec = Spanned<Vec<Spanned<Vec<Bound>>>>;
+pub type Text = Spanned<String>;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileSpec {
+    pub name: Spanned<String>,
+    #[serde(default)]
+    pub description: String,
+    pub system: Spanned<SystemSpec>,
+    pub control: Option<Spanned<ControlSpec>>,
+    pub safe: Option<Spanned<SafeSpec>>,
+    pub domain: Spanned<DomainSpec>,
+    pub initial: Option<Spanned<InitialSpec>>,
+    pub value: Option<Spanned<ValueSpec>>,
+    pub train: Option<Spanned<TrainSpec>>,
+    pub doa: Option<Spanned<DoaSpec>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SystemSpec {
+    pub state: Spanned<Vec<Text>>,
+    pub disturbance: Option<OrderedMap<Spanned<Vec<Bound>>>>,
+    pub constants: Option<OrderedMap<Bound>>,
+    pub input: Option<Vec<Text>>,
+    pub map: Spanned<Vec<Text>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlSpec {
+    pub gain: Option<Spanned<Vec<Vec<f64>>>>,
+    pub lqr: Option<Spanned<LqrSpec>>,
+}
+
+/// Weights of the LQR cost; each a vector (the diagonal) or a full matrix.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LqrSpec {
+    pub q: Spanned<toml::Value>,
+    pub r: Spanned<toml::Value>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafeSpec {
+    pub g: Vec<Text>,
+    pub gamma: Option<Text>,
+    pub gamma0: Option<Spanned<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainSpec {
+    pub learn: BoxSpec,
+    pub verify: Option<BoxSpec>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSpec {
+    pub method: Text,
+    pub nu: Option<Text>,
+    pub c1: Option<Spanned<f64>>,
+    #[serde(rename = "box")]
+    pub box_: Option<BoxSpec>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValueSpec {
+    pub alpha: Option<Text>,
+    pub horizon: Option<Spanned<i64>>,
+    pub trajectories: Option<Spanned<i64>>,
+    pub embedding: Option<Text>,
+    pub signals: Option<Text>,
+    pub seed: Option<Spanned<i64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainSpec {
+    pub hidden: Option<Spanned<Vec<i64>>>,
+    pub data_points: Option<Spanned<i64>>,
+    pub collocation_points: Option<Spanned<i64>>,
+    pub loss_weights: Option<Spanned<LossWeightsSpec>>,
+    pub seed: Option<Spanned<i64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LossWeightsSpec {
+    pub data: f64,
+    pub physics: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DoaSpec {
+    pub points: Option<Spanned<i64>>,
+    pub horizon: Option<Spanned<i64>>,
+    pub ball: Option<Spanned<f64>>,
+    pub signals: Option<Spanned<i64>>,
+}
+
+/// A TOML table whose key order matters (the order of disturbances and constants).
+pub struct OrderedMap<V>(pub Vec<(Spanned<String>, V)>);
+
+impl<'de, V: Deserialize<'de>> Deserialize<'de> for OrderedMap<V> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V2<V>(std::marker::PhantomData<V>);
+        impl<'de, V: Deserialize<'de>> Visitor<'de> for V2<V> {
+            type Value = OrderedMap<V>;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a table")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut m: A) -> Result<Self::Value, A::Error> {
+                let mut entries = Vec::new();
+                while let Some(k) = m.next_key::<Spanned<String>>()? {
+                    entries.push((k, m.next_value()?));
+                }
+                Ok(OrderedMap(entries))
+            }
+        }
+        d.deserialize_map(V2(std::marker::PhantomData))
+    }
+}
