@@ -16,7 +16,10 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn runs() -> usize {
-    std::env::var("ZUBOV_BENCH_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(5)
+    std::env::var("ZUBOV_BENCH_RUNS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(5)
 }
 
 fn main() {
@@ -25,8 +28,18 @@ fn main() {
     let alpha = problem.alpha_expr(&nu);
     let kernel = Kernel::new(&problem, Some(&alpha));
     let v = &problem.value;
-    let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
-    let points = uniform_points(&problem.learn, problem.train.data_points, problem.train.seed);
+    let signals = padded(Signals::generate(
+        v.signals,
+        &problem.w_box,
+        v.trajectories,
+        v.horizon,
+        v.seed,
+    ));
+    let points = uniform_points(
+        &problem.learn,
+        problem.train.data_points,
+        problem.train.seed,
+    );
 
     let mut times = Vec::new();
     for r in 0..runs() {
@@ -46,20 +59,82 @@ fn main() {
     );
 
     tape_vs_native(&problem);
+    rigid_rod();
 }
 
-/// The map alone, 10⁷ evaluations: tape over Pack<LANES> vs a native closure over f64.
+/// Rigid-rod value data at the seed's sizes (N_d = 7000, N_traj = 3000): time and peak RSS.
+fn rigid_rod() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/rigid_rod.toml");
+    let problem = Problem::from_file(std::path::Path::new(path)).expect("rod");
+    let nu = initial_nu(&problem).expect("nu");
+    let kernel = Kernel::new(&problem, Some(&problem.alpha_expr(&nu)));
+    let v = &problem.value;
+    let signals = padded(Signals::generate(
+        v.signals,
+        &problem.w_box,
+        v.trajectories,
+        v.horizon,
+        v.seed,
+    ));
+    let points = uniform_points(
+        &problem.learn,
+        problem.train.data_points,
+        problem.train.seed,
+    );
+    let t = Instant::now();
+    let w = value_data(&kernel, &signals, v.horizon, &points, &|| {});
+    println!(
+        "value data, rigid rod, N_d = {}, N_traj = {}, N_s = {}: {:.2} s, mean W = {:.4}, peak RSS {} MiB",
+        points.len(),
+        v.trajectories,
+        v.horizon,
+        t.elapsed().as_secs_f64(),
+        w.iter().sum::<f64>() / w.len() as f64,
+        peak_rss_kib() / 1024
+    );
+}
+
+/// The process's peak resident set size (VmHWM), in KiB.
+fn peak_rss_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .map(|l| l.to_string())
+        })
+        .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
+
+/// The map alone, 10⁷ evaluations: the tape over Pack<LANES> (how simulation runs it) and
+/// over plain f64, each against the same map as a native closure over f64.
 fn tape_vs_native(problem: &Problem) {
     let n_eval = 10_000_000usize;
     let tape = Tape::compile(&problem.map, 3);
     let native = |x1: f64, x2: f64, w: f64| -> (f64, f64) {
         let dt = 0.2;
         let s = (std::f64::consts::PI / 3.0).sin();
-        (x1 + dt * x2, x2 - dt * (w * x2 + (x1 + std::f64::consts::PI / 3.0).sin() - s))
+        (
+            x1 + dt * x2,
+            x2 - dt * (w * x2 + (x1 + std::f64::consts::PI / 3.0).sin() - s),
+        )
     };
     let mut tape_times = Vec::new();
+    let mut scalar_times = Vec::new();
     let mut native_times = Vec::new();
     for _ in 0..runs() {
+        let (mut a, mut b) = (0.3, 0.1);
+        let mut regs = zubov::problem::expr::Registers::new();
+        let mut out = [0.0; 2];
+        let t = Instant::now();
+        for _ in 0..n_eval {
+            tape.eval(&[std::hint::black_box(a), b, 0.5], &mut regs, &mut out);
+            (a, b) = (out[0], out[1]);
+        }
+        scalar_times.push(t.elapsed().as_secs_f64());
+        std::hint::black_box((a, b));
+
         let mut x = [Pack::<LANES>([0.3; LANES]), Pack([0.1; LANES])];
         let w = Pack([0.5; LANES]);
         let mut regs = zubov::problem::expr::Registers::new();
@@ -80,11 +155,18 @@ fn tape_vs_native(problem: &Problem) {
         native_times.push(t.elapsed().as_secs_f64());
         std::hint::black_box((a, b));
     }
-    let (tt, nt) = (median(tape_times), median(native_times));
+    let (tt, st, nt) = (
+        median(tape_times),
+        median(scalar_times),
+        median(native_times),
+    );
+    let ns = |t: f64| t / n_eval as f64 * 1e9;
     println!(
-        "map evaluations: tape {:.1} ns/eval, native closure {:.1} ns/eval, ratio tape/native {:.2}",
-        tt / n_eval as f64 * 1e9,
-        nt / n_eval as f64 * 1e9,
-        tt / nt
+        "map evaluations: tape over Pack<{LANES}> {:.1} ns/eval, tape over f64 {:.1} ns/eval, native closure {:.1} ns/eval; ratios to native {:.2} (pack), {:.2} (f64)",
+        ns(tt),
+        ns(st),
+        ns(nt),
+        tt / nt,
+        st / nt
     );
 }

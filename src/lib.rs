@@ -1,5 +1,11 @@
 //! zubov: certified safe robust regions of attraction for discrete-time uncertain systems.
-pub mod num;
-pub mod problem;
+
+// `!(a < b)` is written on purpose throughout: it is true when a value is NaN, and a NaN
+// must fail every check rather than pass it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 pub mod lyapunov;
+pub mod num;
+pub mod pipeline;
+pub mod problem;
+pub mod report;
 pub mod sim;

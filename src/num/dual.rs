@@ -18,7 +18,10 @@ pub struct Dual<S> {
 impl<S: Scalar> Dual<S> {
     /// The `i`-th of `n` independent variables, with value `v`.
     pub fn variable(v: S, i: usize, n: usize) -> Self {
-        assert!(n <= DUAL_MAX && i < n, "dual dimension {n} exceeds {DUAL_MAX}");
+        assert!(
+            n <= DUAL_MAX && i < n,
+            "dual dimension {n} exceeds {DUAL_MAX}"
+        );
         let mut d = [S::from_f64(0.0); DUAL_MAX];
         d[i] = S::from_f64(1.0);
         Dual { v, d, n: n as u8 }
@@ -34,14 +37,18 @@ impl<S: Scalar> Dual<S> {
         for di in d.iter_mut().take(self.n as usize) {
             *di = *di * slope;
         }
-        Dual { v: value, d, n: self.n }
+        Dual {
+            v: value,
+            d,
+            n: self.n,
+        }
     }
 
     fn combine(self, o: Self, value: S, da: S, db: S) -> Self {
         let n = self.n.max(o.n);
         let mut d = self.d;
-        for i in 0..n as usize {
-            d[i] = self.d[i] * da + o.d[i] * db;
+        for (di, oi) in d.iter_mut().zip(o.d.iter()).take(n as usize) {
+            *di = *di * da + *oi * db;
         }
         Dual { v: value, d, n }
     }
@@ -52,10 +59,14 @@ impl<S: Scalar> Add for Dual<S> {
     fn add(self, o: Self) -> Self {
         let n = self.n.max(o.n);
         let mut d = self.d;
-        for i in 0..n as usize {
-            d[i] = self.d[i] + o.d[i];
+        for (di, oi) in d.iter_mut().zip(o.d.iter()).take(n as usize) {
+            *di = *di + *oi;
         }
-        Dual { v: self.v + o.v, d, n }
+        Dual {
+            v: self.v + o.v,
+            d,
+            n,
+        }
     }
 }
 
@@ -64,10 +75,14 @@ impl<S: Scalar> Sub for Dual<S> {
     fn sub(self, o: Self) -> Self {
         let n = self.n.max(o.n);
         let mut d = self.d;
-        for i in 0..n as usize {
-            d[i] = self.d[i] - o.d[i];
+        for (di, oi) in d.iter_mut().zip(o.d.iter()).take(n as usize) {
+            *di = *di - *oi;
         }
-        Dual { v: self.v - o.v, d, n }
+        Dual {
+            v: self.v - o.v,
+            d,
+            n,
+        }
     }
 }
 
@@ -96,7 +111,11 @@ impl<S: Scalar> Neg for Dual<S> {
 
 impl<S: Scalar> Scalar for Dual<S> {
     fn constant(value: f64, exact: bool) -> Self {
-        Dual { v: S::constant(value, exact), d: [S::from_f64(0.0); DUAL_MAX], n: 0 }
+        Dual {
+            v: S::constant(value, exact),
+            d: [S::from_f64(0.0); DUAL_MAX],
+            n: 0,
+        }
     }
     fn sin(self) -> Self {
         self.chain(self.v.sin(), self.v.cos())

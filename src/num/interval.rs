@@ -41,7 +41,10 @@ fn up_n(mut x: f64, n: u32) -> f64 {
 }
 
 impl Interval {
-    pub const ENTIRE: Interval = Interval { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
+    pub const ENTIRE: Interval = Interval {
+        lo: f64::NEG_INFINITY,
+        hi: f64::INFINITY,
+    };
     pub const ZERO: Interval = Interval { lo: 0.0, hi: 0.0 };
 
     /// The interval `[lo, hi]`; panics on inverted or NaN bounds (a programming error).
@@ -63,13 +66,19 @@ impl Interval {
         if lo.is_nan() || hi.is_nan() {
             Self::ENTIRE
         } else {
-            Interval { lo: lo.min(f64::MAX), hi: hi.max(f64::MIN) }
+            Interval {
+                lo: lo.min(f64::MAX),
+                hi: hi.max(f64::MIN),
+            }
         }
     }
 
     /// A monotone elementary function's value at a bound, widened by `LIBM_WIDEN_ULPS`.
     fn libm_bounds(lo_value: f64, hi_value: f64) -> Self {
-        Self::checked(down_n(lo_value, LIBM_WIDEN_ULPS), up_n(hi_value, LIBM_WIDEN_ULPS))
+        Self::checked(
+            down_n(lo_value, LIBM_WIDEN_ULPS),
+            up_n(hi_value, LIBM_WIDEN_ULPS),
+        )
     }
 
     pub fn width(self) -> f64 {
@@ -106,7 +115,10 @@ impl Interval {
     }
 
     pub fn hull(self, other: Interval) -> Self {
-        Interval { lo: self.lo.min(other.lo), hi: self.hi.max(other.hi) }
+        Interval {
+            lo: self.lo.min(other.lo),
+            hi: self.hi.max(other.hi),
+        }
     }
 
     /// Intersection, or `None` if empty.
@@ -117,7 +129,10 @@ impl Interval {
     }
 
     fn clamp_to(self, lo: f64, hi: f64) -> Self {
-        Interval { lo: self.lo.clamp(lo, hi), hi: self.hi.clamp(lo, hi) }
+        Interval {
+            lo: self.lo.clamp(lo, hi),
+            hi: self.hi.clamp(lo, hi),
+        }
     }
 
     /// `x^n` for `x >= 0`, each multiplication rounded down (`round_up = false`) or up.
@@ -170,7 +185,10 @@ impl Sub for Interval {
 impl Neg for Interval {
     type Output = Interval;
     fn neg(self) -> Interval {
-        Interval { lo: -self.hi, hi: -self.lo }
+        Interval {
+            lo: -self.hi,
+            hi: -self.lo,
+        }
     }
 }
 
@@ -212,7 +230,12 @@ impl Div for Interval {
         if o.contains_zero() {
             return Interval::ENTIRE;
         }
-        let q = [self.lo / o.lo, self.lo / o.hi, self.hi / o.lo, self.hi / o.hi];
+        let q = [
+            self.lo / o.lo,
+            self.lo / o.hi,
+            self.hi / o.lo,
+            self.hi / o.hi,
+        ];
         if q.iter().any(|v| v.is_nan()) {
             return Interval::ENTIRE;
         }
@@ -271,14 +294,21 @@ impl Scalar for Interval {
 
     fn exp(self) -> Self {
         let r = Interval::libm_bounds(libm::exp(self.lo), libm::exp(self.hi));
-        Interval { lo: r.lo.max(0.0), hi: r.hi }
+        Interval {
+            lo: r.lo.max(0.0),
+            hi: r.hi,
+        }
     }
 
     fn ln(self) -> Self {
         if self.lo < 0.0 || self.lo.is_nan() {
             return Interval::ENTIRE;
         }
-        let lo = if self.lo == 0.0 { f64::NEG_INFINITY } else { libm::log(self.lo) };
+        let lo = if self.lo == 0.0 {
+            f64::NEG_INFINITY
+        } else {
+            libm::log(self.lo)
+        };
         Interval::libm_bounds(lo, libm::log(self.hi))
     }
 
@@ -287,7 +317,10 @@ impl Scalar for Interval {
             return Interval::ENTIRE;
         }
         let r = Interval::libm_bounds(libm::sqrt(self.lo), libm::sqrt(self.hi));
-        Interval { lo: r.lo.max(0.0), hi: r.hi }
+        Interval {
+            lo: r.lo.max(0.0),
+            hi: r.hi,
+        }
     }
 
     fn tanh(self) -> Self {
@@ -300,16 +333,25 @@ impl Scalar for Interval {
         } else if self.hi <= 0.0 {
             -self
         } else {
-            Interval { lo: 0.0, hi: (-self.lo).max(self.hi) }
+            Interval {
+                lo: 0.0,
+                hi: (-self.lo).max(self.hi),
+            }
         }
     }
 
     fn min(self, o: Self) -> Self {
-        Interval { lo: self.lo.min(o.lo), hi: self.hi.min(o.hi) }
+        Interval {
+            lo: self.lo.min(o.lo),
+            hi: self.hi.min(o.hi),
+        }
     }
 
     fn max(self, o: Self) -> Self {
-        Interval { lo: self.lo.max(o.lo), hi: self.hi.max(o.hi) }
+        Interval {
+            lo: self.lo.max(o.lo),
+            hi: self.hi.max(o.hi),
+        }
     }
 
     fn powi(self, n: i32) -> Self {
@@ -344,11 +386,17 @@ impl Scalar for Interval {
         }
         let (a, b) = (libm::pow(self.lo, p), libm::pow(self.hi, p));
         let r = Interval::libm_bounds(a.min(b), a.max(b));
-        Interval { lo: r.lo.max(0.0), hi: r.hi }
+        Interval {
+            lo: r.lo.max(0.0),
+            hi: r.hi,
+        }
     }
 
     fn sign(self) -> Self {
-        Interval { lo: Scalar::sign(self.lo), hi: Scalar::sign(self.hi) }
+        Interval {
+            lo: Scalar::sign(self.lo),
+            hi: Scalar::sign(self.hi),
+        }
     }
 
     fn step(self) -> Self {
@@ -390,8 +438,14 @@ mod tests {
 
     #[test]
     fn division_by_an_interval_with_zero_is_the_whole_line() {
-        assert_eq!(Interval::new(1.0, 2.0) / Interval::new(-1.0, 1.0), Interval::ENTIRE);
-        assert_eq!(Interval::new(1.0, 2.0) / Interval::new(0.0, 1.0), Interval::ENTIRE);
+        assert_eq!(
+            Interval::new(1.0, 2.0) / Interval::new(-1.0, 1.0),
+            Interval::ENTIRE
+        );
+        assert_eq!(
+            Interval::new(1.0, 2.0) / Interval::new(0.0, 1.0),
+            Interval::ENTIRE
+        );
     }
 
     #[test]

@@ -57,7 +57,8 @@ impl<const N: usize> Pack<N> {
         for i in 0..N {
             let (y, z) = (y[i], y[i] * y[i]);
             let s = y + y * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
-            let c = 1.0 - 0.5 * z + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+            let c =
+                1.0 - 0.5 * z + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
             let base = if quadrant[i] & 1 == 0 { s } else { c };
             r[i] = if quadrant[i] & 2 == 0 { base } else { -base };
         }
@@ -65,24 +66,28 @@ impl<const N: usize> Pack<N> {
     }
 }
 
-const REDUCTION_LIMIT: f64 = 1e5;
-const ROUNDER: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
-// π/2 split so that k·PIO2_1 and k·PIO2_2 are exact for |k| < 2^20 (fdlibm's constants).
-const PIO2_1: f64 = 1.570_796_326_734_125_614_17e0;
-const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
-const PIO2_3: f64 = 2.022_266_248_711_166_455_8e-21;
-const S1: f64 = -1.666_666_666_666_663_243_48e-1;
-const S2: f64 = 8.333_333_333_322_489_461_24e-3;
-const S3: f64 = -1.984_126_982_985_794_931_34e-4;
-const S4: f64 = 2.755_731_370_707_006_767_89e-6;
-const S5: f64 = -2.505_076_025_340_686_341_95e-8;
-const S6: f64 = 1.589_690_995_211_550_102_21e-10;
-const C1: f64 = 4.166_666_666_666_660_190_37e-2;
-const C2: f64 = -1.388_888_888_887_410_957_49e-3;
-const C3: f64 = 2.480_158_728_947_672_941_78e-5;
-const C4: f64 = -2.755_731_435_139_066_330_35e-7;
-const C5: f64 = 2.087_572_321_298_174_827_90e-9;
-const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+#[allow(clippy::excessive_precision)] // fdlibm's published digits, kept as published
+mod coefficients {
+    pub const REDUCTION_LIMIT: f64 = 1e5;
+    pub const ROUNDER: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
+                                                      // π/2 split so that k·PIO2_1 and k·PIO2_2 are exact for |k| < 2^20 (fdlibm's constants).
+    pub const PIO2_1: f64 = 1.570_796_326_734_125_614_17e0;
+    pub const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
+    pub const PIO2_3: f64 = 2.022_266_248_711_166_455_8e-21;
+    pub const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+    pub const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+    pub const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+    pub const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+    pub const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+    pub const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+    pub const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+    pub const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+    pub const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+    pub const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+    pub const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+    pub const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+}
+use coefficients::*;
 
 macro_rules! lanewise_binary {
     ($trait:ident, $method:ident, $op:tt) => {
@@ -194,11 +199,11 @@ mod tests {
         fn sin_and_cos_match_libm(xs in proptest::array::uniform8(-2.0e4f64..2.0e4)) {
             let s = Pack(xs).sin();
             let c = Pack(xs).cos();
-            for i in 0..8 {
+            for (i, &x) in xs.iter().enumerate() {
                 // Absolute error near zeros, relative elsewhere.
-                let (es, ec) = (libm::sin(xs[i]), libm::cos(xs[i]));
-                prop_assert!((s.0[i] - es).abs() <= 4.0 * f64::EPSILON * es.abs().max(1e-4), "sin {} {}", xs[i], ulps(s.0[i], es));
-                prop_assert!((c.0[i] - ec).abs() <= 4.0 * f64::EPSILON * ec.abs().max(1e-4), "cos {} {}", xs[i], ulps(c.0[i], ec));
+                let (es, ec) = (libm::sin(x), libm::cos(x));
+                prop_assert!((s.0[i] - es).abs() <= 4.0 * f64::EPSILON * es.abs().max(1e-4), "sin {} {}", x, ulps(s.0[i], es));
+                prop_assert!((c.0[i] - ec).abs() <= 4.0 * f64::EPSILON * ec.abs().max(1e-4), "cos {} {}", x, ulps(c.0[i], ec));
             }
         }
 

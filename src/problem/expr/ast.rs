@@ -2,6 +2,10 @@
 //! small exact integers) so that symbolic derivatives stay small and affine-ness in a
 //! variable can be read off the derivative.
 
+// `Expr::add` and friends are simplifying constructors (`x + 0 → x`), not operator
+// overloads; they are passed around as `fn(Expr, Expr) -> Expr`.
+#![allow(clippy::should_implement_trait)]
+
 use std::fmt;
 use std::rc::Rc;
 
@@ -41,7 +45,10 @@ impl Func {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Expr {
     /// A real constant: its nearest f64 and whether that f64 is the constant exactly.
-    Const { value: f64, exact: bool },
+    Const {
+        value: f64,
+        exact: bool,
+    },
     Var(usize),
     Neg(Rc<Expr>),
     Add(Rc<Expr>, Rc<Expr>),
@@ -83,7 +90,8 @@ impl Expr {
     }
 
     fn exact_int(&self) -> Option<f64> {
-        self.exact_value().filter(|v| v.fract() == 0.0 && v.abs() <= FOLD_LIMIT)
+        self.exact_value()
+            .filter(|v| v.fract() == 0.0 && v.abs() <= FOLD_LIMIT)
     }
 
     fn fold(a: &Expr, b: &Expr, op: impl Fn(f64, f64) -> f64) -> Option<Expr> {
@@ -93,7 +101,10 @@ impl Expr {
 
     pub fn neg(a: Expr) -> Expr {
         match a {
-            Expr::Const { value, exact } => Expr::Const { value: -value, exact },
+            Expr::Const { value, exact } => Expr::Const {
+                value: -value,
+                exact,
+            },
             Expr::Neg(inner) => (*inner).clone(),
             other => Expr::Neg(Rc::new(other)),
         }
@@ -192,7 +203,9 @@ impl Expr {
     pub fn call(f: Func, a: Expr) -> Expr {
         if matches!(f, Func::Sign | Func::Step) && a.exact_value().is_some() {
             let v = a.exact_value().unwrap_or(0.0);
-            let r = if f == Func::Sign { <f64 as crate::num::Scalar>::sign(v) } else {
+            let r = if f == Func::Sign {
+                <f64 as crate::num::Scalar>::sign(v)
+            } else {
                 <f64 as crate::num::Scalar>::step(v)
             };
             return Expr::num(r);
@@ -271,7 +284,10 @@ impl Expr {
             Expr::Pow(a, b) => {
                 // a^b = exp(b ln a): (a^b)' = a^b (b' ln a + b a' / a)
                 let ln_a = Expr::call(Func::Ln, c(a));
-                let inner = Expr::add(Expr::mul(d(b), ln_a), Expr::div(Expr::mul(c(b), d(a)), c(a)));
+                let inner = Expr::add(
+                    Expr::mul(d(b), ln_a),
+                    Expr::div(Expr::mul(c(b), d(a)), c(a)),
+                );
                 Expr::mul(self.clone(), inner)
             }
             Expr::Min(a, b) => {

@@ -32,7 +32,9 @@ fn decimal_is_exact(text: &str) -> bool {
     if digits.len() > 36 {
         return false;
     }
-    let Ok(mut d) = digits.parse::<u128>() else { return false };
+    let Ok(mut d) = digits.parse::<u128>() else {
+        return false;
+    };
     // value = d * 10^e10
     let mut e10 = exponent - frac_part.len() as i32;
     while d % 10 == 0 && e10 < 0 {
@@ -75,7 +77,10 @@ mod tests {
         assert_eq!(parse_literal("0.1"), Some((0.1, false)));
         assert_eq!(parse_literal("9.81"), Some((9.81, false)));
         assert_eq!(parse_literal("2.5e-1"), Some((0.25, true)));
-        assert_eq!(parse_literal("0.10000000149011612"), Some((0.10000000149011612, false)));
+        assert_eq!(
+            parse_literal("0.10000000149011612"),
+            Some((0.10000000149011612, false))
+        );
         assert_eq!(parse_literal("1_000"), Some((1000.0, true)));
         assert_eq!(parse_literal("abc"), None);
         assert_eq!(parse_literal("inf"), None);

@@ -4,8 +4,8 @@
 use super::ast::{Expr, Func};
 use crate::num::Scalar;
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::rc::Rc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// One instruction; operands are indices of earlier instructions.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -48,7 +48,10 @@ pub struct Registers<S> {
 
 impl<S> Default for Registers<S> {
     fn default() -> Self {
-        Registers { values: Vec::new(), tape: 0 }
+        Registers {
+            values: Vec::new(),
+            tape: 0,
+        }
     }
 }
 
@@ -118,7 +121,10 @@ impl Builder {
 
     fn expr(&mut self, e: &Expr) -> u32 {
         let op = match e {
-            Expr::Const { value, exact } => Op::Const { value: *value, exact: *exact },
+            Expr::Const { value, exact } => Op::Const {
+                value: *value,
+                exact: *exact,
+            },
             Expr::Var(v) => Op::Input(*v as u32),
             Expr::Neg(a) => Op::Neg(self.node(a)),
             Expr::Add(a, b) => Op::Add(self.node(a), self.node(b)),
@@ -153,11 +159,17 @@ impl Builder {
 impl Tape {
     /// Compile `outputs`, expressions over variables `0..n_inputs`.
     pub fn compile(outputs: &[Expr], n_inputs: usize) -> Tape {
-        let mut b = Builder { ops: Vec::new(), seen: HashMap::new(), nodes: HashMap::new() };
+        let mut b = Builder {
+            ops: Vec::new(),
+            seen: HashMap::new(),
+            nodes: HashMap::new(),
+        };
         let outs: Vec<u32> = outputs.iter().map(|e| b.expr(e)).collect();
         let tape = Tape::constants_first(n_inputs, b.ops, outs);
         assert!(
-            tape.ops.iter().all(|op| !matches!(op, Op::Input(i) if *i as usize >= n_inputs)),
+            tape.ops
+                .iter()
+                .all(|op| !matches!(op, Op::Input(i) if *i as usize >= n_inputs)),
             "expression uses a variable beyond the tape's {n_inputs} inputs"
         );
         tape
@@ -171,13 +183,21 @@ impl Tape {
             constant[i] = match *op {
                 Op::Const { .. } => true,
                 Op::Input(_) => false,
-                Op::Neg(a) | Op::PowI(a, _) | Op::PowF(a, _) | Op::Call(_, a) => constant[a as usize],
-                Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Min(a, b) | Op::Max(a, b) => {
-                    constant[a as usize] && constant[b as usize]
+                Op::Neg(a) | Op::PowI(a, _) | Op::PowF(a, _) | Op::Call(_, a) => {
+                    constant[a as usize]
                 }
+                Op::Add(a, b)
+                | Op::Sub(a, b)
+                | Op::Mul(a, b)
+                | Op::Div(a, b)
+                | Op::Min(a, b)
+                | Op::Max(a, b) => constant[a as usize] && constant[b as usize],
             };
         }
-        let order: Vec<usize> = (0..ops.len()).filter(|&i| constant[i]).chain((0..ops.len()).filter(|&i| !constant[i])).collect();
+        let order: Vec<usize> = (0..ops.len())
+            .filter(|&i| constant[i])
+            .chain((0..ops.len()).filter(|&i| !constant[i]))
+            .collect();
         let mut new_index = vec![0u32; ops.len()];
         for (new, &old) in order.iter().enumerate() {
             new_index[old] = new as u32;
@@ -296,16 +316,27 @@ mod tests {
     fn common_subexpressions_are_shared() {
         let e = parse("sin(x*y) + sin(x*y)^2 + y*x", &xy).unwrap();
         let t = Tape::compile(&[e], 2);
-        let constants_first = t.ops[..t.n_constant].iter().all(|o| !matches!(o, Op::Input(_)));
+        let constants_first = t.ops[..t.n_constant]
+            .iter()
+            .all(|o| !matches!(o, Op::Input(_)));
         assert!(constants_first);
-        let sins = t.ops.iter().filter(|o| matches!(o, Op::Call(Func::Sin, _))).count();
+        let sins = t
+            .ops
+            .iter()
+            .filter(|o| matches!(o, Op::Call(Func::Sin, _)))
+            .count();
         let muls = t.ops.iter().filter(|o| matches!(o, Op::Mul(..))).count();
         assert_eq!((sins, muls), (1, 1));
     }
 
     #[test]
     fn symbolic_derivative_matches_dual_numbers() {
-        let texts = ["x^3*y - sin(x)/y", "exp(x*y) + sqrt(x) + tanh(y)^2", "x^y", "abs(x - 2*y) + max(x, y^2)"];
+        let texts = [
+            "x^3*y - sin(x)/y",
+            "exp(x*y) + sqrt(x) + tanh(y)^2",
+            "x^y",
+            "abs(x - 2*y) + max(x, y^2)",
+        ];
         for text in texts {
             let e = parse(text, &xy).unwrap();
             let grads = [e.derivative(0), e.derivative(1)];
@@ -314,7 +345,11 @@ mod tests {
                 .eval_one(&[Dual::variable(x, 0, 2), Dual::variable(y, 1, 2)]);
             for (i, g) in grads.iter().enumerate() {
                 let sym: f64 = g.eval(&[x, y]);
-                assert!((sym - dual.d[i]).abs() < 1e-12, "{text}: d/d{i} {sym} vs {}", dual.d[i]);
+                assert!(
+                    (sym - dual.d[i]).abs() < 1e-12,
+                    "{text}: d/d{i} {sym} vs {}",
+                    dual.d[i]
+                );
             }
         }
     }

@@ -1,0 +1,172 @@
+//! The stages in order, with progress bars and timings. So far: the value data and the
+//! empirical DOA (`zubov simulate`).
+
+use crate::lyapunov::initial_nu;
+use crate::problem::Problem;
+use crate::report;
+use crate::sim::{
+    self, empirical_doa, halton_points, padded, uniform_points, value_data, Fraction, Kernel,
+    Signals,
+};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::Path;
+use std::time::Instant;
+
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+pub fn progress_bar(len: usize, label: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    let style = ProgressStyle::with_template(
+        "{prefix:>14} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}",
+    )
+    .unwrap_or_else(|_| ProgressStyle::default_bar())
+    .progress_chars("=> ");
+    bar.set_style(style);
+    bar.set_prefix(label.to_string());
+    bar
+}
+
+/// What `simulate` measured.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SimulateSummary {
+    pub problem: String,
+    pub data_points: usize,
+    pub trajectories: usize,
+    pub horizon: usize,
+    pub mean_value: f64,
+    /// Fraction of X_v whose every simulated trajectory stays in X ∩ X_v and converges.
+    pub empirical_doa_fraction: Fraction,
+    /// The same with the constraint X alone (X_v ignored).
+    pub empirical_doa_fraction_x_only: Fraction,
+    pub timings_s: Timings,
+}
+
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Timings {
+    pub value_data: f64,
+    pub heat_map: f64,
+    pub empirical_doa: f64,
+    pub total: f64,
+}
+
+/// Heat-map grid side (points per axis).
+fn heat_map_side(quick: bool) -> usize {
+    if quick {
+        24
+    } else {
+        48
+    }
+}
+
+/// `zubov simulate`: value data at N_d points of X_learn, a heat map for 2-D problems, and
+/// the empirical DOA fraction of X_v. Writes into `out`.
+pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSummary, String> {
+    let start = Instant::now();
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let nu = initial_nu(problem)?;
+    let alpha = problem.alpha_expr(&nu);
+    let kernel = Kernel::new(problem, Some(&alpha));
+    let v = &problem.value;
+    let signals = padded(Signals::generate(
+        v.signals,
+        &problem.w_box,
+        v.trajectories,
+        v.horizon,
+        v.seed,
+    ));
+    let mut timings = Timings::default();
+
+    let points = uniform_points(
+        &problem.learn,
+        problem.train.data_points,
+        problem.train.seed,
+    );
+    let t = Instant::now();
+    let values = with_bar(points.len(), "value data", |tick| {
+        value_data(&kernel, &signals, v.horizon, &points, tick)
+    });
+    timings.value_data = t.elapsed().as_secs_f64();
+    let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
+    report::write_value_csv(&out.join("value_data.csv"), problem, &points, &values).map_err(io)?;
+
+    if problem.n() == 2 {
+        let t = Instant::now();
+        let side = heat_map_side(quick);
+        let grid = grid_points(&problem.learn, side);
+        let grid_values = with_bar(grid.len(), "heat map", |tick| {
+            value_data(&kernel, &signals, v.horizon, &grid, tick)
+        });
+        report::write_heat_map(
+            &out.join("value.png"),
+            problem,
+            &problem.learn,
+            side,
+            &grid_values,
+        )
+        .map_err(io)?;
+        timings.heat_map = t.elapsed().as_secs_f64();
+    }
+
+    let t = Instant::now();
+    let (doa, doa_x) = empirical_doa_fractions(problem);
+    timings.empirical_doa = t.elapsed().as_secs_f64();
+    timings.total = start.elapsed().as_secs_f64();
+
+    let summary = SimulateSummary {
+        problem: problem.name.clone(),
+        data_points: points.len(),
+        trajectories: v.trajectories,
+        horizon: v.horizon,
+        mean_value: values.iter().sum::<f64>() / values.len().max(1) as f64,
+        empirical_doa_fraction: doa,
+        empirical_doa_fraction_x_only: doa_x,
+        timings_s: timings,
+    };
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+    std::fs::write(out.join("simulate.json"), json).map_err(io)?;
+    Ok(summary)
+}
+
+/// The empirical DOA (DESIGN §5) over Halton points of X_v: with X ∩ X_v, and with X alone.
+pub fn empirical_doa_fractions(problem: &Problem) -> (Fraction, Fraction) {
+    let d = &problem.doa;
+    let kernel = Kernel::new(problem, None);
+    let signals = padded(Signals::mixed(
+        &problem.w_box,
+        d.signals,
+        d.horizon,
+        problem.value.seed ^ 0xd0a,
+    ));
+    let points = halton_points(&problem.verify, d.points);
+    let outcomes = with_bar(points.len(), "empirical DOA", |tick| {
+        empirical_doa(
+            &kernel,
+            &signals,
+            d.horizon,
+            &problem.verify,
+            d.ball,
+            &points,
+            tick,
+        )
+    });
+    let count = |f: fn(&sim::DoaOutcome) -> bool| outcomes.iter().filter(|o| f(o)).count();
+    (
+        Fraction::of(count(|o| o.in_x_and_xv), points.len()),
+        Fraction::of(count(|o| o.in_x), points.len()),
+    )
+}
+
+/// Cell centres of a `side × side` grid over a 2-D box, row-major from the bottom row.
+pub fn grid_points(bx: &[[f64; 2]], side: usize) -> Vec<Vec<f64>> {
+    let coord = |[lo, hi]: [f64; 2], i: usize| lo + (hi - lo) * (i as f64 + 0.5) / side as f64;
+    (0..side)
+        .flat_map(|j| (0..side).map(move |i| vec![coord(bx[0], i), coord(bx[1], j)]))
+        .collect()
+}
+
+fn with_bar<T>(len: usize, label: &str, work: impl FnOnce(&(dyn Fn() + Sync)) -> T) -> T {
+    let bar = progress_bar(len, label);
+    let tick = || bar.inc(1);
+    let result = work(&tick);
+    bar.finish_and_clear();
+    result
+}

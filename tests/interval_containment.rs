@@ -1,0 +1,258 @@
+//! Interval enclosures contain the exact value: for random intervals, random points inside
+//! them and every operation (and random compositions), the value computed in 256-bit
+//! arithmetic (astro-float, pure Rust) lies inside the f64 interval result.
+
+use astro_float::{BigFloat, Consts, RoundingMode};
+use proptest::prelude::*;
+use std::cell::RefCell;
+use zubov::num::{Interval, Scalar};
+use zubov::problem::expr::{Expr, Func, Tape};
+
+const P: usize = 256;
+const RM: RoundingMode = RoundingMode::ToEven;
+
+thread_local! {
+    static CC: RefCell<Consts> = RefCell::new(Consts::new().expect("constants cache"));
+}
+
+/// The exact value of an f64. astro-float's `from_f64` misreads subnormals, so those are
+/// scaled into the normal range and back by a power of two (exact both ways).
+fn big(x: f64) -> BigFloat {
+    if x != 0.0 && x.abs() < f64::MIN_POSITIVE {
+        let scale = 2f64.powi(600);
+        BigFloat::from_f64(x * scale, P).div(&BigFloat::from_f64(scale, P), P, RM)
+    } else {
+        BigFloat::from_f64(x, P)
+    }
+}
+
+/// Exact-enough evaluation of an expression; `None` where it is undefined.
+fn exact(e: &Expr, vars: &[BigFloat]) -> Option<BigFloat> {
+    CC.with(|cc| exact_with(e, vars, &mut cc.borrow_mut()))
+}
+
+fn is_finite(b: &BigFloat) -> bool {
+    !(b.is_nan() || b.is_inf())
+}
+
+fn exact_with(e: &Expr, vars: &[BigFloat], cc: &mut Consts) -> Option<BigFloat> {
+    let r = match e {
+        Expr::Const { value, exact: true } => big(*value),
+        Expr::Const { .. } => return None, // inexact literals are tested separately
+        Expr::Var(v) => vars[*v].clone(),
+        Expr::Neg(a) => exact_with(a, vars, cc)?.neg(),
+        Expr::Add(a, b) => exact_with(a, vars, cc)?.add(&exact_with(b, vars, cc)?, P, RM),
+        Expr::Sub(a, b) => exact_with(a, vars, cc)?.sub(&exact_with(b, vars, cc)?, P, RM),
+        Expr::Mul(a, b) => exact_with(a, vars, cc)?.mul(&exact_with(b, vars, cc)?, P, RM),
+        Expr::Div(a, b) => {
+            let d = exact_with(b, vars, cc)?;
+            if d.is_zero() {
+                return None;
+            }
+            exact_with(a, vars, cc)?.div(&d, P, RM)
+        }
+        Expr::Pow(a, b) => {
+            let base = exact_with(a, vars, cc)?;
+            let n = b.exact_value()?;
+            if n.fract() != 0.0 {
+                return None;
+            }
+            if n < 0.0 && base.is_zero() {
+                return None;
+            }
+            let p = base.powi(n.abs() as usize, P, RM);
+            if n < 0.0 {
+                big(1.0).div(&p, P, RM)
+            } else {
+                p
+            }
+        }
+        Expr::Min(a, b) => exact_with(a, vars, cc)?.min(&exact_with(b, vars, cc)?),
+        Expr::Max(a, b) => exact_with(a, vars, cc)?.max(&exact_with(b, vars, cc)?),
+        Expr::Call(f, a) => {
+            let x = exact_with(a, vars, cc)?;
+            let positive = x.cmp(&big(0.0)) == Some(1);
+            match f {
+                Func::Sin => x.sin(P, RM, cc),
+                Func::Cos => x.cos(P, RM, cc),
+                Func::Tan => x.tan(P, RM, cc),
+                Func::Exp => x.exp(P, RM, cc),
+                Func::Ln if positive => x.ln(P, RM, cc),
+                Func::Sqrt if positive || x.is_zero() => x.sqrt(P, RM),
+                Func::Tanh => x.tanh(P, RM, cc),
+                Func::Abs => x.abs(),
+                _ => return None,
+            }
+        }
+    };
+    is_finite(&r).then_some(r)
+}
+
+fn inside(v: &BigFloat, iv: Interval) -> bool {
+    let above = iv.lo == f64::NEG_INFINITY || big(iv.lo).cmp(v).is_some_and(|c| c <= 0);
+    let below = iv.hi == f64::INFINITY || v.cmp(&big(iv.hi)).is_some_and(|c| c <= 0);
+    above && below
+}
+
+fn var(i: usize) -> Expr {
+    Expr::Var(i)
+}
+
+/// Every single operation, on two variables.
+fn single_ops() -> Vec<(&'static str, Expr)> {
+    let (x, y) = (var(0), var(1));
+    let call = |f: Func, e: Expr| Expr::call(f, e);
+    vec![
+        ("x + y", Expr::add(x.clone(), y.clone())),
+        ("x - y", Expr::sub(x.clone(), y.clone())),
+        ("x * y", Expr::mul(x.clone(), y.clone())),
+        ("x / y", Expr::div(x.clone(), y.clone())),
+        ("-x", Expr::neg(x.clone())),
+        ("x^2", Expr::pow(x.clone(), Expr::num(2.0))),
+        ("x^3", Expr::pow(x.clone(), Expr::num(3.0))),
+        ("x^4", Expr::pow(x.clone(), Expr::num(4.0))),
+        ("x^-2", Expr::pow(x.clone(), Expr::num(-2.0))),
+        ("x^7", Expr::pow(x.clone(), Expr::num(7.0))),
+        ("min", Expr::min(x.clone(), y.clone())),
+        ("max", Expr::max(x.clone(), y.clone())),
+        ("sin", call(Func::Sin, x.clone())),
+        ("cos", call(Func::Cos, x.clone())),
+        ("tan", call(Func::Tan, x.clone())),
+        ("exp", call(Func::Exp, x.clone())),
+        ("log", call(Func::Ln, x.clone())),
+        ("sqrt", call(Func::Sqrt, x.clone())),
+        ("tanh", call(Func::Tanh, x.clone())),
+        ("abs", call(Func::Abs, x.clone())),
+    ]
+}
+
+/// An interval from two f64 and a point inside it from a fraction.
+fn interval_and_point(a: f64, b: f64, t: f64) -> (Interval, f64) {
+    let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
+    let p = (lo + (hi - lo) * t).clamp(lo, hi);
+    (Interval::new(lo, hi), p)
+}
+
+fn check_containment(e: &Expr, boxes: &[(Interval, f64)]) -> Result<(), TestCaseError> {
+    let tape = Tape::compile(std::slice::from_ref(e), boxes.len());
+    let ivs: Vec<Interval> = boxes.iter().map(|b| b.0).collect();
+    let enclosure: Interval = tape.eval_one(&ivs);
+    prop_assert!(!enclosure.lo.is_nan() && !enclosure.hi.is_nan());
+    let point: Vec<BigFloat> = boxes.iter().map(|b| big(b.1)).collect();
+    if let Some(v) = exact(e, &point) {
+        prop_assert!(
+            inside(&v, enclosure),
+            "{e}: exact {v} outside {enclosure:?} at {:?}",
+            boxes
+        );
+    }
+    Ok(())
+}
+
+fn wide_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        -4.0f64..4.0,
+        -1e3f64..1e3,
+        -1e-3f64..1e-3,
+        (-60.0f64..60.0).prop_map(f64::exp),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(600))]
+
+    #[test]
+    fn every_operation_encloses_the_exact_value(
+        a in wide_f64(), b in wide_f64(), c in wide_f64(), d in wide_f64(),
+        s in 0.0f64..=1.0, t in 0.0f64..=1.0,
+    ) {
+        let bx = [interval_and_point(a, b, s), interval_and_point(c, d, t)];
+        for (_, e) in single_ops() {
+            check_containment(&e, &bx)?;
+        }
+        // Points: the degenerate interval of the point itself.
+        let pts = [(Interval::point(bx[0].1), bx[0].1), (Interval::point(bx[1].1), bx[1].1)];
+        for (_, e) in single_ops() {
+            check_containment(&e, &pts)?;
+        }
+    }
+
+    #[test]
+    fn random_compositions_enclose_the_exact_value(
+        e in expr_strategy(),
+        a in -3.0f64..3.0, b in -3.0f64..3.0, c in -3.0f64..3.0, d in -3.0f64..3.0,
+        s in 0.0f64..=1.0, t in 0.0f64..=1.0,
+    ) {
+        let bx = [interval_and_point(a, b, s), interval_and_point(c, d, t)];
+        check_containment(&e, &bx)?;
+    }
+
+    #[test]
+    fn dual_interval_jacobians_enclose_point_derivatives(
+        e in expr_strategy(),
+        a in -2.0f64..2.0, b in -2.0f64..2.0, s in 0.0f64..=1.0,
+    ) {
+        use zubov::num::Dual;
+        let (iv, p) = interval_and_point(a, b, s);
+        let tape = Tape::compile(&[e.derivative(0)], 2);
+        let dtape = Tape::compile(&[e], 2);
+        let y = Interval::point(0.5);
+        let encl = dtape.eval_one(&[Dual::variable(iv, 0, 2), Dual::variable(y, 1, 2)]).d[0];
+        let point: f64 = tape.eval_one(&[p, 0.5]);
+        if point.is_finite() {
+            // f64 is not exact, so compare with a relative slack; soundness of the interval
+            // parts themselves is covered by the tests above.
+            let slack = 1e-9 * (1.0 + point.abs());
+            prop_assert!(encl.lo - slack <= point && point <= encl.hi + slack, "{point} outside {encl:?}");
+        }
+    }
+}
+
+/// Random expressions over x (var 0) and y (var 1), kept in ranges where f64 does not
+/// overflow so that the comparison is meaningful.
+fn expr_strategy() -> impl Strategy<Value = Expr> {
+    let leaf = prop_oneof![
+        Just(var(0)),
+        Just(var(1)),
+        (-8i32..8).prop_map(|k| Expr::num(k as f64 * 0.25)),
+    ];
+    leaf.prop_recursive(4, 24, 2, |inner| {
+        prop_oneof![
+            (inner.clone(), inner.clone()).prop_map(|(a, b)| Expr::add(a, b)),
+            (inner.clone(), inner.clone()).prop_map(|(a, b)| Expr::sub(a, b)),
+            (inner.clone(), inner.clone()).prop_map(|(a, b)| Expr::mul(a, b)),
+            (inner.clone(), inner.clone()).prop_map(|(a, b)| Expr::div(a, b)),
+            (inner.clone(), -2i32..4).prop_map(|(a, n)| Expr::pow(a, Expr::num(n as f64))),
+            inner.clone().prop_map(|a| Expr::call(Func::Sin, a)),
+            inner.clone().prop_map(|a| Expr::call(Func::Cos, a)),
+            inner.clone().prop_map(|a| Expr::call(Func::Tanh, a)),
+            inner
+                .clone()
+                .prop_map(|a| Expr::call(Func::Exp, Expr::call(Func::Tanh, a))),
+            inner
+                .clone()
+                .prop_map(|a| Expr::call(Func::Sqrt, Expr::call(Func::Abs, a))),
+            inner.clone().prop_map(|a| Expr::call(
+                Func::Ln,
+                Expr::add(Expr::num(1.0), Expr::pow(a, Expr::num(2.0)))
+            )),
+            (inner.clone(), inner).prop_map(|(a, b)| Expr::max(a, b)),
+        ]
+    })
+}
+
+#[test]
+fn inexact_literals_enclose_the_decimal_number() {
+    CC.with(|cc| {
+        let cc = &mut cc.borrow_mut();
+        for text in ["0.1", "0.2", "9.81", "1e-7", "0.8660253882408142", "3.3333"] {
+            let (v, exact) = zubov::problem::expr::parse_literal(text).unwrap();
+            assert!(!exact, "{text}");
+            let iv = Interval::constant(v, exact);
+            let real = BigFloat::parse(text, astro_float::Radix::Dec, P, RM, cc);
+            assert!(inside(&real, iv), "{text}");
+        }
+        let pi = cc.pi(P, RM);
+        assert!(inside(&pi, Interval::constant(std::f64::consts::PI, false)));
+    });
+}

@@ -1,0 +1,205 @@
+//! Value data against closed forms, the exit rules, thread-count determinism and the
+//! empirical DOA.
+
+use zubov::lyapunov::initial_nu;
+use zubov::problem::Problem;
+use zubov::sim::{doa_at, padded, uniform_points, value_at, value_data, Kernel, Signals};
+
+fn problem(text: &str) -> Problem {
+    Problem::from_str(text, "test.toml").unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn kernel_and_signals(p: &Problem) -> (Kernel, Signals) {
+    let nu = initial_nu(p).unwrap();
+    let kernel = Kernel::new(p, Some(&p.alpha_expr(&nu)));
+    let v = &p.value;
+    (
+        kernel,
+        padded(Signals::generate(
+            v.signals,
+            &p.w_box,
+            v.trajectories,
+            v.horizon,
+            v.seed,
+        )),
+    )
+}
+
+const SCALAR_LINEAR: &str = r#"name = "linear"
+[system]
+state = ["x"]
+map = ["0.9*x"]
+[domain]
+learn = [[-2, 2]]
+[initial]
+method = "given"
+nu = "x^2"
+c1 = 1
+[value]
+alpha = "x^2"
+horizon = 50
+trajectories = 1
+"#;
+
+#[test]
+fn scalar_linear_map_matches_the_closed_form() {
+    // x_k = a^k x, alpha = x^2, gamma = 1: V = x^2 (1 - a^(2(Ns+1))) / (1 - a^2).
+    let p = problem(SCALAR_LINEAR);
+    let (kernel, signals) = kernel_and_signals(&p);
+    for x in [0.0, 0.05, 0.3, -0.7, 1.9] {
+        let a2: f64 = 0.81;
+        let v = x * x * (1.0 - a2.powi(51)) / (1.0 - a2);
+        let exact = 1.0 - (-v).exp();
+        let got = value_at(&kernel, &signals, 50, &[x]);
+        assert!((got - exact).abs() <= 2e-9, "x = {x}: {got} vs {exact}");
+    }
+}
+
+const PARAMETRIC: &str = r#"name = "parametric"
+[system]
+state = ["x"]
+disturbance = { w = [0.2, 0.6] }
+map = ["w*x"]
+[safe]
+g = ["x^2/4"]
+[domain]
+learn = [[-1.9, 1.9]]
+[initial]
+method = "given"
+nu = "x^2"
+c1 = 1
+[value]
+alpha = "x^2"
+horizon = 60
+trajectories = 2
+signals = "vertex"
+"#;
+
+/// The worst case over w of x+ = w x is w = 0.6 throughout: sup γ and sup α are both taken
+/// at the largest |x_k| = 0.6^k |x|.
+fn parametric_exact(x: f64, horizon: i32) -> f64 {
+    let v: f64 = (0..=horizon)
+        .map(|k| {
+            let y2 = (0.6f64.powi(k) * x).powi(2);
+            (1.0 + 1.0 / (1.0 - y2 / 4.0)) * y2
+        })
+        .sum();
+    1.0 - (-v).exp()
+}
+
+#[test]
+fn parametric_map_matches_its_worst_case() {
+    let p = problem(PARAMETRIC);
+    let (kernel, signals) = kernel_and_signals(&p);
+    for x in [0.1, -0.5, 1.0, 1.8] {
+        let got = value_at(&kernel, &signals, 60, &[x]);
+        let exact = parametric_exact(x, 60);
+        assert!((got - exact).abs() <= 2e-9, "x = {x}: {got} vs {exact}");
+    }
+    // Random signals under-approximate the supremum, but come close with many trajectories.
+    let random = problem(&PARAMETRIC.replace(
+        "trajectories = 2\nsignals = \"vertex\"",
+        "trajectories = 400",
+    ));
+    let (kernel, signals) = kernel_and_signals(&random);
+    for x in [0.5, 1.5] {
+        let got = value_at(&kernel, &signals, 60, &[x]);
+        let exact = parametric_exact(x, 60);
+        assert!(
+            got <= exact + 1e-12 && got > exact - 0.05,
+            "x = {x}: {got} vs {exact}"
+        );
+    }
+}
+
+#[test]
+fn leaving_the_safe_set_gives_one() {
+    let p = problem(PARAMETRIC);
+    let (kernel, signals) = kernel_and_signals(&p);
+    assert_eq!(value_at(&kernel, &signals, 60, &[2.5]), 1.0); // starts outside X
+    let diverging = problem(&PARAMETRIC.replace("w = [0.2, 0.6]", "w = [1.2, 1.6]"));
+    let (kernel, signals) = kernel_and_signals(&diverging);
+    assert_eq!(value_at(&kernel, &signals, 60, &[0.5]), 1.0); // leaves |x| < 2 after a few steps
+}
+
+fn two_machine_quick() -> Problem {
+    let mut p = Problem::two_machine().quick();
+    p.train.data_points = 64;
+    p
+}
+
+#[test]
+fn value_data_is_identical_for_any_thread_count() {
+    let p = two_machine_quick();
+    let (kernel, signals) = kernel_and_signals(&p);
+    let points = uniform_points(&p.learn, p.train.data_points, 3);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| value_data(&kernel, &signals, p.value.horizon, &points, &|| {}))
+    };
+    let one = run(1);
+    let three = run(3);
+    assert!(one
+        .iter()
+        .zip(&three)
+        .all(|(a, b)| a.to_bits() == b.to_bits()));
+    assert!(
+        one.iter().any(|&w| w < 0.5) && one.contains(&1.0),
+        "a mix of inside and outside points"
+    );
+}
+
+const HALF: &str = r#"name = "half"
+[system]
+state = ["x"]
+map = ["0.5*x"]
+[safe]
+g = ["x^2"]
+[domain]
+learn = [[-2, 2]]
+[initial]
+method = "given"
+nu = "x^2"
+c1 = 0.5
+[doa]
+points = 4000
+signals = 4
+horizon = 100
+"#;
+
+#[test]
+fn empirical_doa_of_a_contraction_is_the_safe_set() {
+    let p = problem(HALF);
+    let (doa, doa_x) = zubov::pipeline::empirical_doa_fractions(&p);
+    // X ∩ X_v = (-1, 1) of [-2, 2].
+    assert!((doa.value - 0.5).abs() < 0.01, "{doa:?}");
+    assert_eq!(doa.value, doa_x.value);
+    assert!(doa.plus_minus > 0.0 && doa.plus_minus < 0.02);
+}
+
+#[test]
+fn leaving_the_verification_box_counts_against_x_and_xv_only() {
+    // A contracting rotation by 45°: the corner (1.05, 1.05) goes to (0, 1.41), outside
+    // X_v = [-1.1, 1.1]^2 but still in X = R^2, and then converges.
+    let text = r#"name = "rot"
+[system]
+state = ["x1", "x2"]
+map = ["0.95*(x1 - x2)/sqrt(2)", "0.95*(x1 + x2)/sqrt(2)"]
+[domain]
+learn = [[-1.1, 1.1], [-1.1, 1.1]]
+[initial]
+method = "given"
+nu = "x1^2 + x2^2"
+c1 = 1
+"#;
+    let p = problem(text);
+    let kernel = Kernel::new(&p, None);
+    let signals = padded(Signals::mixed(&p.w_box, 4, 400, 1));
+    let corner = doa_at(&kernel, &signals, 400, &p.verify, 1e-3, &[1.05, 1.05]);
+    assert!(corner.in_x && !corner.in_x_and_xv, "{corner:?}");
+    let near = doa_at(&kernel, &signals, 400, &p.verify, 1e-3, &[0.5, 0.5]);
+    assert!(near.in_x && near.in_x_and_xv);
+}
