@@ -1,10 +1,21 @@
 //! The `zubov` command line (thin: parsing and printing; the work is in the library).
 
+// `!(a < b)` is deliberate: it is true for NaN, which must fail a check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Duration;
+use zubov::levels::{largest_level, LevelVerdict};
+use zubov::nn::Mlp;
 use zubov::pipeline::{self, SimulateSummary};
 use zubov::problem::Problem;
+use zubov::verify::certificate::{check, Certificate};
+use zubov::verify::claims::{Claim, ProblemView};
+use zubov::verify::{
+    decrease_candidate, smt2, verify_claim, Enclosure, Functions, Limits, Outcome, Verified,
+};
 
 #[derive(Parser)]
 #[command(
@@ -38,6 +49,66 @@ enum Command {
         #[arg(long)]
         quick: bool,
     },
+    /// Verify a network trained anywhere against the seed's condition shapes.
+    /// Exit status: 0 proved, 1 refuted, 3 unknown, 2 bad input.
+    Verify(VerifyArgs),
+    /// Re-verify a certificate from the file alone. Exit status: 0 valid, 1 not valid.
+    Check { certificate: PathBuf },
+    /// Write each condition of a certificate as an SMT-LIB2 query for dReal (unsat = holds).
+    ExportSmt2 {
+        certificate: PathBuf,
+        /// Folder for the .smt2 files (default: beside the certificate).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(clap::Args)]
+struct VerifyArgs {
+    /// Problem file ([system], [safe] and [domain] are used).
+    problem: PathBuf,
+    /// The network V, in the JSON layout of DESIGN §3 (PyTorch's weight order).
+    #[arg(long)]
+    network: PathBuf,
+    /// LO ≤ V ≤ HI ⇒ V∘f − V ≤ −ε (< 0 when ε = 0), g < 1, f ∈ X_v. `LO:max` finds the
+    /// largest HI that verifies.
+    #[arg(long, value_name = "LO:HI")]
+    decrease: Option<String>,
+    #[arg(long, default_value_t = 0.0)]
+    epsilon: f64,
+    /// V ≤ LEVEL ⇒ the --into inequality.
+    #[arg(long, value_name = "LEVEL")]
+    inclusion: Option<f64>,
+    /// "EXPR < C" or "EXPR <= C", EXPR over the states.
+    #[arg(long, value_name = "\"EXPR < C\"")]
+    into: Option<String>,
+    /// Where to write the certificate when proved (default: certificate.json).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// natural, mean-value or both.
+    #[arg(long, default_value = "both")]
+    enclosure: Enclosure,
+    #[arg(long, default_value_t = 4_000_000)]
+    max_boxes: usize,
+    /// Seconds per condition.
+    #[arg(long, default_value_t = 600.0)]
+    time_limit: f64,
+    /// Points sampled for a counterexample before branch-and-bound.
+    #[arg(long, default_value_t = 20_000)]
+    samples: usize,
+}
+
+enum Failure {
+    /// Bad input: exit 2.
+    Input(String),
+    /// A verdict other than success: exit with this code.
+    Verdict(u8),
+}
+
+impl From<String> for Failure {
+    fn from(e: String) -> Self {
+        Failure::Input(e)
+    }
 }
 
 fn main() -> ExitCode {
@@ -54,10 +125,14 @@ fn main() -> ExitCode {
             out,
             quick,
         }) => simulate(&problem, out, quick),
+        Some(Command::Verify(args)) => verify(&args),
+        Some(Command::Check { certificate }) => check_file(&certificate),
+        Some(Command::ExportSmt2 { certificate, out }) => export_smt2(&certificate, out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+        Err(Failure::Verdict(code)) => ExitCode::from(code),
+        Err(Failure::Input(e)) => {
             eprintln!("error: {e}");
             ExitCode::from(2)
         }
@@ -76,19 +151,17 @@ fn out_dir(out: Option<PathBuf>, problem: &Problem) -> PathBuf {
     out.unwrap_or_else(|| Path::new("out").join(&problem.name))
 }
 
-fn run(path: Option<&Path>, out: Option<PathBuf>, quick: bool) -> Result<(), String> {
+fn run(path: Option<&Path>, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
     let problem = load(path, quick)?;
     eprintln!("zubov run: {} — {}", problem.name, problem.description);
-    eprintln!(
-        "stages built so far: value data, empirical DOA (training and verification come next)"
-    );
+    eprintln!("stages built so far: value data, empirical DOA (training and the full certified chain come next)");
     let dir = out_dir(out, &problem);
     let summary = pipeline::simulate(&problem, &dir, quick)?;
     print_summary(&summary, &dir);
     Ok(())
 }
 
-fn simulate(path: &Path, out: Option<PathBuf>, quick: bool) -> Result<(), String> {
+fn simulate(path: &Path, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
     let problem = load(Some(path), quick)?;
     let dir = out_dir(out, &problem);
     let summary = pipeline::simulate(&problem, &dir, quick)?;
@@ -104,7 +177,10 @@ fn print_summary(s: &SimulateSummary, dir: &Path) {
     );
     let f = &s.empirical_doa_fraction;
     let fx = &s.empirical_doa_fraction_x_only;
-    println!("empirical DOA     {:.4} ± {:.4} of X_v (in X ∩ X_v); {:.4} ± {:.4} with X alone ({} points)", f.value, f.plus_minus, fx.value, fx.plus_minus, f.samples);
+    println!(
+        "empirical DOA     {:.4} ± {:.4} of X_v (in X ∩ X_v); {:.4} ± {:.4} with X alone ({} points)",
+        f.value, f.plus_minus, fx.value, fx.plus_minus, f.samples
+    );
     println!();
     println!("stage             time (s)");
     let t = &s.timings_s;
@@ -117,4 +193,273 @@ fn print_summary(s: &SimulateSummary, dir: &Path) {
         println!("{name:<17} {v:>8.2}");
     }
     println!("\nwritten to {}", dir.display());
+}
+
+/// The claim the flags ask for; `None` for the level search of `--decrease LO:max`.
+fn claim_of(args: &VerifyArgs) -> Result<(Claim, bool), String> {
+    match (&args.decrease, args.inclusion, &args.into) {
+        (Some(band), None, None) => {
+            let (lo, hi) = band
+                .split_once(':')
+                .ok_or("--decrease takes LO:HI or LO:max")?;
+            let lo: f64 = lo
+                .trim()
+                .parse()
+                .map_err(|_| format!("--decrease: `{lo}` is not a number"))?;
+            let search_max = hi.trim() == "max";
+            let hi: f64 = if search_max {
+                f64::INFINITY
+            } else {
+                hi.trim()
+                    .parse()
+                    .map_err(|_| format!("--decrease: `{hi}` is not a number"))?
+            };
+            if !(args.epsilon >= 0.0) {
+                return Err("--epsilon must be >= 0".into());
+            }
+            if !search_max && !(lo < hi) {
+                return Err(format!("--decrease: LO = {lo} must be below HI = {hi}"));
+            }
+            Ok((
+                Claim::Decrease {
+                    lo,
+                    hi,
+                    epsilon: args.epsilon,
+                },
+                search_max,
+            ))
+        }
+        (None, Some(level), Some(into)) => {
+            let (expr, bound, strict) = split_inequality(into)?;
+            Ok((
+                Claim::Inclusion {
+                    level,
+                    into: expr,
+                    bound,
+                    strict,
+                },
+                false,
+            ))
+        }
+        (None, Some(_), None) => Err("--inclusion needs --into \"EXPR < C\"".into()),
+        _ => Err("give either --decrease LO:HI or --inclusion LEVEL --into \"EXPR < C\"".into()),
+    }
+}
+
+fn split_inequality(text: &str) -> Result<(String, f64, bool), String> {
+    let (at, len, strict) = match (text.rfind("<="), text.rfind('<')) {
+        (Some(i), _) => (i, 2, false),
+        (None, Some(i)) => (i, 1, true),
+        _ => return Err(format!("--into: expected \"EXPR < C\", got \"{text}\"")),
+    };
+    let c = text[at + len..].trim();
+    let bound: f64 = c
+        .parse()
+        .map_err(|_| format!("--into: `{c}` is not a number"))?;
+    Ok((text[..at].trim().to_string(), bound, strict))
+}
+
+fn verify(args: &VerifyArgs) -> Result<(), Failure> {
+    let problem = Problem::from_file_for_conditions(&args.problem).map_err(|e| e.to_string())?;
+    if let Some(w) = &problem.equilibrium_warning {
+        eprintln!("note: {w} (the conditions checked here do not rely on it)");
+    }
+    let network = Mlp::from_file(&args.network)?;
+    if network.inputs() != problem.n() {
+        return Err(Failure::Input(format!(
+            "the network takes {} inputs but the problem has {} states",
+            network.inputs(),
+            problem.n()
+        )));
+    }
+    let view = ProblemView::of(&problem);
+    let (claim, search_max) = claim_of(args)?;
+    let limits = Limits {
+        max_boxes: args.max_boxes,
+        time: Duration::from_secs_f64(args.time_limit.max(0.0)),
+        samples: args.samples,
+        ..Limits::default()
+    };
+    let verified = if search_max {
+        let Claim::Decrease { lo, epsilon, .. } = claim else {
+            unreachable!("max is only for --decrease")
+        };
+        largest_band(&view, &network, lo, epsilon, args.enclosure, &limits)?
+    } else {
+        println!("claim     {}", claim.describe());
+        let v = verify_claim(&view, Some(&network), &claim, args.enclosure, &limits)?;
+        print_verified(&v);
+        v
+    };
+    finish(
+        verified,
+        args.out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("certificate.json")),
+    )
+}
+
+/// `--decrease LO:max`: the sampled candidate, then bisection to the largest proved level.
+fn largest_band(
+    view: &ProblemView,
+    network: &Mlp,
+    lo: f64,
+    epsilon: f64,
+    mode: Enclosure,
+    limits: &Limits,
+) -> Result<Verified, String> {
+    let candidate = decrease_candidate(
+        view,
+        &Functions::with_network(network),
+        lo,
+        epsilon,
+        200_000,
+    )?;
+    println!("candidate top level from sampling: {candidate}");
+    let mut last_proved = None;
+    let mut error = None;
+    let (best, attempts) = largest_level(lo, candidate, 1e-3, |hi| {
+        let claim = Claim::Decrease { lo, hi, epsilon };
+        match verify_claim(view, Some(network), &claim, mode, limits) {
+            Err(e) => {
+                error = Some(e);
+                LevelVerdict::Unknown
+            }
+            Ok(v) => {
+                let (cond, outcome) = v.outcomes.last().expect("one condition");
+                println!(
+                    "  hi = {hi:<22} {:<8} {}",
+                    outcome.verdict(),
+                    stats_line(outcome)
+                );
+                match outcome {
+                    Outcome::Proved { .. } => {
+                        last_proved = Some(v);
+                        LevelVerdict::Proved
+                    }
+                    Outcome::Refuted { point, .. } => LevelVerdict::Refuted {
+                        counterexample_level: cond.values_at(point)[0],
+                    },
+                    Outcome::Unknown { .. } => LevelVerdict::Unknown,
+                }
+            }
+        }
+    });
+    if let Some(e) = error {
+        return Err(e);
+    }
+    println!(
+        "{} attempts; largest verified HI: {}",
+        attempts.len(),
+        best.map_or("none".into(), |b| b.to_string())
+    );
+    last_proved.ok_or_else(|| "no level verified".to_string())
+}
+
+fn stats_line(o: &Outcome) -> String {
+    let s = o.stats();
+    format!(
+        "{:.3} s, {} boxes ({:.0} boxes/s), depth {}",
+        s.seconds,
+        s.boxes,
+        s.boxes_per_second(),
+        s.depth
+    )
+}
+
+fn print_verified(v: &Verified) {
+    for (cond, outcome) in &v.outcomes {
+        println!(
+            "condition {}: {} ({})",
+            cond.spec.name,
+            outcome.verdict(),
+            stats_line(outcome)
+        );
+        match outcome {
+            Outcome::Refuted { point, .. } => {
+                println!("counterexample:");
+                for (name, x) in cond.spec.variables.iter().zip(point) {
+                    println!("  {name} = {x:?}");
+                }
+                let values = cond.values_at(point);
+                for (j, (atom, value)) in cond.atoms().iter().zip(values).enumerate() {
+                    let role = if j < cond.n_premise() {
+                        "premise"
+                    } else {
+                        "conclusion"
+                    };
+                    let ok = if cond.atom_holds(j, value) {
+                        "holds"
+                    } else {
+                        "FAILS"
+                    };
+                    println!(
+                        "  {role:<10} {ok:<5} value {value:e}: {}",
+                        shorten(&atom.describe())
+                    );
+                }
+            }
+            Outcome::Unknown { reason, .. } => println!("  {reason}"),
+            Outcome::Proved { .. } => {}
+        }
+    }
+}
+
+fn shorten(s: &str) -> String {
+    if s.chars().count() > 160 {
+        format!("{}…", s.chars().take(160).collect::<String>())
+    } else {
+        s.to_string()
+    }
+}
+
+fn finish(v: Verified, out: PathBuf) -> Result<(), Failure> {
+    println!("verdict   {}", v.verdict());
+    match (v.verdict(), v.certificate) {
+        ("proved", Some(cert)) => {
+            cert.save(&out)?;
+            println!(
+                "certificate written to {} (re-check: zubov check {})",
+                out.display(),
+                out.display()
+            );
+            Ok(())
+        }
+        ("refuted", _) => Err(Failure::Verdict(1)),
+        _ => Err(Failure::Verdict(3)),
+    }
+}
+
+fn check_file(path: &Path) -> Result<(), Failure> {
+    let cert = Certificate::load(path)?;
+    println!("claim     {}", cert.claim.describe());
+    match check(&cert) {
+        Ok(r) => {
+            println!(
+                "valid: {} leaves re-verified in {:.3} s",
+                r.leaves, r.seconds
+            );
+            Ok(())
+        }
+        Err(e) => {
+            println!("NOT valid: {e}");
+            Err(Failure::Verdict(1))
+        }
+    }
+}
+
+fn export_smt2(path: &Path, out: Option<PathBuf>) -> Result<(), Failure> {
+    let cert = Certificate::load(path)?;
+    let dir = out.unwrap_or_else(|| path.parent().map(Path::to_path_buf).unwrap_or_default());
+    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("certificate");
+    for (name, text) in smt2::export(&cert)? {
+        let file = dir.join(format!("{stem}.{name}.smt2"));
+        std::fs::write(&file, text).map_err(|e| format!("cannot write {}: {e}", file.display()))?;
+        println!("{}", file.display());
+    }
+    Ok(())
 }

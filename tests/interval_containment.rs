@@ -197,7 +197,7 @@ proptest! {
         let tape = Tape::compile(&[e.derivative(0)], 2);
         let dtape = Tape::compile(&[e], 2);
         let y = Interval::point(0.5);
-        let encl = dtape.eval_one(&[Dual::variable(iv, 0, 2), Dual::variable(y, 1, 2)]).d[0];
+        let encl = dtape.eval_one(&[Dual::<Interval, 2>::variable(iv, 0, 2), Dual::variable(y, 1, 2)]).d[0];
         let point: f64 = tape.eval_one(&[p, 0.5]);
         if point.is_finite() {
             // f64 is not exact, so compare with a relative slack; soundness of the interval

@@ -1,6 +1,6 @@
 //! Quadratic Lyapunov functions ν(x) = xᵀPx for the initial ROA.
 
-use crate::num::{Dual, Scalar};
+use crate::num::{Dual, Scalar, DUAL_MAX};
 use crate::problem::expr::{Expr, Tape};
 use crate::problem::{Initial, Problem};
 use nalgebra::DMatrix;
@@ -10,7 +10,7 @@ use nalgebra::DMatrix;
 pub fn jacobian_at_origin(problem: &Problem, w: &[f64]) -> DMatrix<f64> {
     let (n, m) = (problem.n(), problem.m());
     let tape = Tape::compile(&problem.map, n + m);
-    let mut inputs: Vec<Dual<f64>> = (0..n).map(|i| Dual::variable(0.0, i, n)).collect();
+    let mut inputs: Vec<Dual<f64, DUAL_MAX>> = (0..n).map(|i| Dual::variable(0.0, i, n)).collect();
     inputs.extend(w.iter().map(|&v| Dual::from_f64(v)));
     let f = tape.eval_vec(&inputs);
     DMatrix::from_fn(n, n, |i, j| f[i].d[j])

@@ -1,99 +1,87 @@
 //! Forward-mode dual numbers over any `Scalar`: `Dual<f64>` gives exact-in-f64 Jacobians,
 //! `Dual<Interval>` gives interval Jacobians over a box (for mean-value enclosures).
+//! `N` is the number of partial derivatives carried; hot paths pick it to match the
+//! dimension exactly (a `Dual<Interval, 2>` is 48 bytes, not 144).
 
 use super::Scalar;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// The most partial derivatives a dual number carries (state plus disturbance dimension).
+/// The default (and the most the verifier supports) number of partial derivatives.
 pub const DUAL_MAX: usize = 8;
 
-/// `v + Σ d[i] ε_i`. Only the first `n` entries of `d` are in use; the rest are zero.
+/// `v + Σ d[i] ε_i`.
 #[derive(Clone, Copy, Debug)]
-pub struct Dual<S> {
+pub struct Dual<S, const N: usize = DUAL_MAX> {
     pub v: S,
-    pub d: [S; DUAL_MAX],
-    pub n: u8,
+    pub d: [S; N],
 }
 
-impl<S: Scalar> Dual<S> {
-    /// The `i`-th of `n` independent variables, with value `v`.
+impl<S: Scalar, const N: usize> Dual<S, N> {
+    /// The `i`-th of `n ≤ N` independent variables, with value `v`.
     pub fn variable(v: S, i: usize, n: usize) -> Self {
-        assert!(
-            n <= DUAL_MAX && i < n,
-            "dual dimension {n} exceeds {DUAL_MAX}"
-        );
-        let mut d = [S::from_f64(0.0); DUAL_MAX];
+        assert!(n <= N && i < n, "dual dimension {n} exceeds {N}");
+        let mut d = [S::from_f64(0.0); N];
         d[i] = S::from_f64(1.0);
-        Dual { v, d, n: n as u8 }
+        Dual { v, d }
     }
 
     pub fn gradient(&self) -> &[S] {
-        &self.d[..self.n as usize]
+        &self.d
     }
 
     /// The value and derivative of `g(v)` given `g(v)` and `g'(v)`.
+    #[inline]
     fn chain(self, value: S, slope: S) -> Self {
         let mut d = self.d;
-        for di in d.iter_mut().take(self.n as usize) {
+        for di in d.iter_mut() {
             *di = *di * slope;
         }
-        Dual {
-            v: value,
-            d,
-            n: self.n,
-        }
+        Dual { v: value, d }
     }
 
+    #[inline]
     fn combine(self, o: Self, value: S, da: S, db: S) -> Self {
-        let n = self.n.max(o.n);
         let mut d = self.d;
-        for (di, oi) in d.iter_mut().zip(o.d.iter()).take(n as usize) {
+        for (di, oi) in d.iter_mut().zip(o.d.iter()) {
             *di = *di * da + *oi * db;
         }
-        Dual { v: value, d, n }
+        Dual { v: value, d }
     }
 }
 
-impl<S: Scalar> Add for Dual<S> {
+impl<S: Scalar, const N: usize> Add for Dual<S, N> {
     type Output = Self;
+    #[inline]
     fn add(self, o: Self) -> Self {
-        let n = self.n.max(o.n);
         let mut d = self.d;
-        for (di, oi) in d.iter_mut().zip(o.d.iter()).take(n as usize) {
+        for (di, oi) in d.iter_mut().zip(o.d.iter()) {
             *di = *di + *oi;
         }
-        Dual {
-            v: self.v + o.v,
-            d,
-            n,
-        }
+        Dual { v: self.v + o.v, d }
     }
 }
 
-impl<S: Scalar> Sub for Dual<S> {
+impl<S: Scalar, const N: usize> Sub for Dual<S, N> {
     type Output = Self;
+    #[inline]
     fn sub(self, o: Self) -> Self {
-        let n = self.n.max(o.n);
         let mut d = self.d;
-        for (di, oi) in d.iter_mut().zip(o.d.iter()).take(n as usize) {
+        for (di, oi) in d.iter_mut().zip(o.d.iter()) {
             *di = *di - *oi;
         }
-        Dual {
-            v: self.v - o.v,
-            d,
-            n,
-        }
+        Dual { v: self.v - o.v, d }
     }
 }
 
-impl<S: Scalar> Mul for Dual<S> {
+impl<S: Scalar, const N: usize> Mul for Dual<S, N> {
     type Output = Self;
+    #[inline]
     fn mul(self, o: Self) -> Self {
         self.combine(o, self.v * o.v, o.v, self.v)
     }
 }
 
-impl<S: Scalar> Div for Dual<S> {
+impl<S: Scalar, const N: usize> Div for Dual<S, N> {
     type Output = Self;
     fn div(self, o: Self) -> Self {
         let q = self.v / o.v;
@@ -102,19 +90,34 @@ impl<S: Scalar> Div for Dual<S> {
     }
 }
 
-impl<S: Scalar> Neg for Dual<S> {
+impl<S: Scalar, const N: usize> Neg for Dual<S, N> {
     type Output = Self;
+    #[inline]
     fn neg(self) -> Self {
-        self.chain(-self.v, S::from_f64(-1.0))
+        let mut d = self.d;
+        for di in d.iter_mut() {
+            *di = -*di;
+        }
+        Dual { v: -self.v, d }
     }
 }
 
-impl<S: Scalar> Scalar for Dual<S> {
+impl<S: Scalar, const N: usize> Scalar for Dual<S, N> {
     fn constant(value: f64, exact: bool) -> Self {
         Dual {
             v: S::constant(value, exact),
-            d: [S::from_f64(0.0); DUAL_MAX],
-            n: 0,
+            d: [S::from_f64(0.0); N],
+        }
+    }
+    #[inline]
+    fn scale(self, c: f64) -> Self {
+        let mut d = self.d;
+        for di in d.iter_mut() {
+            *di = di.scale(c);
+        }
+        Dual {
+            v: self.v.scale(c),
+            d,
         }
     }
     fn sin(self) -> Self {
@@ -138,6 +141,7 @@ impl<S: Scalar> Scalar for Dual<S> {
         let r = self.v.sqrt();
         self.chain(r, S::from_f64(0.5) / r)
     }
+    #[inline]
     fn tanh(self) -> Self {
         let t = self.v.tanh();
         self.chain(t, S::from_f64(1.0) - t * t)

@@ -74,6 +74,13 @@ impl Interval {
     }
 
     /// A monotone elementary function's value at a bound, widened by `LIBM_WIDEN_ULPS`.
+    /// An increasing `libm` function over the interval (evaluated once for a point).
+    fn increasing(self, f: fn(f64) -> f64) -> Self {
+        let a = f(self.lo);
+        let b = if self.hi == self.lo { a } else { f(self.hi) };
+        Interval::libm_bounds(a, b)
+    }
+
     fn libm_bounds(lo_value: f64, hi_value: f64) -> Self {
         Self::checked(
             down_n(lo_value, LIBM_WIDEN_ULPS),
@@ -255,6 +262,15 @@ impl Scalar for Interval {
         }
     }
 
+    #[inline]
+    fn scale(self, c: f64) -> Self {
+        let (a, b) = (bound_mul(self.lo, c), bound_mul(self.hi, c));
+        let (lo, hi) = if c >= 0.0 { (a, b) } else { (b, a) };
+        let lo = if lo == 0.0 { 0.0 } else { down(lo) };
+        let hi = if hi == 0.0 { 0.0 } else { up(hi) };
+        Interval::checked(lo, hi)
+    }
+
     fn sin(self) -> Self {
         if !(self.hi - self.lo < 2.0 * PI) {
             return Interval::new(-1.0, 1.0);
@@ -293,7 +309,7 @@ impl Scalar for Interval {
     }
 
     fn exp(self) -> Self {
-        let r = Interval::libm_bounds(libm::exp(self.lo), libm::exp(self.hi));
+        let r = self.increasing(libm::exp);
         Interval {
             lo: r.lo.max(0.0),
             hi: r.hi,
@@ -324,7 +340,7 @@ impl Scalar for Interval {
     }
 
     fn tanh(self) -> Self {
-        Interval::libm_bounds(libm::tanh(self.lo), libm::tanh(self.hi)).clamp_to(-1.0, 1.0)
+        self.increasing(libm::tanh).clamp_to(-1.0, 1.0)
     }
 
     fn abs(self) -> Self {

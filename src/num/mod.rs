@@ -30,6 +30,12 @@ pub trait Scalar:
     /// A constant of the problem. `exact` is false when `value` is only the nearest f64 to
     /// the real number written (e.g. `0.1`, `pi`); sound types then enclose both neighbours.
     fn constant(value: f64, exact: bool) -> Self;
+    /// Multiplication by an exactly represented constant (cheaper than a general product
+    /// for intervals and dual numbers; the networks' weights take this path).
+    #[inline]
+    fn scale(self, c: f64) -> Self {
+        self * Self::constant(c, true)
+    }
     fn sin(self) -> Self;
     fn cos(self) -> Self;
     fn tan(self) -> Self;

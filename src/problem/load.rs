@@ -76,17 +76,32 @@ struct Scope<'a> {
 impl Problem {
     /// Load a problem from a file on disk.
     pub fn from_file(path: &std::path::Path) -> Result<Problem> {
+        Problem::read(path, true)
+    }
+
+    /// Load a problem for checking conditions only (`zubov verify`): an origin that is not
+    /// an equilibrium is then noted in `equilibrium_warning` instead of being an error,
+    /// since no condition shape there relies on it.
+    pub fn from_file_for_conditions(path: &std::path::Path) -> Result<Problem> {
+        Problem::read(path, false)
+    }
+
+    fn read(path: &std::path::Path, require_equilibrium: bool) -> Result<Problem> {
         let label = path.display().to_string();
         let src = std::fs::read_to_string(path).map_err(|e| ProblemError {
             file: label.clone(),
             line: 0,
             message: format!("cannot read the problem file: {e}"),
         })?;
-        Problem::from_str(&src, &label)
+        Problem::parse(&src, &label, require_equilibrium)
     }
 
     /// Load a problem from TOML text; `file` names it in error messages.
     pub fn from_str(src: &str, file: &str) -> Result<Problem> {
+        Problem::parse(src, file, true)
+    }
+
+    fn parse(src: &str, file: &str, require_equilibrium: bool) -> Result<Problem> {
         let ctx = Ctx { file, src };
         let spec: FileSpec = toml::from_str(src).map_err(|e| {
             let line = e.span().map(|s| ctx.line(s.start)).unwrap_or(0);
@@ -96,11 +111,11 @@ impl Problem {
                 message: e.message().trim().to_string(),
             }
         })?;
-        build(&ctx, spec)
+        build(&ctx, spec, require_equilibrium)
     }
 }
 
-fn build(ctx: &Ctx, spec: FileSpec) -> Result<Problem> {
+fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem> {
     let system = spec.system.get_ref();
     let mut names: HashMap<String, Expr> = HashMap::new();
     let declare = |name: &Text, value: Expr, names: &mut HashMap<String, Expr>| -> Result<()> {
@@ -206,7 +221,11 @@ fn build(ctx: &Ctx, spec: FileSpec) -> Result<Problem> {
         safe = safe.iter().map(|e| e.substitute(&law)).collect();
     }
 
-    check_equilibrium(ctx, &spec, &map, n, &w_box)?;
+    let equilibrium_warning = match check_equilibrium(ctx, &spec, &map, n, &w_box) {
+        Ok(()) => None,
+        Err(e) if !require_equilibrium => Some(e.to_string()),
+        Err(e) => return Err(e),
+    };
     check_origin_safe(ctx, &spec, &safe, n)?;
 
     let domain = spec.domain.get_ref();
@@ -249,6 +268,7 @@ fn build(ctx: &Ctx, spec: FileSpec) -> Result<Problem> {
         doa,
         control,
         constants,
+        equilibrium_warning,
     })
 }
 

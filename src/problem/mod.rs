@@ -114,6 +114,8 @@ pub struct Problem {
     pub control: Option<Control>,
     /// The resolved constants, for reports and certificates.
     pub constants: Vec<(String, Expr)>,
+    /// Set only when loaded for conditions alone and f(0, W) ≠ 0.
+    pub equilibrium_warning: Option<String>,
 }
 
 /// The two-machine example, embedded so that `zubov` runs with no file.

@@ -6,6 +6,7 @@
 // overloads; they are passed around as `fn(Expr, Expr) -> Expr`.
 #![allow(clippy::should_implement_trait)]
 
+use std::collections::HashMap;
 use std::fmt;
 use std::rc::Rc;
 
@@ -236,14 +237,37 @@ impl Expr {
 
     /// Replace every variable `v` by `f(v)` (a variable it maps to itself stays).
     pub fn substitute(&self, f: &dyn Fn(usize) -> Option<Expr>) -> Expr {
-        let bin = |a: &Rc<Expr>, b: &Rc<Expr>, k: fn(Expr, Expr) -> Expr| {
-            k(a.substitute(f), b.substitute(f))
+        self.substitute_shared(f, &mut HashMap::new())
+    }
+
+    /// `substitute` visiting each shared subtree once (networks are DAGs: every neuron feeds
+    /// the whole next layer).
+    fn substitute_shared(
+        &self,
+        f: &dyn Fn(usize) -> Option<Expr>,
+        memo: &mut HashMap<*const Expr, Expr>,
+    ) -> Expr {
+        fn child(
+            e: &Rc<Expr>,
+            f: &dyn Fn(usize) -> Option<Expr>,
+            memo: &mut HashMap<*const Expr, Expr>,
+        ) -> Expr {
+            if let Some(r) = memo.get(&Rc::as_ptr(e)) {
+                return r.clone();
+            }
+            let r = e.substitute_shared(f, memo);
+            memo.insert(Rc::as_ptr(e), r.clone());
+            r
+        }
+        let mut bin = |a: &Rc<Expr>, b: &Rc<Expr>, k: fn(Expr, Expr) -> Expr| {
+            let x = child(a, f, memo);
+            k(x, child(b, f, memo))
         };
         match self {
             Expr::Const { .. } => self.clone(),
             Expr::Var(v) => f(*v).unwrap_or_else(|| self.clone()),
-            Expr::Neg(a) => Expr::neg(a.substitute(f)),
-            Expr::Call(func, a) => Expr::call(*func, a.substitute(f)),
+            Expr::Neg(a) => Expr::neg(child(a, f, memo)),
+            Expr::Call(func, a) => Expr::call(*func, child(a, f, memo)),
             Expr::Add(a, b) => bin(a, b, Expr::add),
             Expr::Sub(a, b) => bin(a, b, Expr::sub),
             Expr::Mul(a, b) => bin(a, b, Expr::mul),
@@ -326,6 +350,80 @@ impl Expr {
 }
 
 use super::tape::Tape;
+
+/// Binding strength of the printed forms, loosest first.
+#[derive(Clone, Copy, PartialEq, PartialOrd)]
+enum Prec {
+    Sum,
+    Product,
+    Unary,
+    Power,
+    Atom,
+}
+
+impl Expr {
+    /// Text in the expression language that parses back to the same expression (variables
+    /// named by `name`; exact constants written with all their digits).
+    pub fn to_text(&self, name: &dyn Fn(usize) -> String) -> String {
+        self.text_at(name).0
+    }
+
+    fn text_at(&self, name: &dyn Fn(usize) -> String) -> (String, Prec) {
+        let wrap = |e: &Expr, min: Prec| {
+            let (t, p) = e.text_at(name);
+            if p < min {
+                format!("({t})")
+            } else {
+                t
+            }
+        };
+        match self {
+            Expr::Const { value, exact } => {
+                let t = if *exact {
+                    super::literal::exact_literal(*value)
+                } else {
+                    format!("{value:?}")
+                };
+                if t.starts_with('-') {
+                    (format!("({t})"), Prec::Atom)
+                } else {
+                    (t, Prec::Atom)
+                }
+            }
+            Expr::Var(v) => (name(*v), Prec::Atom),
+            Expr::Neg(a) => (format!("-{}", wrap(a, Prec::Unary)), Prec::Unary),
+            Expr::Add(a, b) => (
+                format!("{} + {}", wrap(a, Prec::Sum), wrap(b, Prec::Product)),
+                Prec::Sum,
+            ),
+            Expr::Sub(a, b) => (
+                format!("{} - {}", wrap(a, Prec::Sum), wrap(b, Prec::Product)),
+                Prec::Sum,
+            ),
+            Expr::Mul(a, b) => (
+                format!("{}*{}", wrap(a, Prec::Product), wrap(b, Prec::Unary)),
+                Prec::Product,
+            ),
+            Expr::Div(a, b) => (
+                format!("{}/{}", wrap(a, Prec::Product), wrap(b, Prec::Unary)),
+                Prec::Product,
+            ),
+            Expr::Pow(a, b) => (
+                format!("{}^{}", wrap(a, Prec::Atom), wrap(b, Prec::Atom)),
+                Prec::Power,
+            ),
+            Expr::Min(a, b) => (
+                format!("min({}, {})", a.to_text(name), b.to_text(name)),
+                Prec::Atom,
+            ),
+            Expr::Max(a, b) => (
+                format!("max({}, {})", a.to_text(name), b.to_text(name)),
+                Prec::Atom,
+            ),
+            Expr::Call(f, a) => (format!("{}({})", f.name(), a.to_text(name)), Prec::Atom),
+        }
+    }
+}
 
 impl fmt::Display for Expr {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {

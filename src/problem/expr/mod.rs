@@ -7,6 +7,6 @@ mod parse;
 mod tape;
 
 pub use ast::{Expr, Func};
-pub use literal::parse_literal;
-pub use parse::{parse, ParseError};
+pub use literal::{exact_literal, parse_literal};
+pub use parse::{parse, parse_with, ParseError};
 pub use tape::{Op, Registers, Tape};

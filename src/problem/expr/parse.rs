@@ -26,19 +26,34 @@ enum Tok {
     End,
 }
 
+/// A caller-defined function: `None` if the name is not one, else the call's expression or
+/// why the arguments do not fit.
+pub type FunctionHook<'a> = &'a dyn Fn(&str, Vec<Expr>) -> Option<Result<Expr, String>>;
+
 struct Parser<'a> {
     toks: Vec<(Tok, usize)>,
     at: usize,
     resolve: &'a dyn Fn(&str) -> Option<Expr>,
+    functions: FunctionHook<'a>,
 }
 
 /// Parse `text`; `resolve` maps each name (variables, constants) to its expression.
 pub fn parse(text: &str, resolve: &dyn Fn(&str) -> Option<Expr>) -> Result<Expr, ParseError> {
+    parse_with(text, resolve, &|_, _| None)
+}
+
+/// `parse` with extra functions (certificates name the network `V(…)`).
+pub fn parse_with(
+    text: &str,
+    resolve: &dyn Fn(&str) -> Option<Expr>,
+    functions: FunctionHook,
+) -> Result<Expr, ParseError> {
     let toks = lex(text)?;
     let mut p = Parser {
         toks,
         at: 0,
         resolve,
+        functions,
     };
     let e = p.sum()?;
     match p.peek() {
@@ -211,7 +226,11 @@ impl Parser<'_> {
                 if *self.peek() == Tok::Op('(') {
                     self.bump();
                     let args = self.arguments()?;
-                    return call(&name, args).map_err(|message| ParseError { pos, message });
+                    let result = match (self.functions)(&name, args.clone()) {
+                        Some(r) => r,
+                        None => call(&name, args),
+                    };
+                    return result.map_err(|message| ParseError { pos, message });
                 }
                 if let Some(e) = builtin_constant(&name) {
                     return Ok(e);
@@ -284,6 +303,8 @@ fn call(name: &str, args: Vec<Expr>) -> Result<Expr, String> {
         "sqrt" => unary(Func::Sqrt, args),
         "tanh" => unary(Func::Tanh, args),
         "abs" => unary(Func::Abs, args),
+        "sign" => unary(Func::Sign, args),
+        "step" => unary(Func::Step, args),
         "min" => fold(args, Expr::min),
         "max" => fold(args, Expr::max),
         "norm2" => {
@@ -329,6 +350,26 @@ mod tests {
         assert_eq!(eval("norm2(x, y)", 3.0, 4.0), 25.0);
         assert_eq!(eval("1e-3 * 1E3", 0.0, 0.0), 1.0);
         assert!((eval("sin(pi/2) + cos(0) + log(e)", 0.0, 0.0) - 3.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn printed_expressions_parse_back_to_themselves() {
+        let names = |v: usize| ["x", "y"][v].to_string();
+        for text in [
+            "-x^2 + (x - y) - (x + y)",
+            "(-x)^2/(x*y)",
+            "x/(y/2)",
+            "2^-1*sin(x + 0.1)",
+            "min(x, max(y, -3))",
+            "x - -y",
+            "x^y^2",
+            "abs(x)*sign(y) + step(x)",
+        ] {
+            let e = parse(text, &vars).unwrap();
+            let printed = e.to_text(&names);
+            let back = parse(&printed, &vars).unwrap();
+            assert_eq!(back, e, "{text} -> {printed}");
+        }
     }
 
     #[test]

@@ -10,7 +10,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// One instruction; operands are indices of earlier instructions.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Op {
-    Const { value: f64, exact: bool },
+    Const {
+        value: f64,
+        exact: bool,
+    },
     Input(u32),
     Neg(u32),
     Add(u32, u32),
@@ -19,6 +22,14 @@ pub enum Op {
     Div(u32, u32),
     PowI(u32, i32),
     PowF(u32, f64),
+    /// Multiplication by an exact constant.
+    Scale(u32, f64),
+    /// Σ c_k · r_k over `terms[start..start + len]`, summed left to right: one operation for
+    /// a whole weighted sum (a neuron's pre-activation).
+    Linear {
+        start: u32,
+        len: u32,
+    },
     Min(u32, u32),
     Max(u32, u32),
     Call(Func, u32),
@@ -32,6 +43,8 @@ pub struct Tape {
     pub ops: Vec<Op>,
     pub n_constant: usize,
     pub outputs: Vec<u32>,
+    /// The (register, coefficient) pairs of the `Linear` operations.
+    pub terms: Vec<(u32, f64)>,
     id: u64,
 }
 
@@ -70,8 +83,13 @@ enum Key {
     Binary(u8, u32, u32),
     PowI(u32, i32),
     PowF(u32, u64),
+    Scale(u32, u64),
+    Linear(Vec<(u32, u64)>),
     Call(Func, u32),
 }
+
+/// Sums with at least this many terms become one `Linear` operation.
+const LINEAR_MIN_TERMS: usize = 3;
 
 fn key_of(op: &Op) -> Key {
     match *op {
@@ -86,12 +104,15 @@ fn key_of(op: &Op) -> Key {
         Op::Max(a, b) => Key::Binary(5, a.min(b), a.max(b)),
         Op::PowI(a, n) => Key::PowI(a, n),
         Op::PowF(a, p) => Key::PowF(a, p.to_bits()),
+        Op::Scale(a, c) => Key::Scale(a, c.to_bits()),
+        Op::Linear { .. } => unreachable!("linear operations are keyed by their terms"),
         Op::Call(f, a) => Key::Call(f, a),
     }
 }
 
 struct Builder {
     ops: Vec<Op>,
+    terms: Vec<(u32, f64)>,
     seen: HashMap<Key, u32>,
     /// Already-compiled shared subtrees, by address (an `Rc` subtree compiles once).
     nodes: HashMap<*const Expr, u32>,
@@ -127,9 +148,22 @@ impl Builder {
             },
             Expr::Var(v) => Op::Input(*v as u32),
             Expr::Neg(a) => Op::Neg(self.node(a)),
-            Expr::Add(a, b) => Op::Add(self.node(a), self.node(b)),
-            Expr::Sub(a, b) => Op::Sub(self.node(a), self.node(b)),
-            Expr::Mul(a, b) => Op::Mul(self.node(a), self.node(b)),
+            Expr::Add(a, b) | Expr::Sub(a, b) => {
+                let mut terms = Vec::new();
+                self.flatten(e, 1.0, &mut terms);
+                if terms.len() >= LINEAR_MIN_TERMS {
+                    return self.push_linear(terms);
+                }
+                match e {
+                    Expr::Add(..) => Op::Add(self.node(a), self.node(b)),
+                    _ => Op::Sub(self.node(a), self.node(b)),
+                }
+            }
+            Expr::Mul(a, b) => match (a.exact_value(), b.exact_value()) {
+                (Some(c), None) => Op::Scale(self.node(b), c),
+                (None, Some(c)) => Op::Scale(self.node(a), c),
+                _ => Op::Mul(self.node(a), self.node(b)),
+            },
             Expr::Div(a, b) => Op::Div(self.node(a), self.node(b)),
             Expr::Min(a, b) => Op::Min(self.node(a), self.node(b)),
             Expr::Max(a, b) => Op::Max(self.node(a), self.node(b)),
@@ -137,6 +171,50 @@ impl Builder {
             Expr::Pow(a, b) => return self.pow(a, b),
         };
         self.push(op)
+    }
+
+    /// The terms of a sum, as (register, coefficient), left to right.
+    fn flatten(&mut self, e: &Expr, sign: f64, terms: &mut Vec<(u32, f64)>) {
+        match e {
+            Expr::Add(a, b) => {
+                self.flatten_child(a, sign, terms);
+                self.flatten_child(b, sign, terms);
+            }
+            Expr::Sub(a, b) => {
+                self.flatten_child(a, sign, terms);
+                self.flatten_child(b, -sign, terms);
+            }
+            _ => unreachable!("flatten starts at a sum"),
+        }
+    }
+
+    fn flatten_child(&mut self, e: &Rc<Expr>, sign: f64, terms: &mut Vec<(u32, f64)>) {
+        match &**e {
+            Expr::Add(..) | Expr::Sub(..) => self.flatten(e, sign, terms),
+            Expr::Neg(a) => self.flatten_child(a, -sign, terms),
+            Expr::Mul(a, b) => match (a.exact_value(), b.exact_value()) {
+                (Some(c), None) => terms.push((self.node(b), sign * c)),
+                (None, Some(c)) => terms.push((self.node(a), sign * c)),
+                _ => terms.push((self.node(e), sign)),
+            },
+            _ => terms.push((self.node(e), sign)),
+        }
+    }
+
+    fn push_linear(&mut self, terms: Vec<(u32, f64)>) -> u32 {
+        let key = Key::Linear(terms.iter().map(|&(r, c)| (r, c.to_bits())).collect());
+        if let Some(&r) = self.seen.get(&key) {
+            return r;
+        }
+        let op = Op::Linear {
+            start: self.terms.len() as u32,
+            len: terms.len() as u32,
+        };
+        self.terms.extend(terms);
+        let r = self.ops.len() as u32;
+        self.ops.push(op);
+        self.seen.insert(key, r);
+        r
     }
 
     /// Integer exponents become `PowI` (exact, sign-aware), other exact constants `PowF`
@@ -161,11 +239,12 @@ impl Tape {
     pub fn compile(outputs: &[Expr], n_inputs: usize) -> Tape {
         let mut b = Builder {
             ops: Vec::new(),
+            terms: Vec::new(),
             seen: HashMap::new(),
             nodes: HashMap::new(),
         };
         let outs: Vec<u32> = outputs.iter().map(|e| b.expr(e)).collect();
-        let tape = Tape::constants_first(n_inputs, b.ops, outs);
+        let tape = Tape::constants_first(n_inputs, b.ops, b.terms, outs);
         assert!(
             tape.ops
                 .iter()
@@ -177,13 +256,21 @@ impl Tape {
 
     /// Reorder so that input-independent operations come first (a stable partition: an
     /// operation's operands still precede it).
-    fn constants_first(n_inputs: usize, ops: Vec<Op>, outputs: Vec<u32>) -> Tape {
+    fn constants_first(
+        n_inputs: usize,
+        ops: Vec<Op>,
+        mut terms: Vec<(u32, f64)>,
+        outputs: Vec<u32>,
+    ) -> Tape {
         let mut constant = vec![false; ops.len()];
         for (i, op) in ops.iter().enumerate() {
             constant[i] = match *op {
                 Op::Const { .. } => true,
                 Op::Input(_) => false,
-                Op::Neg(a) | Op::PowI(a, _) | Op::PowF(a, _) | Op::Call(_, a) => {
+                Op::Linear { start, len } => terms[start as usize..(start + len) as usize]
+                    .iter()
+                    .all(|&(r, _)| constant[r as usize]),
+                Op::Neg(a) | Op::PowI(a, _) | Op::PowF(a, _) | Op::Scale(a, _) | Op::Call(_, a) => {
                     constant[a as usize]
                 }
                 Op::Add(a, b)
@@ -215,13 +302,18 @@ impl Tape {
                 Op::Max(a, b) => Op::Max(m(a), m(b)),
                 Op::PowI(a, n) => Op::PowI(m(a), n),
                 Op::PowF(a, p) => Op::PowF(m(a), p),
+                Op::Scale(a, c) => Op::Scale(m(a), c),
                 Op::Call(f, a) => Op::Call(f, m(a)),
-                op @ (Op::Const { .. } | Op::Input(_)) => op,
+                op @ (Op::Const { .. } | Op::Input(_) | Op::Linear { .. }) => op,
             })
             .collect();
+        for t in terms.iter_mut() {
+            t.0 = m(t.0);
+        }
         Tape {
             n_inputs,
             ops,
+            terms,
             n_constant: constant.iter().filter(|&&c| c).count(),
             outputs: outputs.into_iter().map(m).collect(),
             id: NEXT_TAPE_ID.fetch_add(1, Ordering::Relaxed),
@@ -257,6 +349,23 @@ impl Tape {
                 Op::Div(a, b) => r(a) / r(b),
                 Op::PowI(a, n) => r(a).powi(*n),
                 Op::PowF(a, p) => r(a).powf(*p),
+                Op::Scale(a, c) => r(a).scale(*c),
+                Op::Linear { start, len } => {
+                    let terms = &self.terms[*start as usize..(*start + *len) as usize];
+                    let term = |&(j, c): &(u32, f64)| {
+                        let x = values[j as usize];
+                        if c == 1.0 {
+                            x
+                        } else if c == -1.0 {
+                            -x
+                        } else {
+                            x.scale(c)
+                        }
+                    };
+                    terms[1..]
+                        .iter()
+                        .fold(term(&terms[0]), |acc, t| acc + term(t))
+                }
                 Op::Min(a, b) => r(a).min(r(b)),
                 Op::Max(a, b) => r(a).max(r(b)),
                 Op::Call(f, a) => call(*f, r(a)),
@@ -342,7 +451,7 @@ mod tests {
             let grads = [e.derivative(0), e.derivative(1)];
             let (x, y) = (0.7, 1.3);
             let dual = Tape::compile(&[e], 2)
-                .eval_one(&[Dual::variable(x, 0, 2), Dual::variable(y, 1, 2)]);
+                .eval_one(&[Dual::<f64, 2>::variable(x, 0, 2), Dual::variable(y, 1, 2)]);
             for (i, g) in grads.iter().enumerate() {
                 let sym: f64 = g.eval(&[x, y]);
                 assert!(

@@ -1,0 +1,157 @@
+//! What is claimed, and the conditions that prove it. The same builders serve the search and
+//! the checker: `zubov check` rebuilds every condition from the claim and the problem and
+//! refuses a certificate whose stated conditions differ.
+
+use super::{Atom, ConditionSpec};
+use crate::problem::Problem;
+use serde::{Deserialize, Serialize};
+
+/// The problem as a certificate carries it: names, boxes and expression texts (constants
+/// and closed loops substituted), everything needed to rebuild the conditions.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProblemView {
+    pub name: String,
+    pub states: Vec<String>,
+    pub disturbances: Vec<String>,
+    pub w_box: Vec<[f64; 2]>,
+    pub map: Vec<String>,
+    pub safe: Vec<String>,
+    pub verify: Vec<[f64; 2]>,
+}
+
+impl ProblemView {
+    pub fn of(problem: &Problem) -> ProblemView {
+        let names: Vec<String> = problem
+            .states
+            .iter()
+            .chain(&problem.disturbances)
+            .cloned()
+            .collect();
+        let name = |v: usize| names[v].clone();
+        ProblemView {
+            name: problem.name.clone(),
+            states: problem.states.clone(),
+            disturbances: problem.disturbances.clone(),
+            w_box: problem.w_box.clone(),
+            map: problem.map.iter().map(|e| e.to_text(&name)).collect(),
+            safe: problem.safe.iter().map(|e| e.to_text(&name)).collect(),
+            verify: problem.verify.clone(),
+        }
+    }
+
+    fn variables(&self) -> Vec<String> {
+        self.states
+            .iter()
+            .chain(&self.disturbances)
+            .cloned()
+            .collect()
+    }
+
+    fn domain(&self) -> Vec<[f64; 2]> {
+        self.verify.iter().chain(&self.w_box).copied().collect()
+    }
+
+    /// `V(x1, …, xn)`.
+    pub fn v_at_x(&self) -> String {
+        format!("V({})", self.states.join(", "))
+    }
+
+    /// `V(f1(x, w), …, fn(x, w))`.
+    pub fn v_at_f(&self) -> String {
+        let args: Vec<String> = self.map.iter().map(|f| format!("({f})")).collect();
+        format!("V({})", args.join(", "))
+    }
+}
+
+/// A claim about the network `V` of a problem.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Claim {
+    /// The seed's (dW) shape: for x ∈ X_v, w ∈ W with lo ≤ V(x) ≤ hi:
+    /// V(f(x, w)) − V(x) ≤ −ε (< 0 when ε = 0), g_i(x) < 1, and f(x, w) in the open box X_v.
+    Decrease { lo: f64, hi: f64, epsilon: f64 },
+    /// For x ∈ X_v with V(x) ≤ level: `into` < bound (≤ when not strict).
+    Inclusion {
+        level: f64,
+        into: String,
+        bound: f64,
+        strict: bool,
+    },
+}
+
+impl Claim {
+    pub fn describe(&self) -> String {
+        match self {
+            Claim::Decrease { lo, hi, epsilon } => {
+                let rhs = if *epsilon == 0.0 {
+                    "< 0".to_string()
+                } else {
+                    format!("<= -{epsilon}")
+                };
+                format!("{lo} <= V(x) <= {hi}  =>  V(f(x,w)) - V(x) {rhs}, g(x) < 1, f(x,w) in X_v")
+            }
+            Claim::Inclusion {
+                level,
+                into,
+                bound,
+                strict,
+            } => {
+                format!(
+                    "V(x) <= {level}  =>  {into} {} {bound}",
+                    if *strict { "<" } else { "<=" }
+                )
+            }
+        }
+    }
+
+    /// The conditions whose proof establishes the claim.
+    pub fn conditions(&self, view: &ProblemView) -> Vec<ConditionSpec> {
+        match self {
+            Claim::Decrease { lo, hi, epsilon } => vec![decrease(view, *lo, *hi, *epsilon)],
+            Claim::Inclusion {
+                level,
+                into,
+                bound,
+                strict,
+            } => vec![ConditionSpec {
+                name: "inclusion".into(),
+                variables: view.states.clone(),
+                domain: view.verify.clone(),
+                premise: vec![Atom::at_most(view.v_at_x(), *level, false)],
+                conclusion: vec![Atom::at_most(into.clone(), *bound, *strict)],
+            }],
+        }
+    }
+}
+
+/// The decrease band `lo ≤ V ≤ hi` (hi may be +∞ for sampling the whole band).
+pub fn decrease(view: &ProblemView, lo: f64, hi: f64, epsilon: f64) -> ConditionSpec {
+    let mut conclusion = vec![Atom::at_most(
+        format!("{} - {}", view.v_at_f(), view.v_at_x()),
+        -epsilon,
+        epsilon == 0.0,
+    )];
+    conclusion.extend(
+        view.safe
+            .iter()
+            .map(|g| Atom::at_most(g.clone(), 1.0, true)),
+    );
+    conclusion.extend(
+        view.map
+            .iter()
+            .zip(&view.verify)
+            .map(|(f, [lo, hi])| Atom::between(f.clone(), *lo, *hi, true)),
+    );
+    ConditionSpec {
+        name: "decrease".into(),
+        variables: view.variables(),
+        domain: view.domain(),
+        premise: vec![Atom {
+            expr: view.v_at_x(),
+            lo: Some(lo),
+            hi: hi.is_finite().then_some(hi),
+            strict: false,
+        }],
+        conclusion,
+    }
+}

@@ -1,0 +1,290 @@
+//! Deciding one box: enclosures of every atom, and what they prove. The search and the
+//! checker both call `Evaluator::judge`, so a certificate is re-checked by the same rules
+//! that produced it (but from the certificate's text alone).
+
+use super::{Atom, Condition};
+use crate::num::{Dual, Interval, Scalar};
+
+/// Call `$f::<N>(args)` with `N` the smallest supported dual width for dimension `$dim`, so
+/// dual numbers carry no unused derivatives.
+#[macro_export]
+macro_rules! with_dual_width {
+    ($dim:expr, $f:ident($($arg:expr),*)) => {
+        match $dim {
+            0 | 1 => $f::<1>($($arg),*),
+            2 => $f::<2>($($arg),*),
+            3 => $f::<3>($($arg),*),
+            4 => $f::<4>($($arg),*),
+            5 | 6 => $f::<6>($($arg),*),
+            _ => $f::<{ $crate::num::DUAL_MAX }>($($arg),*),
+        }
+    };
+}
+use crate::problem::expr::Registers;
+
+/// How a box's atoms are enclosed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Enclosure {
+    /// The natural interval extension of the tape.
+    Natural,
+    /// The mean-value form h(c) + J(B)(B − c), J from `Dual<Interval>`.
+    MeanValue,
+    /// The mean-value form intersected with the natural extension, which the dual
+    /// evaluation yields as its value part (the default).
+    Both,
+}
+
+impl std::str::FromStr for Enclosure {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "natural" => Ok(Enclosure::Natural),
+            "mean-value" => Ok(Enclosure::MeanValue),
+            "both" => Ok(Enclosure::Both),
+            _ => Err(format!("enclosure is natural, mean-value or both, not {s}")),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum BoxStatus {
+    /// Some premise atom holds nowhere in the box.
+    PremiseInfeasible,
+    /// Every conclusion atom holds on the whole box.
+    Proved,
+    /// A point where the premise holds and a conclusion fails, confirmed by interval and
+    /// f64 evaluation at the point.
+    Counterexample(Vec<f64>),
+    /// Undecided: split along this dimension.
+    Split(usize),
+    /// Undecided and too small to split.
+    Stuck,
+}
+
+/// How an enclosure relates to an atom's bounds.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Relation {
+    /// Every value satisfies the bounds.
+    Inside,
+    /// No value does.
+    Outside,
+    Straddles,
+}
+
+fn relation(a: &Atom, e: Interval) -> Relation {
+    let below_ok = |lo: f64| if a.strict { lo < e.lo } else { lo <= e.lo };
+    let above_ok = |hi: f64| if a.strict { e.hi < hi } else { e.hi <= hi };
+    let below_bad = |lo: f64| if a.strict { e.hi <= lo } else { e.hi < lo };
+    let above_bad = |hi: f64| if a.strict { e.lo >= hi } else { e.lo > hi };
+    if a.lo.is_some_and(below_bad) || a.hi.is_some_and(above_bad) {
+        return Relation::Outside;
+    }
+    if a.lo.is_none_or(below_ok) && a.hi.is_none_or(above_ok) {
+        return Relation::Inside;
+    }
+    Relation::Straddles
+}
+
+/// Whether an f64 value satisfies an atom (NaN satisfies nothing).
+pub(crate) fn holds_f64(a: &Atom, v: f64) -> bool {
+    let lo_ok =
+        a.lo.is_none_or(|lo| if a.strict { lo < v } else { lo <= v });
+    let hi_ok =
+        a.hi.is_none_or(|hi| if a.strict { v < hi } else { v <= hi });
+    !v.is_nan() && lo_ok && hi_ok
+}
+
+/// Boxes narrower than this fraction of the domain (in every splittable dimension) are
+/// not split further.
+const MIN_RELATIVE_WIDTH: f64 = 1e-13;
+
+/// Per-thread scratch for judging boxes of one condition.
+pub struct Evaluator<'a, const N: usize> {
+    cond: &'a Condition,
+    mode: Enclosure,
+    iv_regs: Registers<Interval>,
+    iv_out: Vec<Interval>,
+    dual_regs: Registers<Dual<Interval, N>>,
+    dual_out: Vec<Dual<Interval, N>>,
+    point_out: Vec<Interval>,
+    enclosures: Vec<Interval>,
+    f64_regs: Registers<f64>,
+    f64_out: Vec<f64>,
+}
+
+impl<'a, const N: usize> Evaluator<'a, N> {
+    pub fn new(cond: &'a Condition, mode: Enclosure) -> Self {
+        let k = cond.atoms.len();
+        assert!(
+            cond.dim() <= N || mode == Enclosure::Natural,
+            "dual width {N} below the dimension"
+        );
+        Evaluator {
+            cond,
+            mode,
+            iv_regs: Registers::new(),
+            iv_out: vec![Interval::ZERO; k],
+            dual_regs: Registers::new(),
+            dual_out: vec![Dual::from_f64(0.0); k],
+            point_out: vec![Interval::ZERO; k],
+            enclosures: vec![Interval::ZERO; k],
+            f64_regs: Registers::new(),
+            f64_out: vec![0.0; k],
+        }
+    }
+
+    /// Decide `bx`. With `search` false (the checker), only closing is attempted: no
+    /// counterexample search, and any undecided box is `Stuck`.
+    pub fn judge(&mut self, bx: &[Interval], search: bool) -> BoxStatus {
+        let tape = self.cond.tape();
+        // A separate natural pass before the dual one was measured not to pay for itself on
+        // the peer benchmark (it rarely closes what the mean-value form would not).
+        if self.mode == Enclosure::Natural {
+            tape.eval(bx, &mut self.iv_regs, &mut self.iv_out);
+            self.enclosures.copy_from_slice(&self.iv_out);
+            if let Some(closed) = self.closed() {
+                return closed;
+            }
+        }
+        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
+        let mut gradients_known = false;
+        if self.mode != Enclosure::Natural {
+            self.mean_value(bx, &centre);
+            gradients_known = true;
+            if let Some(closed) = self.closed() {
+                return closed;
+            }
+        }
+        if !search {
+            return BoxStatus::Stuck;
+        }
+        if !gradients_known {
+            let point: Vec<Interval> = centre.iter().map(|&c| Interval::point(c)).collect();
+            tape.eval(&point, &mut self.iv_regs, &mut self.point_out);
+        }
+        if self.violated_at_centre(&centre) {
+            return BoxStatus::Counterexample(centre);
+        }
+        match self.split_dimension(bx, gradients_known) {
+            Some(d) => BoxStatus::Split(d),
+            None => BoxStatus::Stuck,
+        }
+    }
+
+    /// h(c) + Σ J_i (B_i − c_i) for every atom, intersected with the natural enclosure
+    /// (the dual's value part) unless the mode is pure mean-value. Leaves h(c) in
+    /// `point_out`.
+    fn mean_value(&mut self, bx: &[Interval], centre: &[f64]) {
+        let tape = self.cond.tape();
+        let n = bx.len();
+        let duals: Vec<Dual<Interval, N>> = bx
+            .iter()
+            .enumerate()
+            .map(|(i, &b)| Dual::variable(b, i, n))
+            .collect();
+        tape.eval(&duals, &mut self.dual_regs, &mut self.dual_out);
+        let point: Vec<Interval> = centre.iter().map(|&c| Interval::point(c)).collect();
+        tape.eval(&point, &mut self.iv_regs, &mut self.point_out);
+        for (j, e) in self.enclosures.iter_mut().enumerate() {
+            let d = &self.dual_out[j];
+            let mut mv = self.point_out[j];
+            for i in 0..n {
+                let offset = bx[i] - Interval::point(centre[i]);
+                mv = mv + d.d[i] * offset;
+            }
+            *e = match self.mode {
+                Enclosure::MeanValue => mv,
+                _ => mv.intersect(d.v).unwrap_or(mv),
+            };
+        }
+    }
+
+    /// Closed if some premise atom is impossible or every conclusion holds.
+    fn closed(&self) -> Option<BoxStatus> {
+        let np = self.cond.n_premise;
+        let atoms = &self.cond.atoms;
+        if (0..np).any(|j| relation(&atoms[j], self.enclosures[j]) == Relation::Outside) {
+            return Some(BoxStatus::PremiseInfeasible);
+        }
+        if (np..atoms.len()).all(|j| relation(&atoms[j], self.enclosures[j]) == Relation::Inside) {
+            return Some(BoxStatus::Proved);
+        }
+        None
+    }
+
+    /// Whether `point` is a counterexample: a quick f64 screen, then the full check.
+    pub fn refutes(&mut self, point: &[f64], regs: &mut Registers<f64>) -> bool {
+        let tape = self.cond.tape();
+        tape.eval(point, regs, &mut self.f64_out);
+        let np = self.cond.n_premise;
+        let atoms = &self.cond.atoms;
+        let candidate = (0..np).all(|j| holds_f64(&atoms[j], self.f64_out[j]))
+            && (np..atoms.len()).any(|j| !holds_f64(&atoms[j], self.f64_out[j]));
+        if !candidate {
+            return false;
+        }
+        let iv: Vec<Interval> = point.iter().map(|&c| Interval::point(c)).collect();
+        tape.eval(&iv, &mut self.iv_regs, &mut self.point_out);
+        self.violated_at_centre(point)
+    }
+
+    /// At the centre: the premise holds and some conclusion fails, both by the interval
+    /// evaluation at the point (`point_out`) and by plain f64 evaluation.
+    fn violated_at_centre(&mut self, centre: &[f64]) -> bool {
+        let np = self.cond.n_premise;
+        let atoms = &self.cond.atoms;
+        let premise = (0..np).all(|j| relation(&atoms[j], self.point_out[j]) == Relation::Inside);
+        let fails =
+            (np..atoms.len()).any(|j| relation(&atoms[j], self.point_out[j]) == Relation::Outside);
+        if !(premise && fails) {
+            return false;
+        }
+        self.cond
+            .tape()
+            .eval(centre, &mut self.f64_regs, &mut self.f64_out);
+        let premise_f64 = (0..np).all(|j| holds_f64(&atoms[j], self.f64_out[j]));
+        let fails_f64 = (np..atoms.len()).any(|j| !holds_f64(&atoms[j], self.f64_out[j]));
+        premise_f64 && fails_f64
+    }
+
+    /// The dimension with the largest width × sensitivity of the undecided atoms (widest
+    /// relative width without gradients). `None` when nothing is wide enough to split.
+    fn split_dimension(&self, bx: &[Interval], gradients: bool) -> Option<usize> {
+        let domain = &self.cond.spec.domain;
+        let undecided: Vec<usize> = (0..self.cond.atoms.len())
+            .filter(|&j| relation(&self.cond.atoms[j], self.enclosures[j]) != Relation::Inside)
+            .collect();
+        // Score: (width × slope of the undecided atoms, relative width), compared in order.
+        let mut best: Option<(usize, (f64, f64))> = None;
+        for (i, b) in bx.iter().enumerate() {
+            let full = domain[i][1] - domain[i][0];
+            let w = b.hi - b.lo;
+            if !(w > MIN_RELATIVE_WIDTH * full) {
+                continue;
+            }
+            let slope: f64 = if gradients {
+                undecided
+                    .iter()
+                    .map(|&j| magnitude(self.dual_out[j].d[i]))
+                    .sum()
+            } else {
+                0.0
+            };
+            let sensitivity = if (w * slope).is_nan() {
+                f64::INFINITY
+            } else {
+                w * slope
+            };
+            let score = (sensitivity, w / full);
+            if best.is_none_or(|(_, s)| score > s) {
+                best = Some((i, score));
+            }
+        }
+        best.map(|(i, _)| i)
+    }
+}
+
+fn magnitude(i: Interval) -> f64 {
+    i.lo.abs().max(i.hi.abs())
+}

@@ -1,0 +1,318 @@
+//! The sound verifier (DESIGN §5): conditions `premise(x) ⇒ conclusion(x, w)` over boxes of
+//! X_v × W, proved by branch-and-bound with interval enclosures, or refuted with a point.
+//!
+//! A condition is stated as text in the expression language (plus `V(…)`, the network), so
+//! the search, the certificate and the independent checker all compile the very same text.
+
+pub mod certificate;
+pub mod claims;
+mod enclose;
+pub mod search;
+pub mod smt2;
+
+pub use enclose::{BoxStatus, Enclosure, Evaluator};
+pub use search::{search, Limits, Outcome, SearchStats};
+
+use crate::nn::Mlp;
+use crate::problem::expr::{parse_with, Expr, Tape};
+use serde::{Deserialize, Serialize};
+
+/// `lo ≤ expr ≤ hi` (strict: `lo < expr < hi`); a missing bound is no constraint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Atom {
+    pub expr: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lo: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hi: Option<f64>,
+    #[serde(default)]
+    pub strict: bool,
+}
+
+impl Atom {
+    pub fn at_most(expr: impl Into<String>, hi: f64, strict: bool) -> Atom {
+        Atom {
+            expr: expr.into(),
+            lo: None,
+            hi: Some(hi),
+            strict,
+        }
+    }
+
+    pub fn between(expr: impl Into<String>, lo: f64, hi: f64, strict: bool) -> Atom {
+        Atom {
+            expr: expr.into(),
+            lo: Some(lo),
+            hi: Some(hi),
+            strict,
+        }
+    }
+
+    /// The bounds as text, e.g. `0.1 <= V(x1, x2) <= 0.4` or `g < 1`.
+    pub fn describe(&self) -> String {
+        let op = if self.strict { "<" } else { "<=" };
+        match (self.lo, self.hi) {
+            (Some(lo), Some(hi)) => format!("{lo} {op} {} {op} {hi}", self.expr),
+            (Some(lo), None) => format!("{lo} {op} {}", self.expr),
+            (None, Some(hi)) => format!("{} {op} {hi}", self.expr),
+            (None, None) => format!("{} (unconstrained)", self.expr),
+        }
+    }
+}
+
+/// For all points of `domain` (one interval per variable): all premise atoms ⇒ all
+/// conclusion atoms. Premise atoms are never strict.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConditionSpec {
+    pub name: String,
+    pub variables: Vec<String>,
+    pub domain: Vec<[f64; 2]>,
+    pub premise: Vec<Atom>,
+    pub conclusion: Vec<Atom>,
+}
+
+/// The functions a condition may call besides the built-in ones.
+#[derive(Clone, Debug, Default)]
+pub struct Functions {
+    /// `V(…)`: the network, with its expression over inputs `0..inputs` built once.
+    network: Option<(Mlp, Expr)>,
+}
+
+impl Functions {
+    pub fn with_network(net: &Mlp) -> Functions {
+        let inputs: Vec<Expr> = (0..net.inputs()).map(Expr::Var).collect();
+        Functions {
+            network: Some((net.clone(), net.expr(&inputs))),
+        }
+    }
+
+    pub fn network(&self) -> Option<&Mlp> {
+        self.network.as_ref().map(|(n, _)| n)
+    }
+
+    fn call(&self, name: &str, args: Vec<Expr>) -> Option<Result<Expr, String>> {
+        if name != "V" {
+            return None;
+        }
+        let Some((net, body)) = &self.network else {
+            return Some(Err("`V` is used but no network is given".into()));
+        };
+        if args.len() != net.inputs() {
+            return Some(Err(format!(
+                "`V` takes {} arguments, {} given",
+                net.inputs(),
+                args.len()
+            )));
+        }
+        Some(Ok(body.substitute(&|v| args.get(v).cloned())))
+    }
+}
+
+/// A condition compiled to one tape: outputs are the premise atoms, then the conclusions.
+#[derive(Clone, Debug)]
+pub struct Condition {
+    pub spec: ConditionSpec,
+    tape: Tape,
+    /// Each atom's bounds, in tape-output order.
+    atoms: Vec<Atom>,
+    n_premise: usize,
+}
+
+impl Condition {
+    pub fn compile(spec: ConditionSpec, functions: &Functions) -> Result<Condition, String> {
+        if spec.domain.len() != spec.variables.len() {
+            return Err(format!(
+                "condition `{}`: {} variables but {} domain intervals",
+                spec.name,
+                spec.variables.len(),
+                spec.domain.len()
+            ));
+        }
+        if let Some([lo, hi]) = spec
+            .domain
+            .iter()
+            .find(|[lo, hi]| !(lo <= hi) || !lo.is_finite() || !hi.is_finite())
+        {
+            return Err(format!(
+                "condition `{}`: bad domain interval [{lo}, {hi}]",
+                spec.name
+            ));
+        }
+        if let Some(a) = spec.premise.iter().find(|a| a.strict) {
+            return Err(format!(
+                "condition `{}`: premise `{}` may not be strict",
+                spec.name, a.expr
+            ));
+        }
+        let resolve = |name: &str| spec.variables.iter().position(|v| v == name).map(Expr::Var);
+        let hook = |name: &str, args: Vec<Expr>| functions.call(name, args);
+        let atoms: Vec<Atom> = spec
+            .premise
+            .iter()
+            .chain(&spec.conclusion)
+            .cloned()
+            .collect();
+        let exprs = atoms
+            .iter()
+            .map(|a| {
+                parse_with(&a.expr, &resolve, &hook)
+                    .map_err(|e| format!("condition `{}`: `{}`: {e}", spec.name, a.expr))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let tape = Tape::compile(&exprs, spec.variables.len());
+        Ok(Condition {
+            n_premise: spec.premise.len(),
+            tape,
+            atoms,
+            spec,
+        })
+    }
+
+    pub fn dim(&self) -> usize {
+        self.spec.variables.len()
+    }
+
+    pub fn tape(&self) -> &Tape {
+        &self.tape
+    }
+}
+
+impl Condition {
+    /// Every atom's f64 value at a point (premise atoms first).
+    pub fn values_at(&self, point: &[f64]) -> Vec<f64> {
+        self.tape.eval_vec(point)
+    }
+
+    pub fn atoms(&self) -> &[Atom] {
+        &self.atoms
+    }
+
+    pub fn n_premise(&self) -> usize {
+        self.n_premise
+    }
+
+    /// Whether the f64 value `v` of atom `j` satisfies it.
+    pub fn atom_holds(&self, j: usize, v: f64) -> bool {
+        enclose::holds_f64(&self.atoms[j], v)
+    }
+}
+
+/// Sampled candidate for the top of a decrease band (seed §VI-C.4, the c̄2 / ω̄2 estimate):
+/// the smallest V(x) ≥ lo among Halton points of X_v × W where a conclusion fails, or the
+/// largest V seen if none fails.
+pub fn decrease_candidate(
+    view: &claims::ProblemView,
+    functions: &Functions,
+    lo: f64,
+    epsilon: f64,
+    samples: usize,
+) -> Result<f64, String> {
+    use rayon::prelude::*;
+    let cond = Condition::compile(
+        claims::decrease(view, lo, f64::INFINITY, epsilon),
+        functions,
+    )?;
+    let points = crate::sim::halton_points(&cond.spec.domain, samples);
+    let (violating, largest) = points
+        .par_chunks(512)
+        .map_init(
+            || {
+                (
+                    crate::problem::expr::Registers::<f64>::new(),
+                    vec![0.0; cond.atoms.len()],
+                )
+            },
+            |(regs, out), chunk| {
+                let (mut violating, mut largest) = (f64::INFINITY, f64::NEG_INFINITY);
+                for p in chunk {
+                    cond.tape.eval(p, regs, out);
+                    let v = out[0];
+                    if !(v >= lo) {
+                        continue;
+                    }
+                    largest = largest.max(v);
+                    if (1..out.len()).any(|j| !cond.atom_holds(j, out[j])) {
+                        violating = violating.min(v);
+                    }
+                }
+                (violating, largest)
+            },
+        )
+        .reduce(
+            || (f64::INFINITY, f64::NEG_INFINITY),
+            |a, b| (a.0.min(b.0), a.1.max(b.1)),
+        );
+    if violating.is_finite() {
+        Ok(violating)
+    } else if largest.is_finite() {
+        Ok(largest)
+    } else {
+        Err(format!("no sampled point of X_v has V >= {lo}"))
+    }
+}
+
+/// A claim's verdict: the outcome of each condition's search, and the certificate when all
+/// are proved.
+pub struct Verified {
+    pub outcomes: Vec<(Condition, Outcome)>,
+    pub certificate: Option<certificate::Certificate>,
+}
+
+impl Verified {
+    /// refuted if any condition is, else unknown if any is, else proved.
+    pub fn verdict(&self) -> &'static str {
+        let has = |v: &str| self.outcomes.iter().any(|(_, o)| o.verdict() == v);
+        if has("refuted") {
+            "refuted"
+        } else if has("unknown") {
+            "unknown"
+        } else {
+            "proved"
+        }
+    }
+}
+
+/// Search every condition of `claim`; stops at the first that is not proved.
+pub fn verify_claim(
+    view: &claims::ProblemView,
+    network: Option<&Mlp>,
+    claim: &claims::Claim,
+    mode: Enclosure,
+    limits: &Limits,
+) -> Result<Verified, String> {
+    let functions = network.map(Functions::with_network).unwrap_or_default();
+    let mut outcomes = Vec::new();
+    let mut proved = Vec::new();
+    for spec in claim.conditions(view) {
+        let cond = Condition::compile(spec.clone(), &functions)?;
+        let outcome = search(&cond, mode, limits);
+        let done = !matches!(outcome, Outcome::Proved { .. });
+        if let Outcome::Proved { tree, stats } = &outcome {
+            proved.push(certificate::ProvedCondition {
+                condition: spec,
+                proof: certificate::Proof {
+                    tree: tree.clone(),
+                    search: stats.clone(),
+                },
+            });
+        }
+        outcomes.push((cond, outcome));
+        if done {
+            return Ok(Verified {
+                outcomes,
+                certificate: None,
+            });
+        }
+    }
+    let certificate = certificate::Certificate {
+        format: certificate::FORMAT.into(),
+        claim: claim.clone(),
+        problem: view.clone(),
+        network: network.cloned(),
+        conditions: proved,
+    };
+    Ok(Verified {
+        outcomes,
+        certificate: Some(certificate),
+    })
+}

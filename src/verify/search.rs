@@ -1,0 +1,273 @@
+//! Branch-and-bound over the condition's domain, level by level in parallel. The tree of
+//! splits is the proof; levels are processed in a fixed order, so the verdict and the tree
+//! do not depend on the thread count (only a time limit can make a run end earlier).
+
+use super::enclose::{BoxStatus, Enclosure, Evaluator};
+use super::Condition;
+use crate::num::Interval;
+use crate::problem::expr::Registers;
+use crate::sim::halton_points;
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Debug)]
+pub struct Limits {
+    pub max_boxes: usize,
+    pub max_depth: usize,
+    pub time: Duration,
+    /// Points sampled for a counterexample before the search.
+    pub samples: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_boxes: 4_000_000,
+            max_depth: 80,
+            time: Duration::from_secs(600),
+            samples: 20_000,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct SearchStats {
+    /// Boxes judged (internal nodes and leaves).
+    pub boxes: usize,
+    pub leaves: usize,
+    pub depth: usize,
+    pub seconds: f64,
+}
+
+impl SearchStats {
+    pub fn boxes_per_second(&self) -> f64 {
+        self.boxes as f64 / self.seconds.max(1e-9)
+    }
+}
+
+#[derive(Clone, Debug)]
+pub enum Outcome {
+    /// Every leaf closed. `tree` is the split tree in preorder (see `encode`).
+    Proved { tree: String, stats: SearchStats },
+    /// A point where the premise holds and a conclusion fails.
+    Refuted { point: Vec<f64>, stats: SearchStats },
+    /// A limit was reached, or a box could not be decided nor split.
+    Unknown { reason: String, stats: SearchStats },
+}
+
+impl Outcome {
+    pub fn stats(&self) -> &SearchStats {
+        match self {
+            Outcome::Proved { stats, .. }
+            | Outcome::Refuted { stats, .. }
+            | Outcome::Unknown { stats, .. } => stats,
+        }
+    }
+
+    pub fn verdict(&self) -> &'static str {
+        match self {
+            Outcome::Proved { .. } => "proved",
+            Outcome::Refuted { .. } => "refuted",
+            Outcome::Unknown { .. } => "unknown",
+        }
+    }
+}
+
+/// The two halves of `bx` at the midpoint of dimension `d` (shared with the checker's
+/// replay, so both produce bit-identical boxes).
+pub fn split_box(bx: &[Interval], d: usize) -> (Vec<Interval>, Vec<Interval>) {
+    let m = bx[d].mid();
+    let mut left = bx.to_vec();
+    let mut right = bx.to_vec();
+    left[d].hi = m;
+    right[d].lo = m;
+    (left, right)
+}
+
+pub fn domain_box(cond: &Condition) -> Vec<Interval> {
+    cond.spec
+        .domain
+        .iter()
+        .map(|[lo, hi]| Interval::new(*lo, *hi))
+        .collect()
+}
+
+#[derive(Clone, Copy)]
+enum Node {
+    Open,
+    Leaf,
+    /// Split along `dim`; the children are nodes `left` and `left + 1`.
+    Split {
+        dim: usize,
+        left: usize,
+    },
+}
+
+/// Prove or refute `cond`.
+pub fn search(cond: &Condition, mode: Enclosure, limits: &Limits) -> Outcome {
+    if cond.dim() > crate::num::DUAL_MAX {
+        return unknown(
+            format!("conditions have at most {} variables", crate::num::DUAL_MAX),
+            SearchStats::default(),
+        );
+    }
+    crate::with_dual_width!(cond.dim(), search_with(cond, mode, limits))
+}
+
+fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limits) -> Outcome {
+    let start = Instant::now();
+    let mut stats = SearchStats::default();
+    let finish = |mut stats: SearchStats| {
+        stats.seconds = start.elapsed().as_secs_f64();
+        stats
+    };
+    if let Some(point) = sample_counterexample(cond, limits.samples) {
+        return Outcome::Refuted {
+            point,
+            stats: finish(stats),
+        };
+    }
+    let mut nodes = vec![Node::Open];
+    let mut frontier: Vec<(usize, Vec<Interval>)> = vec![(0, domain_box(cond))];
+    let mut depth = 0;
+    while !frontier.is_empty() {
+        if depth > limits.max_depth {
+            return unknown(
+                format!("depth limit {} reached", limits.max_depth),
+                finish(stats),
+            );
+        }
+        if stats.boxes + frontier.len() > limits.max_boxes {
+            return unknown(
+                format!("box limit {} reached", limits.max_boxes),
+                finish(stats),
+            );
+        }
+        if start.elapsed() > limits.time {
+            return unknown(
+                format!("time limit {:.0} s reached", limits.time.as_secs_f64()),
+                finish(stats),
+            );
+        }
+        let statuses: Vec<BoxStatus> = frontier
+            .par_iter()
+            .map_init(
+                || Evaluator::<N>::new(cond, mode),
+                |ev, (_, bx)| ev.judge(bx, true),
+            )
+            .collect();
+        stats.boxes += frontier.len();
+        stats.depth = depth;
+        if let Some(point) = statuses.iter().find_map(|s| match s {
+            BoxStatus::Counterexample(p) => Some(p.clone()),
+            _ => None,
+        }) {
+            return Outcome::Refuted {
+                point,
+                stats: finish(stats),
+            };
+        }
+        if statuses.contains(&BoxStatus::Stuck) {
+            return unknown(
+                "a box too small to split could not be decided".into(),
+                finish(stats),
+            );
+        }
+        let mut next = Vec::new();
+        for ((node, bx), status) in frontier.into_iter().zip(statuses) {
+            if let BoxStatus::Split(dim) = status {
+                let left = nodes.len();
+                nodes.push(Node::Open);
+                nodes.push(Node::Open);
+                nodes[node] = Node::Split { dim, left };
+                let (l, r) = split_box(&bx, dim);
+                next.push((left, l));
+                next.push((left + 1, r));
+            } else {
+                nodes[node] = Node::Leaf;
+                stats.leaves += 1;
+            }
+        }
+        frontier = next;
+        depth += 1;
+    }
+    Outcome::Proved {
+        tree: encode(&nodes),
+        stats: finish(stats),
+    }
+}
+
+fn unknown(reason: String, stats: SearchStats) -> Outcome {
+    Outcome::Unknown { reason, stats }
+}
+
+/// Preorder: `.` for a leaf, the split dimension as a base-36 digit otherwise.
+fn encode(nodes: &[Node]) -> String {
+    let mut out = String::with_capacity(nodes.len());
+    let mut stack = vec![0usize];
+    while let Some(i) = stack.pop() {
+        match nodes[i] {
+            Node::Leaf | Node::Open => out.push('.'),
+            Node::Split { dim, left } => {
+                out.push(std::char::from_digit(dim as u32, 36).unwrap_or('?'));
+                stack.push(left + 1);
+                stack.push(left);
+            }
+        }
+    }
+    out
+}
+
+/// The leaf boxes of an encoded tree over `domain`, in preorder; an error if the text is
+/// not exactly one complete tree.
+pub fn decode_leaves(tree: &str, domain: &[Interval]) -> Result<Vec<Vec<Interval>>, String> {
+    let mut leaves = Vec::new();
+    let mut stack = vec![domain.to_vec()];
+    for (k, c) in tree.chars().enumerate() {
+        let Some(bx) = stack.pop() else {
+            return Err(format!(
+                "split tree: extra entries after the tree ends (at {k})"
+            ));
+        };
+        if c == '.' {
+            leaves.push(bx);
+            continue;
+        }
+        let dim = c
+            .to_digit(36)
+            .map(|d| d as usize)
+            .filter(|&d| d < domain.len());
+        let Some(dim) = dim else {
+            return Err(format!("split tree: bad entry `{c}` at {k}"));
+        };
+        let (l, r) = split_box(&bx, dim);
+        stack.push(r);
+        stack.push(l);
+    }
+    if !stack.is_empty() {
+        return Err("split tree: the tree is incomplete".into());
+    }
+    Ok(leaves)
+}
+
+/// Dense sampling before the search: the first Halton point where the premise holds and a
+/// conclusion fails in f64 and, confirmed, by interval evaluation at the point.
+fn sample_counterexample(cond: &Condition, samples: usize) -> Option<Vec<f64>> {
+    if samples == 0 || cond.dim() > 16 {
+        return None;
+    }
+    let points = halton_points(&cond.spec.domain, samples);
+    let hits: Vec<Option<Vec<f64>>> = points
+        .par_chunks(256)
+        .map_init(
+            || {
+                (
+                    Evaluator::<1>::new(cond, Enclosure::Natural),
+                    Registers::<f64>::new(),
+                )
+            },
+            |(ev, regs), chunk| chunk.iter().find(|p| ev.refutes(p, regs)).cloned(),
+        )
+        .collect();
+    hits.into_iter().flatten().next()
+}
