@@ -7,15 +7,12 @@ use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
-use zubov::levels::{largest_level, LevelVerdict};
 use zubov::nn::Mlp;
 use zubov::pipeline::{self, SimulateSummary};
 use zubov::problem::Problem;
 use zubov::verify::certificate::{check, Certificate};
 use zubov::verify::claims::{Claim, ProblemView};
-use zubov::verify::{
-    decrease_candidate, smt2, verify_claim, Enclosure, Functions, Limits, Outcome, Verified,
-};
+use zubov::verify::{largest_decrease, smt2, verify_claim, Enclosure, Limits, Outcome, Verified};
 
 #[derive(Parser)]
 #[command(
@@ -308,52 +305,21 @@ fn largest_band(
     mode: Enclosure,
     limits: &Limits,
 ) -> Result<Verified, String> {
-    let candidate = decrease_candidate(
-        view,
-        &Functions::with_network(network),
-        lo,
-        epsilon,
-        200_000,
-    )?;
-    println!("candidate top level from sampling: {candidate}");
-    let mut last_proved = None;
-    let mut error = None;
-    let (best, attempts) = largest_level(lo, candidate, 1e-3, |hi| {
-        let claim = Claim::Decrease { lo, hi, epsilon };
-        match verify_claim(view, Some(network), &claim, mode, limits) {
-            Err(e) => {
-                error = Some(e);
-                LevelVerdict::Unknown
-            }
-            Ok(v) => {
-                let (cond, outcome) = v.outcomes.last().expect("one condition");
-                println!(
-                    "  hi = {hi:<22} {:<8} {}",
-                    outcome.verdict(),
-                    stats_line(outcome)
-                );
-                match outcome {
-                    Outcome::Proved { .. } => {
-                        last_proved = Some(v);
-                        LevelVerdict::Proved
-                    }
-                    Outcome::Refuted { point, .. } => LevelVerdict::Refuted {
-                        counterexample_level: cond.values_at(point)[0],
-                    },
-                    Outcome::Unknown { .. } => LevelVerdict::Unknown,
-                }
-            }
-        }
-    });
-    if let Some(e) = error {
-        return Err(e);
-    }
+    let mut each = |hi: f64, _: &zubov::verify::Condition, outcome: &Outcome| {
+        println!(
+            "  hi = {hi:<22} {:<8} {}",
+            outcome.verdict(),
+            stats_line(outcome)
+        );
+    };
+    let band = largest_decrease(view, network, lo, epsilon, mode, limits, &mut each)?;
+    println!("candidate top level from sampling: {}", band.candidate);
+    let best = band.best.map_or("none".into(), |b| b.to_string());
     println!(
-        "{} attempts; largest verified HI: {}",
-        attempts.len(),
-        best.map_or("none".into(), |b| b.to_string())
+        "{} attempts; largest verified HI: {best}",
+        band.attempts.len()
     );
-    last_proved.ok_or_else(|| "no level verified".to_string())
+    band.proved.ok_or_else(|| "no level verified".to_string())
 }
 
 fn stats_line(o: &Outcome) -> String {

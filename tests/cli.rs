@@ -64,3 +64,83 @@ fn a_bad_problem_file_is_reported_with_its_line() {
     assert!(String::from_utf8_lossy(&missing.stderr).contains("cannot read the problem file"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+fn peer_args(extra: &[&str]) -> std::process::Output {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer");
+    let mut cmd = zubov();
+    cmd.arg("verify")
+        .arg(format!("{dir}/problem.toml"))
+        .arg("--network")
+        .arg(format!("{dir}/network.json"));
+    cmd.args(extra).output().unwrap()
+}
+
+#[test]
+fn verify_exit_codes_say_proved_refuted_unknown_and_bad_input() {
+    let dir = std::env::temp_dir().join(format!("zubov-cli-verify-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cert = dir.join("inclusion.json");
+    let into = "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2 < 0.8591392713297208";
+    let proved = peer_args(&[
+        "--inclusion",
+        "0.126953125",
+        "--into",
+        into,
+        "--out",
+        cert.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        proved.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&proved.stdout)
+    );
+    assert!(String::from_utf8_lossy(&proved.stdout).contains("verdict   proved"));
+
+    let checked = zubov().arg("check").arg(&cert).output().unwrap();
+    assert_eq!(checked.status.code(), Some(0));
+    let mut tampered: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cert).unwrap()).unwrap();
+    tampered["network"]["layers"][2]["bias"][0] = serde_json::json!(-1.0);
+    let bad = dir.join("tampered.json");
+    std::fs::write(&bad, tampered.to_string()).unwrap();
+    let rejected = zubov().arg("check").arg(&bad).output().unwrap();
+    assert_eq!(rejected.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&rejected.stdout).contains("NOT valid"));
+
+    let smt = zubov()
+        .args(["export-smt2"])
+        .arg(&cert)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(smt.status.code(), Some(0));
+    assert!(dir.join("inclusion.inclusion.smt2").exists());
+
+    let refuted = peer_args(&[
+        "--decrease",
+        "0.126953125:0.478515625",
+        "--out",
+        dir.join("x.json").to_str().unwrap(),
+    ]);
+    assert_eq!(refuted.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&refuted.stdout).contains("counterexample"));
+
+    let unknown = peer_args(&[
+        "--decrease",
+        "0.126953125:0.4765625",
+        "--max-boxes",
+        "50",
+        "--samples",
+        "0",
+    ]);
+    assert_eq!(unknown.status.code(), Some(3));
+
+    let bad_input = peer_args(&["--decrease", "0.5:0.1"]);
+    assert_eq!(bad_input.status.code(), Some(2));
+    let bad_expr = peer_args(&["--inclusion", "0.1", "--into", "x1 + zz < 1"]);
+    assert_eq!(bad_expr.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad_expr.stderr).contains("undeclared name `zz`"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -2,6 +2,8 @@
 //! shared with PyTorch-based tools (`weight` is out × in), evaluated over any `Scalar` and
 //! exportable as an expression for the tape.
 
+pub mod fit;
+
 use crate::num::Scalar;
 use crate::problem::expr::{Expr, Func};
 use serde::{Deserialize, Serialize};

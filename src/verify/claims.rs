@@ -70,7 +70,8 @@ pub enum Claim {
     /// The seed's (dW) shape: for x ∈ X_v, w ∈ W with lo ≤ V(x) ≤ hi:
     /// V(f(x, w)) − V(x) ≤ −ε (< 0 when ε = 0), g_i(x) < 1, and f(x, w) in the open box X_v.
     Decrease { lo: f64, hi: f64, epsilon: f64 },
-    /// For x ∈ X_v with V(x) ≤ level: `into` < bound (≤ when not strict).
+    /// For x ∈ X_v, w ∈ W with V(x) ≤ level: `into` < bound (≤ when not strict); `into` may
+    /// name the states and the disturbances.
     Inclusion {
         level: f64,
         into: String,
@@ -115,8 +116,8 @@ impl Claim {
                 strict,
             } => vec![ConditionSpec {
                 name: "inclusion".into(),
-                variables: view.states.clone(),
-                domain: view.verify.clone(),
+                variables: view.variables(),
+                domain: view.domain(),
                 premise: vec![Atom::at_most(view.v_at_x(), *level, false)],
                 conclusion: vec![Atom::at_most(into.clone(), *bound, *strict)],
             }],

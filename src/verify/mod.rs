@@ -316,3 +316,70 @@ pub fn verify_claim(
         certificate: Some(certificate),
     })
 }
+
+/// The result of `largest_decrease`.
+pub struct LargestBand {
+    pub candidate: f64,
+    pub best: Option<f64>,
+    pub attempts: Vec<crate::levels::Attempt>,
+    /// The verification at `best`, with its certificate.
+    pub proved: Option<Verified>,
+}
+
+/// `--decrease LO:max`: the sampled candidate for the top of the band, then bisection to the
+/// largest level that verifies. `each` sees every attempt (level and outcome).
+pub fn largest_decrease(
+    view: &claims::ProblemView,
+    network: &Mlp,
+    lo: f64,
+    epsilon: f64,
+    mode: Enclosure,
+    limits: &Limits,
+    each: &mut dyn FnMut(f64, &Condition, &Outcome),
+) -> Result<LargestBand, String> {
+    use crate::levels::{largest_level, LevelVerdict};
+    let candidate = decrease_candidate(
+        view,
+        &Functions::with_network(network),
+        lo,
+        epsilon,
+        200_000,
+    )?;
+    let mut proved = None;
+    let mut error = None;
+    let (best, attempts) = largest_level(lo, candidate, 1e-3, |hi| {
+        let claim = claims::Claim::Decrease { lo, hi, epsilon };
+        let v = match verify_claim(view, Some(network), &claim, mode, limits) {
+            Ok(v) => v,
+            Err(e) => {
+                error = Some(e);
+                return LevelVerdict::Unknown;
+            }
+        };
+        let (cond, outcome) = v
+            .outcomes
+            .last()
+            .expect("a decrease claim has one condition");
+        each(hi, cond, outcome);
+        let verdict = match outcome {
+            Outcome::Proved { .. } => LevelVerdict::Proved,
+            Outcome::Refuted { point, .. } => LevelVerdict::Refuted {
+                counterexample_level: cond.values_at(point)[0],
+            },
+            Outcome::Unknown { .. } => LevelVerdict::Unknown,
+        };
+        if verdict == LevelVerdict::Proved {
+            proved = Some(v);
+        }
+        verdict
+    });
+    match error {
+        Some(e) => Err(e),
+        None => Ok(LargestBand {
+            candidate,
+            best,
+            attempts,
+            proved,
+        }),
+    }
+}

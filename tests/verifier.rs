@@ -1,0 +1,413 @@
+//! The verifier: known truths are proved, known falsehoods refuted with real
+//! counterexamples, nothing is proved that sampling refutes, certificates are re-checked and
+//! tampering is caught, verdicts do not depend on the thread count, and the head-to-head
+//! case of a peer's published network (`tests/peer/`, from the shared folder).
+
+use std::path::Path;
+use zubov::nn::{Layer, Mlp};
+use zubov::num::Interval;
+use zubov::problem::Problem;
+use zubov::sim::{halton_points, uniform_points};
+use zubov::verify::certificate::{check, Certificate};
+use zubov::verify::claims::{Claim, ProblemView};
+use zubov::verify::{
+    search, verify_claim, Atom, Condition, ConditionSpec, Enclosure, Functions, Limits, Outcome,
+};
+
+fn quick_limits() -> Limits {
+    Limits {
+        max_boxes: 300_000,
+        time: std::time::Duration::from_secs(60),
+        ..Limits::default()
+    }
+}
+
+fn condition(
+    premise: Vec<Atom>,
+    conclusion: Vec<Atom>,
+    variables: &[&str],
+    domain: Vec<[f64; 2]>,
+) -> Condition {
+    let spec = ConditionSpec {
+        name: "test".into(),
+        variables: variables.iter().map(|s| s.to_string()).collect(),
+        domain,
+        premise,
+        conclusion,
+    };
+    Condition::compile(spec, &Functions::default()).unwrap()
+}
+
+/// The atom values at a point by interval evaluation (sound).
+fn enclosures_at(cond: &Condition, point: &[f64]) -> Vec<Interval> {
+    let iv: Vec<Interval> = point.iter().map(|&x| Interval::point(x)).collect();
+    cond.tape().eval_vec(&iv)
+}
+
+#[test]
+fn a_true_property_is_proved_and_a_false_one_refuted_with_a_real_point() {
+    // On the disc x1² + x2² ≤ 1/2, max(x1 + x2) = 1.
+    let disc = || {
+        vec![Atom {
+            expr: "x1^2 + x2^2".into(),
+            lo: None,
+            hi: Some(0.5),
+            strict: false,
+        }]
+    };
+    let dom = vec![[-1.0, 1.0], [-1.0, 1.0]];
+    let truth = condition(
+        disc(),
+        vec![Atom::at_most("x1 + x2", 1.01, true)],
+        &["x1", "x2"],
+        dom.clone(),
+    );
+    assert!(matches!(
+        search(&truth, Enclosure::Both, &quick_limits()),
+        Outcome::Proved { .. }
+    ));
+    let falsehood = condition(
+        disc(),
+        vec![Atom::at_most("x1 + x2", 0.99, true)],
+        &["x1", "x2"],
+        dom,
+    );
+    let Outcome::Refuted { point, .. } = search(&falsehood, Enclosure::Both, &quick_limits())
+    else {
+        panic!("should be refuted")
+    };
+    let e = enclosures_at(&falsehood, &point);
+    assert!(e[0].hi <= 0.5, "premise holds at the counterexample: {e:?}");
+    assert!(
+        e[1].lo >= 0.99,
+        "conclusion fails at the counterexample: {e:?}"
+    );
+}
+
+#[test]
+fn a_robust_decrease_over_a_disturbance_is_proved() {
+    // x+ = w x with w in [0.2, 0.6]: nu(f) - nu = (w^2 - 1) x^2 <= -0.64 x^2 <= -0.0064 on x^2 >= 0.01.
+    let cond = condition(
+        vec![Atom::between("x^2", 0.01, 1.0, false)],
+        vec![Atom::at_most("(w*x)^2 - x^2", -0.006, false)],
+        &["x", "w"],
+        vec![[-1.0, 1.0], [0.2, 0.6]],
+    );
+    assert!(matches!(
+        search(&cond, Enclosure::Both, &quick_limits()),
+        Outcome::Proved { .. }
+    ));
+    let too_much = condition(
+        vec![Atom::between("x^2", 0.01, 1.0, false)],
+        vec![Atom::at_most("(w*x)^2 - x^2", -0.007, false)],
+        &["x", "w"],
+        vec![[-1.0, 1.0], [0.2, 0.6]],
+    );
+    let Outcome::Refuted { point, .. } = search(&too_much, Enclosure::Both, &quick_limits()) else {
+        panic!()
+    };
+    let e = enclosures_at(&too_much, &point);
+    assert!(e[1].lo > -0.007);
+}
+
+fn random_network(seed: u64, inputs: usize, width: usize) -> Mlp {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut layer = |fan_in: usize, fan_out: usize| Layer {
+        weight: (0..fan_out)
+            .map(|_| (0..fan_in).map(|_| rng.gen_range(-1.5..1.5)).collect())
+            .collect(),
+        bias: (0..fan_out).map(|_| rng.gen_range(-0.5..0.5)).collect(),
+    };
+    Mlp {
+        activation: "tanh".into(),
+        layers: vec![layer(inputs, width), layer(width, width), layer(width, 1)],
+    }
+}
+
+fn example(name: &str) -> Problem {
+    let path = format!("{}/examples/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    Problem::from_file(Path::new(&path)).unwrap()
+}
+
+#[test]
+fn nothing_is_proved_that_dense_sampling_refutes() {
+    let (mut proved, mut refuted) = (0, 0);
+    for (k, name) in ["two_machine", "polynomial", "rational"].iter().enumerate() {
+        let view = ProblemView::of(&example(name));
+        for trial in 0..4u64 {
+            let net = random_network(100 * k as u64 + trial, 2, 6);
+            // Levels around the network's range on the domain, so outcomes vary.
+            let values: Vec<f64> = halton_points(&view.verify, 2000)
+                .iter()
+                .map(|p| net.forward(p))
+                .collect();
+            let (min, max) = values
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                });
+            let lo = min + 0.3 * (max - min);
+            let hi = min + (0.4 + 0.15 * trial as f64) * (max - min);
+            let claims = [
+                Claim::Decrease {
+                    lo,
+                    hi,
+                    epsilon: 0.0,
+                },
+                Claim::Inclusion {
+                    level: lo,
+                    into: view.v_at_f(),
+                    bound: hi,
+                    strict: true,
+                },
+            ];
+            for claim in claims {
+                let v = verify_claim(&view, Some(&net), &claim, Enclosure::Both, &quick_limits())
+                    .unwrap();
+                let (cond, outcome) = v.outcomes.last().unwrap();
+                match outcome {
+                    Outcome::Proved { .. } => {
+                        proved += 1;
+                        let mut pts = halton_points(&cond.spec.domain, 60_000);
+                        pts.extend(uniform_points(&cond.spec.domain, 60_000, trial));
+                        for p in &pts {
+                            let e = enclosures_at(cond, p);
+                            let np = cond.n_premise();
+                            let premise = (0..np).all(|j| within(&cond.atoms()[j], e[j]));
+                            let violated = (np..e.len()).any(|j| outside(&cond.atoms()[j], e[j]));
+                            assert!(
+                                !(premise && violated),
+                                "{name}: {claim:?} proved but refuted at {p:?}"
+                            );
+                        }
+                    }
+                    Outcome::Refuted { point, .. } => {
+                        refuted += 1;
+                        let e = enclosures_at(cond, point);
+                        let np = cond.n_premise();
+                        assert!((0..np).all(|j| within(&cond.atoms()[j], e[j])));
+                        assert!((np..e.len()).any(|j| outside(&cond.atoms()[j], e[j])));
+                    }
+                    Outcome::Unknown { .. } => {}
+                }
+            }
+        }
+    }
+    assert!(
+        proved >= 3 && refuted >= 3,
+        "a mix of verdicts: {proved} proved, {refuted} refuted"
+    );
+}
+
+fn within(a: &Atom, e: Interval) -> bool {
+    a.lo.is_none_or(|lo| lo <= e.lo) && a.hi.is_none_or(|hi| e.hi <= hi)
+}
+
+/// The atom certainly fails on the whole enclosure.
+fn outside(a: &Atom, e: Interval) -> bool {
+    let (below, above) = if a.strict {
+        (
+            a.lo.is_some_and(|lo| e.hi <= lo),
+            a.hi.is_some_and(|hi| e.lo >= hi),
+        )
+    } else {
+        (
+            a.lo.is_some_and(|lo| e.hi < lo),
+            a.hi.is_some_and(|hi| e.lo > hi),
+        )
+    };
+    below || above
+}
+
+fn peer() -> (ProblemView, Mlp) {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer");
+    let problem = Problem::from_file_for_conditions(&Path::new(dir).join("problem.toml")).unwrap();
+    assert!(
+        problem.equilibrium_warning.is_some(),
+        "the peer's float32 map moves the origin by ~3e-9"
+    );
+    let net = Mlp::from_file(&Path::new(dir).join("network.json")).unwrap();
+    (ProblemView::of(&problem), net)
+}
+
+const PEER_C1: f64 = 0.126953125;
+
+fn peer_inclusion() -> Claim {
+    Claim::Inclusion {
+        level: PEER_C1,
+        into: "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2".into(),
+        bound: 0.8591392713297208,
+        strict: true,
+    }
+}
+
+#[test]
+fn peer_head_to_head_verdicts() {
+    let (view, net) = peer();
+    let limits = Limits::default();
+    let inclusion = verify_claim(
+        &view,
+        Some(&net),
+        &peer_inclusion(),
+        Enclosure::Both,
+        &limits,
+    )
+    .unwrap();
+    assert_eq!(inclusion.verdict(), "proved");
+    check(inclusion.certificate.as_ref().unwrap()).unwrap();
+
+    let published = Claim::Decrease {
+        lo: PEER_C1,
+        hi: 0.478515625,
+        epsilon: 0.0,
+    };
+    let v = verify_claim(&view, Some(&net), &published, Enclosure::Both, &limits).unwrap();
+    let (cond, Outcome::Refuted { point, .. }) = v.outcomes.last().unwrap() else {
+        panic!("published c2 must be refuted")
+    };
+    let e = enclosures_at(cond, point);
+    assert!(
+        e[0].lo >= PEER_C1 && e[0].hi <= 0.478515625,
+        "V(x) in the band: {:?}",
+        e[0]
+    );
+    assert!(
+        e[1].lo > 0.0,
+        "V(f(x)) - V(x) > 0 at the counterexample: {:?}",
+        e[1]
+    );
+
+    let smaller = Claim::Decrease {
+        lo: PEER_C1,
+        hi: 0.4765625,
+        epsilon: 0.0,
+    };
+    let v = verify_claim(&view, Some(&net), &smaller, Enclosure::Both, &limits).unwrap();
+    assert_eq!(v.verdict(), "proved");
+    let cert = v.certificate.unwrap();
+    let report = check(&cert).unwrap();
+    assert!(report.leaves > 100);
+}
+
+#[test]
+fn peer_largest_band_lies_between_the_two_published_levels() {
+    let (view, net) = peer();
+    let band = zubov::verify::largest_decrease(
+        &view,
+        &net,
+        PEER_C1,
+        0.0,
+        Enclosure::Both,
+        &Limits::default(),
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    let best = band.best.unwrap();
+    assert!((0.4765625..0.478515625).contains(&best), "{best}");
+    check(band.proved.unwrap().certificate.as_ref().unwrap()).unwrap();
+}
+
+fn inclusion_certificate() -> Certificate {
+    let (view, net) = peer();
+    verify_claim(
+        &view,
+        Some(&net),
+        &peer_inclusion(),
+        Enclosure::Both,
+        &Limits::default(),
+    )
+    .unwrap()
+    .certificate
+    .unwrap()
+}
+
+#[test]
+fn tampered_certificates_are_rejected() {
+    let cert = inclusion_certificate();
+    check(&cert).unwrap();
+
+    // A weight: the output layer scaled up makes the sublevel set larger than proved.
+    let mut c = cert.clone();
+    let net = c.network.as_mut().unwrap();
+    let last = net.layers.last_mut().unwrap();
+    last.bias[0] -= 0.5;
+    assert!(check(&c).is_err(), "a changed bias must not re-verify");
+
+    // The level in the claim, alone: the stored condition no longer matches.
+    let mut c = cert.clone();
+    if let Claim::Inclusion { level, .. } = &mut c.claim {
+        *level = 0.3;
+    }
+    assert!(check(&c)
+        .unwrap_err()
+        .contains("not the one the claim requires"));
+
+    // Claim and condition changed together to a false statement: some leaf fails.
+    let mut c = cert.clone();
+    if let Claim::Inclusion { level, .. } = &mut c.claim {
+        *level = 0.3;
+    }
+    c.conditions[0].condition.premise[0].hi = Some(0.3);
+    assert!(check(&c).unwrap_err().contains("does not close"));
+
+    // A leaf: merge the first split into one leaf, or cut the tree short.
+    let mut c = cert.clone();
+    let tree = &mut c.conditions[0].proof.tree;
+    let first_split = tree.find(|ch: char| ch != '.').unwrap();
+    tree.replace_range(first_split..first_split + 1, ".");
+    assert!(check(&c).is_err());
+    let mut c = cert.clone();
+    c.conditions[0].proof.tree.pop();
+    assert!(check(&c).unwrap_err().contains("incomplete"));
+    let mut c = cert.clone();
+    c.conditions[0].proof.tree.push('.');
+    assert!(check(&c).unwrap_err().contains("extra"));
+
+    // The format.
+    let mut c = cert;
+    c.format = "zubov-certificate/0".into();
+    assert!(check(&c).is_err());
+}
+
+#[test]
+fn verdicts_and_proofs_do_not_depend_on_the_thread_count() {
+    let (view, net) = peer();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            verify_claim(
+                &view,
+                Some(&net),
+                &peer_inclusion(),
+                Enclosure::Both,
+                &Limits::default(),
+            )
+            .unwrap()
+        })
+    };
+    let (one, two) = (run(1), run(2));
+    let tree = |v: &zubov::verify::Verified| {
+        v.certificate.as_ref().unwrap().conditions[0]
+            .proof
+            .tree
+            .clone()
+    };
+    assert_eq!(tree(&one), tree(&two));
+}
+
+#[test]
+fn smt2_export_states_the_negated_condition() {
+    let cert = inclusion_certificate();
+    let queries = zubov::verify::smt2::export(&cert).unwrap();
+    assert_eq!(queries.len(), 1);
+    let text = &queries[0].1;
+    assert!(text.contains("(declare-fun x1 () Real)") && text.contains("(check-sat)"));
+    assert!(text.contains("(assert (not (and (< (+ ") || text.contains("(assert (not (and (<"));
+    assert!(text.contains("tanh"));
+    let opens = text.matches('(').count();
+    assert_eq!(opens, text.matches(')').count(), "balanced parentheses");
+}
