@@ -16,10 +16,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn runs() -> usize {
-    std::env::var("ZUBOV_BENCH_RUNS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(5)
+    std::env::var("ZUBOV_BENCH_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(5)
 }
 
 fn main() {
@@ -28,18 +25,8 @@ fn main() {
     let alpha = problem.alpha_expr(&nu);
     let kernel = Kernel::new(&problem, Some(&alpha));
     let v = &problem.value;
-    let signals = padded(Signals::generate(
-        v.signals,
-        &problem.w_box,
-        v.trajectories,
-        v.horizon,
-        v.seed,
-    ));
-    let points = uniform_points(
-        &problem.learn,
-        problem.train.data_points,
-        problem.train.seed,
-    );
+    let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
+    let points = uniform_points(&problem.learn, problem.train.data_points, problem.train.seed);
 
     let mut times = Vec::new();
     for r in 0..runs() {
@@ -69,18 +56,8 @@ fn rigid_rod() {
     let nu = initial_nu(&problem).expect("nu");
     let kernel = Kernel::new(&problem, Some(&problem.alpha_expr(&nu)));
     let v = &problem.value;
-    let signals = padded(Signals::generate(
-        v.signals,
-        &problem.w_box,
-        v.trajectories,
-        v.horizon,
-        v.seed,
-    ));
-    let points = uniform_points(
-        &problem.learn,
-        problem.train.data_points,
-        problem.train.seed,
-    );
+    let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
+    let points = uniform_points(&problem.learn, problem.train.data_points, problem.train.seed);
     let t = Instant::now();
     let w = value_data(&kernel, &signals, v.horizon, &points, &|| {});
     println!(
@@ -98,11 +75,7 @@ fn rigid_rod() {
 fn peak_rss_kib() -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .map(|l| l.to_string())
-        })
+        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).map(|l| l.to_string()))
         .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
         .unwrap_or(0)
 }
@@ -115,10 +88,7 @@ fn tape_vs_native(problem: &Problem) {
     let native = |x1: f64, x2: f64, w: f64| -> (f64, f64) {
         let dt = 0.2;
         let s = (std::f64::consts::PI / 3.0).sin();
-        (
-            x1 + dt * x2,
-            x2 - dt * (w * x2 + (x1 + std::f64::consts::PI / 3.0).sin() - s),
-        )
+        (x1 + dt * x2, x2 - dt * (w * x2 + (x1 + std::f64::consts::PI / 3.0).sin() - s))
     };
     let mut tape_times = Vec::new();
     let mut scalar_times = Vec::new();
@@ -155,11 +125,7 @@ fn tape_vs_native(problem: &Problem) {
         native_times.push(t.elapsed().as_secs_f64());
         std::hint::black_box((a, b));
     }
-    let (tt, st, nt) = (
-        median(tape_times),
-        median(scalar_times),
-        median(native_times),
-    );
+    let (tt, st, nt) = (median(tape_times), median(scalar_times), median(native_times));
     let ns = |t: f64| t / n_eval as f64 * 1e9;
     println!(
         "map evaluations: tape over Pack<{LANES}> {:.1} ns/eval, tape over f64 {:.1} ns/eval, native closure {:.1} ns/eval; ratios to native {:.2} (pack), {:.2} (f64)",

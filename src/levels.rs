@@ -34,15 +34,10 @@ pub fn largest_level(
     let tolerance = rel_tol * (candidate - lo).abs().max(f64::MIN_POSITIVE);
     loop {
         let verdict = verify(level);
-        attempts.push(Attempt {
-            level,
-            verdict: format!("{verdict:?}"),
-        });
+        attempts.push(Attempt { level, verdict: format!("{verdict:?}") });
         match verdict {
             LevelVerdict::Proved => best = Some(level),
-            LevelVerdict::Refuted {
-                counterexample_level,
-            } => upper = counterexample_level.min(level),
+            LevelVerdict::Refuted { counterexample_level } => upper = counterexample_level.min(level),
             LevelVerdict::Unknown => upper = level,
         }
         let lower = best.unwrap_or(lo);
@@ -64,9 +59,7 @@ mod tests {
             if l <= 0.3 {
                 LevelVerdict::Proved
             } else {
-                LevelVerdict::Refuted {
-                    counterexample_level: 0.3 + 1e-9,
-                }
+                LevelVerdict::Refuted { counterexample_level: 0.3 + 1e-9 }
             }
         });
         let best = best.unwrap();

@@ -11,15 +11,11 @@ use zubov::nn::Mlp;
 use zubov::pipeline::{self, SimulateSummary};
 use zubov::problem::Problem;
 use zubov::verify::certificate::{check, Certificate};
-use zubov::verify::claims::{Claim, ProblemView};
-use zubov::verify::{largest_decrease, smt2, verify_claim, Enclosure, Limits, Outcome, Verified};
+use zubov::verify::claims::{Claim, Function, ProblemView};
+use zubov::verify::{largest_decrease, smt2, verify_claim, Band, Enclosure, Limits, Outcome, Subject, Verified};
 
 #[derive(Parser)]
-#[command(
-    name = "zubov",
-    version,
-    about = "Certified safe robust regions of attraction"
-)]
+#[command(name = "zubov", version, about = "Certified safe robust regions of attraction")]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -112,16 +108,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         None => run(None, None, false),
-        Some(Command::Run {
-            problem,
-            out,
-            quick,
-        }) => run(problem.as_deref(), out, quick),
-        Some(Command::Simulate {
-            problem,
-            out,
-            quick,
-        }) => simulate(&problem, out, quick),
+        Some(Command::Run { problem, out, quick }) => run(problem.as_deref(), out, quick),
+        Some(Command::Simulate { problem, out, quick }) => simulate(&problem, out, quick),
         Some(Command::Verify(args)) => verify(&args),
         Some(Command::Check { certificate }) => check_file(&certificate),
         Some(Command::ExportSmt2 { certificate, out }) => export_smt2(&certificate, out),
@@ -181,12 +169,9 @@ fn print_summary(s: &SimulateSummary, dir: &Path) {
     println!();
     println!("stage             time (s)");
     let t = &s.timings_s;
-    for (name, v) in [
-        ("value data", t.value_data),
-        ("heat map", t.heat_map),
-        ("empirical DOA", t.empirical_doa),
-        ("total", t.total),
-    ] {
+    for (name, v) in
+        [("value data", t.value_data), ("heat map", t.heat_map), ("empirical DOA", t.empirical_doa), ("total", t.total)]
+    {
         println!("{name:<17} {v:>8.2}");
     }
     println!("\nwritten to {}", dir.display());
@@ -196,20 +181,13 @@ fn print_summary(s: &SimulateSummary, dir: &Path) {
 fn claim_of(args: &VerifyArgs) -> Result<(Claim, bool), String> {
     match (&args.decrease, args.inclusion, &args.into) {
         (Some(band), None, None) => {
-            let (lo, hi) = band
-                .split_once(':')
-                .ok_or("--decrease takes LO:HI or LO:max")?;
-            let lo: f64 = lo
-                .trim()
-                .parse()
-                .map_err(|_| format!("--decrease: `{lo}` is not a number"))?;
+            let (lo, hi) = band.split_once(':').ok_or("--decrease takes LO:HI or LO:max")?;
+            let lo: f64 = lo.trim().parse().map_err(|_| format!("--decrease: `{lo}` is not a number"))?;
             let search_max = hi.trim() == "max";
             let hi: f64 = if search_max {
                 f64::INFINITY
             } else {
-                hi.trim()
-                    .parse()
-                    .map_err(|_| format!("--decrease: `{hi}` is not a number"))?
+                hi.trim().parse().map_err(|_| format!("--decrease: `{hi}` is not a number"))?
             };
             if !(args.epsilon >= 0.0) {
                 return Err("--epsilon must be >= 0".into());
@@ -217,26 +195,11 @@ fn claim_of(args: &VerifyArgs) -> Result<(Claim, bool), String> {
             if !search_max && !(lo < hi) {
                 return Err(format!("--decrease: LO = {lo} must be below HI = {hi}"));
             }
-            Ok((
-                Claim::Decrease {
-                    lo,
-                    hi,
-                    epsilon: args.epsilon,
-                },
-                search_max,
-            ))
+            Ok((Claim::Decrease { function: Function::V, lo, hi, epsilon: args.epsilon }, search_max))
         }
         (None, Some(level), Some(into)) => {
             let (expr, bound, strict) = split_inequality(into)?;
-            Ok((
-                Claim::Inclusion {
-                    level,
-                    into: expr,
-                    bound,
-                    strict,
-                },
-                false,
-            ))
+            Ok((Claim::Inclusion { level, into: expr, bound, strict }, false))
         }
         (None, Some(_), None) => Err("--inclusion needs --into \"EXPR < C\"".into()),
         _ => Err("give either --decrease LO:HI or --inclusion LEVEL --into \"EXPR < C\"".into()),
@@ -250,9 +213,7 @@ fn split_inequality(text: &str) -> Result<(String, f64, bool), String> {
         _ => return Err(format!("--into: expected \"EXPR < C\", got \"{text}\"")),
     };
     let c = text[at + len..].trim();
-    let bound: f64 = c
-        .parse()
-        .map_err(|_| format!("--into: `{c}` is not a number"))?;
+    let bound: f64 = c.parse().map_err(|_| format!("--into: `{c}` is not a number"))?;
     Ok((text[..at].trim().to_string(), bound, strict))
 }
 
@@ -278,22 +239,15 @@ fn verify(args: &VerifyArgs) -> Result<(), Failure> {
         ..Limits::default()
     };
     let verified = if search_max {
-        let Claim::Decrease { lo, epsilon, .. } = claim else {
-            unreachable!("max is only for --decrease")
-        };
+        let Claim::Decrease { lo, epsilon, .. } = claim else { unreachable!("max is only for --decrease") };
         largest_band(&view, &network, lo, epsilon, args.enclosure, &limits)?
     } else {
         println!("claim     {}", claim.describe());
-        let v = verify_claim(&view, Some(&network), &claim, args.enclosure, &limits)?;
+        let v = verify_claim(&view, &Subject::network(&network), &claim, args.enclosure, &limits)?;
         print_verified(&v);
         v
     };
-    finish(
-        verified,
-        args.out
-            .clone()
-            .unwrap_or_else(|| PathBuf::from("certificate.json")),
-    )
+    finish(verified, args.out.clone().unwrap_or_else(|| PathBuf::from("certificate.json")))
 }
 
 /// `--decrease LO:max`: the sampled candidate, then bisection to the largest proved level.
@@ -306,41 +260,25 @@ fn largest_band(
     limits: &Limits,
 ) -> Result<Verified, String> {
     let mut each = |hi: f64, _: &zubov::verify::Condition, outcome: &Outcome| {
-        println!(
-            "  hi = {hi:<22} {:<8} {}",
-            outcome.verdict(),
-            stats_line(outcome)
-        );
+        println!("  hi = {hi:<22} {:<8} {}", outcome.verdict(), stats_line(outcome));
     };
-    let band = largest_decrease(view, network, lo, epsilon, mode, limits, &mut each)?;
+    let subject = Subject::network(network);
+    let band = Band { view, subject: &subject, function: Function::V, lo, epsilon };
+    let band = largest_decrease(&band, mode, limits, &mut each)?;
     println!("candidate top level from sampling: {}", band.candidate);
     let best = band.best.map_or("none".into(), |b| b.to_string());
-    println!(
-        "{} attempts; largest verified HI: {best}",
-        band.attempts.len()
-    );
+    println!("{} attempts; largest verified HI: {best}", band.attempts.len());
     band.proved.ok_or_else(|| "no level verified".to_string())
 }
 
 fn stats_line(o: &Outcome) -> String {
     let s = o.stats();
-    format!(
-        "{:.3} s, {} boxes ({:.0} boxes/s), depth {}",
-        s.seconds,
-        s.boxes,
-        s.boxes_per_second(),
-        s.depth
-    )
+    format!("{:.3} s, {} boxes ({:.0} boxes/s), depth {}", s.seconds, s.boxes, s.boxes_per_second(), s.depth)
 }
 
 fn print_verified(v: &Verified) {
     for (cond, outcome) in &v.outcomes {
-        println!(
-            "condition {}: {} ({})",
-            cond.spec.name,
-            outcome.verdict(),
-            stats_line(outcome)
-        );
+        println!("condition {}: {} ({})", cond.spec.name, outcome.verdict(), stats_line(outcome));
         match outcome {
             Outcome::Refuted { point, .. } => {
                 println!("counterexample:");
@@ -349,20 +287,9 @@ fn print_verified(v: &Verified) {
                 }
                 let values = cond.values_at(point);
                 for (j, (atom, value)) in cond.atoms().iter().zip(values).enumerate() {
-                    let role = if j < cond.n_premise() {
-                        "premise"
-                    } else {
-                        "conclusion"
-                    };
-                    let ok = if cond.atom_holds(j, value) {
-                        "holds"
-                    } else {
-                        "FAILS"
-                    };
-                    println!(
-                        "  {role:<10} {ok:<5} value {value:e}: {}",
-                        shorten(&atom.describe())
-                    );
+                    let role = if j < cond.n_premise() { "premise" } else { "conclusion" };
+                    let ok = if cond.atom_holds(j, value) { "holds" } else { "FAILS" };
+                    println!("  {role:<10} {ok:<5} value {value:e}: {}", shorten(&atom.describe()));
                 }
             }
             Outcome::Unknown { reason, .. } => println!("  {reason}"),
@@ -384,11 +311,7 @@ fn finish(v: Verified, out: PathBuf) -> Result<(), Failure> {
     match (v.verdict(), v.certificate) {
         ("proved", Some(cert)) => {
             cert.save(&out)?;
-            println!(
-                "certificate written to {} (re-check: zubov check {})",
-                out.display(),
-                out.display()
-            );
+            println!("certificate written to {} (re-check: zubov check {})", out.display(), out.display());
             Ok(())
         }
         ("refuted", _) => Err(Failure::Verdict(1)),
@@ -401,10 +324,7 @@ fn check_file(path: &Path) -> Result<(), Failure> {
     println!("claim     {}", cert.claim.describe());
     match check(&cert) {
         Ok(r) => {
-            println!(
-                "valid: {} leaves re-verified in {:.3} s",
-                r.leaves, r.seconds
-            );
+            println!("valid: {} leaves re-verified in {:.3} s", r.leaves, r.seconds);
             Ok(())
         }
         Err(e) => {
@@ -418,10 +338,7 @@ fn export_smt2(path: &Path, out: Option<PathBuf>) -> Result<(), Failure> {
     let cert = Certificate::load(path)?;
     let dir = out.unwrap_or_else(|| path.parent().map(Path::to_path_buf).unwrap_or_default());
     std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let stem = path
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("certificate");
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("certificate");
     for (name, text) in smt2::export(&cert)? {
         let file = dir.join(format!("{stem}.{name}.smt2"));
         std::fs::write(&file, text).map_err(|e| format!("cannot write {}: {e}", file.display()))?;

@@ -4,10 +4,7 @@
 use crate::lyapunov::initial_nu;
 use crate::problem::Problem;
 use crate::report;
-use crate::sim::{
-    self, empirical_doa, halton_points, padded, uniform_points, value_data, Fraction, Kernel,
-    Signals,
-};
+use crate::sim::{self, empirical_doa, halton_points, padded, uniform_points, value_data, Fraction, Kernel, Signals};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
 use std::time::Instant;
@@ -15,11 +12,9 @@ use std::time::Instant;
 /// A progress bar on stderr (hidden when stderr is not a terminal).
 pub fn progress_bar(len: usize, label: &str) -> ProgressBar {
     let bar = ProgressBar::new(len as u64);
-    let style = ProgressStyle::with_template(
-        "{prefix:>14} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}",
-    )
-    .unwrap_or_else(|_| ProgressStyle::default_bar())
-    .progress_chars("=> ");
+    let style = ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ");
     bar.set_style(style);
     bar.set_prefix(label.to_string());
     bar
@@ -66,24 +61,12 @@ pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSu
     let alpha = problem.alpha_expr(&nu);
     let kernel = Kernel::new(problem, Some(&alpha));
     let v = &problem.value;
-    let signals = padded(Signals::generate(
-        v.signals,
-        &problem.w_box,
-        v.trajectories,
-        v.horizon,
-        v.seed,
-    ));
+    let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
     let mut timings = Timings::default();
 
-    let points = uniform_points(
-        &problem.learn,
-        problem.train.data_points,
-        problem.train.seed,
-    );
+    let points = uniform_points(&problem.learn, problem.train.data_points, problem.train.seed);
     let t = Instant::now();
-    let values = with_bar(points.len(), "value data", |tick| {
-        value_data(&kernel, &signals, v.horizon, &points, tick)
-    });
+    let values = with_bar(points.len(), "value data", |tick| value_data(&kernel, &signals, v.horizon, &points, tick));
     timings.value_data = t.elapsed().as_secs_f64();
     let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
     report::write_value_csv(&out.join("value_data.csv"), problem, &points, &values).map_err(io)?;
@@ -92,17 +75,9 @@ pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSu
         let t = Instant::now();
         let side = heat_map_side(quick);
         let grid = grid_points(&problem.learn, side);
-        let grid_values = with_bar(grid.len(), "heat map", |tick| {
-            value_data(&kernel, &signals, v.horizon, &grid, tick)
-        });
-        report::write_heat_map(
-            &out.join("value.png"),
-            problem,
-            &problem.learn,
-            side,
-            &grid_values,
-        )
-        .map_err(io)?;
+        let grid_values =
+            with_bar(grid.len(), "heat map", |tick| value_data(&kernel, &signals, v.horizon, &grid, tick));
+        report::write_heat_map(&out.join("value.png"), problem, &problem.learn, side, &grid_values).map_err(io)?;
         timings.heat_map = t.elapsed().as_secs_f64();
     }
 
@@ -130,37 +105,19 @@ pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSu
 pub fn empirical_doa_fractions(problem: &Problem) -> (Fraction, Fraction) {
     let d = &problem.doa;
     let kernel = Kernel::new(problem, None);
-    let signals = padded(Signals::mixed(
-        &problem.w_box,
-        d.signals,
-        d.horizon,
-        problem.value.seed ^ 0xd0a,
-    ));
+    let signals = padded(Signals::mixed(&problem.w_box, d.signals, d.horizon, problem.value.seed ^ 0xd0a));
     let points = halton_points(&problem.verify, d.points);
     let outcomes = with_bar(points.len(), "empirical DOA", |tick| {
-        empirical_doa(
-            &kernel,
-            &signals,
-            d.horizon,
-            &problem.verify,
-            d.ball,
-            &points,
-            tick,
-        )
+        empirical_doa(&kernel, &signals, d.horizon, &problem.verify, d.ball, &points, tick)
     });
     let count = |f: fn(&sim::DoaOutcome) -> bool| outcomes.iter().filter(|o| f(o)).count();
-    (
-        Fraction::of(count(|o| o.in_x_and_xv), points.len()),
-        Fraction::of(count(|o| o.in_x), points.len()),
-    )
+    (Fraction::of(count(|o| o.in_x_and_xv), points.len()), Fraction::of(count(|o| o.in_x), points.len()))
 }
 
 /// Cell centres of a `side × side` grid over a 2-D box, row-major from the bottom row.
 pub fn grid_points(bx: &[[f64; 2]], side: usize) -> Vec<Vec<f64>> {
     let coord = |[lo, hi]: [f64; 2], i: usize| lo + (hi - lo) * (i as f64 + 0.5) / side as f64;
-    (0..side)
-        .flat_map(|j| (0..side).map(move |i| vec![coord(bx[0], i), coord(bx[1], j)]))
-        .collect()
+    (0..side).flat_map(|j| (0..side).map(move |i| vec![coord(bx[0], i), coord(bx[1], j)])).collect()
 }
 
 fn with_bar<T>(len: usize, label: &str, work: impl FnOnce(&(dyn Fn() + Sync)) -> T) -> T {

@@ -10,26 +10,14 @@ fn zubov() -> Command {
 fn simulate_writes_value_data_a_heat_map_and_a_summary() {
     let dir = std::env::temp_dir().join(format!("zubov-cli-{}", std::process::id()));
     let problem = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/two_machine.toml");
-    let out = zubov()
-        .args(["simulate", problem, "--quick", "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = zubov().args(["simulate", problem, "--quick", "--out"]).arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let csv = std::fs::read_to_string(dir.join("value_data.csv")).unwrap();
     let mut lines = csv.lines();
     assert_eq!(lines.next(), Some("x1,x2,W"));
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
     assert_eq!(rows.len(), 500);
-    assert!(rows
-        .iter()
-        .all(|r| r.len() == 3 && (0.0..=1.0).contains(&r[2])));
+    assert!(rows.iter().all(|r| r.len() == 3 && (0.0..=1.0).contains(&r[2])));
     let png = std::fs::read(dir.join("value.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     let summary: serde_json::Value =
@@ -44,22 +32,13 @@ fn a_bad_problem_file_is_reported_with_its_line() {
     let dir = std::env::temp_dir().join(format!("zubov-cli-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("bad.toml");
-    std::fs::write(
-        &file,
-        "name = \"b\"\n[system]\nstate = [\"x\"]\nmap = [\"0.5*y\"]\n[domain]\nlearn = [[-1, 1]]\n",
-    )
-    .unwrap();
+    std::fs::write(&file, "name = \"b\"\n[system]\nstate = [\"x\"]\nmap = [\"0.5*y\"]\n[domain]\nlearn = [[-1, 1]]\n")
+        .unwrap();
     let out = zubov().arg("simulate").arg(&file).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("bad.toml:4:") && err.contains("undeclared name `y`"),
-        "{err}"
-    );
-    let missing = zubov()
-        .args(["simulate", "/nonexistent/problem.toml"])
-        .output()
-        .unwrap();
+    assert!(err.contains("bad.toml:4:") && err.contains("undeclared name `y`"), "{err}");
+    let missing = zubov().args(["simulate", "/nonexistent/problem.toml"]).output().unwrap();
     assert_eq!(missing.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&missing.stderr).contains("cannot read the problem file"));
     std::fs::remove_dir_all(&dir).ok();
@@ -68,10 +47,7 @@ fn a_bad_problem_file_is_reported_with_its_line() {
 fn peer_args(extra: &[&str]) -> std::process::Output {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer");
     let mut cmd = zubov();
-    cmd.arg("verify")
-        .arg(format!("{dir}/problem.toml"))
-        .arg("--network")
-        .arg(format!("{dir}/network.json"));
+    cmd.arg("verify").arg(format!("{dir}/problem.toml")).arg("--network").arg(format!("{dir}/network.json"));
     cmd.args(extra).output().unwrap()
 }
 
@@ -81,26 +57,13 @@ fn verify_exit_codes_say_proved_refuted_unknown_and_bad_input() {
     std::fs::create_dir_all(&dir).unwrap();
     let cert = dir.join("inclusion.json");
     let into = "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2 < 0.8591392713297208";
-    let proved = peer_args(&[
-        "--inclusion",
-        "0.126953125",
-        "--into",
-        into,
-        "--out",
-        cert.to_str().unwrap(),
-    ]);
-    assert_eq!(
-        proved.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&proved.stdout)
-    );
+    let proved = peer_args(&["--inclusion", "0.126953125", "--into", into, "--out", cert.to_str().unwrap()]);
+    assert_eq!(proved.status.code(), Some(0), "{}", String::from_utf8_lossy(&proved.stdout));
     assert!(String::from_utf8_lossy(&proved.stdout).contains("verdict   proved"));
 
     let checked = zubov().arg("check").arg(&cert).output().unwrap();
     assert_eq!(checked.status.code(), Some(0));
-    let mut tampered: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&cert).unwrap()).unwrap();
+    let mut tampered: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&cert).unwrap()).unwrap();
     tampered["network"]["layers"][2]["bias"][0] = serde_json::json!(-1.0);
     let bad = dir.join("tampered.json");
     std::fs::write(&bad, tampered.to_string()).unwrap();
@@ -108,33 +71,15 @@ fn verify_exit_codes_say_proved_refuted_unknown_and_bad_input() {
     assert_eq!(rejected.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&rejected.stdout).contains("NOT valid"));
 
-    let smt = zubov()
-        .args(["export-smt2"])
-        .arg(&cert)
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let smt = zubov().args(["export-smt2"]).arg(&cert).arg("--out").arg(&dir).output().unwrap();
     assert_eq!(smt.status.code(), Some(0));
     assert!(dir.join("inclusion.inclusion.smt2").exists());
 
-    let refuted = peer_args(&[
-        "--decrease",
-        "0.126953125:0.478515625",
-        "--out",
-        dir.join("x.json").to_str().unwrap(),
-    ]);
+    let refuted = peer_args(&["--decrease", "0.126953125:0.478515625", "--out", dir.join("x.json").to_str().unwrap()]);
     assert_eq!(refuted.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&refuted.stdout).contains("counterexample"));
 
-    let unknown = peer_args(&[
-        "--decrease",
-        "0.126953125:0.4765625",
-        "--max-boxes",
-        "50",
-        "--samples",
-        "0",
-    ]);
+    let unknown = peer_args(&["--decrease", "0.126953125:0.4765625", "--max-boxes", "50", "--samples", "0"]);
     assert_eq!(unknown.status.code(), Some(3));
 
     let bad_input = peer_args(&["--decrease", "0.5:0.1"]);

@@ -140,22 +140,13 @@ fn check_containment(e: &Expr, boxes: &[(Interval, f64)]) -> Result<(), TestCase
     prop_assert!(!enclosure.lo.is_nan() && !enclosure.hi.is_nan());
     let point: Vec<BigFloat> = boxes.iter().map(|b| big(b.1)).collect();
     if let Some(v) = exact(e, &point) {
-        prop_assert!(
-            inside(&v, enclosure),
-            "{e}: exact {v} outside {enclosure:?} at {:?}",
-            boxes
-        );
+        prop_assert!(inside(&v, enclosure), "{e}: exact {v} outside {enclosure:?} at {:?}", boxes);
     }
     Ok(())
 }
 
 fn wide_f64() -> impl Strategy<Value = f64> {
-    prop_oneof![
-        -4.0f64..4.0,
-        -1e3f64..1e3,
-        -1e-3f64..1e-3,
-        (-60.0f64..60.0).prop_map(f64::exp),
-    ]
+    prop_oneof![-4.0f64..4.0, -1e3f64..1e3, -1e-3f64..1e-3, (-60.0f64..60.0).prop_map(f64::exp),]
 }
 
 proptest! {
@@ -211,11 +202,7 @@ proptest! {
 /// Random expressions over x (var 0) and y (var 1), kept in ranges where f64 does not
 /// overflow so that the comparison is meaningful.
 fn expr_strategy() -> impl Strategy<Value = Expr> {
-    let leaf = prop_oneof![
-        Just(var(0)),
-        Just(var(1)),
-        (-8i32..8).prop_map(|k| Expr::num(k as f64 * 0.25)),
-    ];
+    let leaf = prop_oneof![Just(var(0)), Just(var(1)), (-8i32..8).prop_map(|k| Expr::num(k as f64 * 0.25)),];
     leaf.prop_recursive(4, 24, 2, |inner| {
         prop_oneof![
             (inner.clone(), inner.clone()).prop_map(|(a, b)| Expr::add(a, b)),
@@ -226,16 +213,9 @@ fn expr_strategy() -> impl Strategy<Value = Expr> {
             inner.clone().prop_map(|a| Expr::call(Func::Sin, a)),
             inner.clone().prop_map(|a| Expr::call(Func::Cos, a)),
             inner.clone().prop_map(|a| Expr::call(Func::Tanh, a)),
-            inner
-                .clone()
-                .prop_map(|a| Expr::call(Func::Exp, Expr::call(Func::Tanh, a))),
-            inner
-                .clone()
-                .prop_map(|a| Expr::call(Func::Sqrt, Expr::call(Func::Abs, a))),
-            inner.clone().prop_map(|a| Expr::call(
-                Func::Ln,
-                Expr::add(Expr::num(1.0), Expr::pow(a, Expr::num(2.0)))
-            )),
+            inner.clone().prop_map(|a| Expr::call(Func::Exp, Expr::call(Func::Tanh, a))),
+            inner.clone().prop_map(|a| Expr::call(Func::Sqrt, Expr::call(Func::Abs, a))),
+            inner.clone().prop_map(|a| Expr::call(Func::Ln, Expr::add(Expr::num(1.0), Expr::pow(a, Expr::num(2.0))))),
             (inner.clone(), inner).prop_map(|(a, b)| Expr::max(a, b)),
         ]
     })

@@ -22,11 +22,7 @@ fn expect_error(from: &str, to: &str, line: usize, what: &str) {
     let text = BASE.replacen(from, to, 1);
     let err = Problem::from_str(&text, "bad.toml").expect_err("the file should be rejected");
     assert_eq!(err.file, "bad.toml");
-    assert!(
-        err.message.contains(what),
-        "message {:?} lacks {what:?}",
-        err.message
-    );
+    assert!(err.message.contains(what), "message {:?} lacks {what:?}", err.message);
     assert_eq!(err.line, line, "{err}");
     let shown = err.to_string();
     assert!(shown.starts_with(&format!("bad.toml:{line}: ")), "{shown}");
@@ -41,18 +37,8 @@ fn the_base_file_is_valid() {
 
 #[test]
 fn unknown_keys_are_errors() {
-    expect_error(
-        "[domain]\n",
-        "[domain]\nlern = 1\n",
-        11,
-        "unknown field `lern`",
-    );
-    expect_error(
-        "name = \"t\"\n",
-        "name = \"t\"\ncolour = \"red\"\n",
-        2,
-        "unknown field `colour`",
-    );
+    expect_error("[domain]\n", "[domain]\nlern = 1\n", 11, "unknown field `lern`");
+    expect_error("name = \"t\"\n", "name = \"t\"\ncolour = \"red\"\n", 2, "unknown field `colour`");
 }
 
 #[test]
@@ -62,12 +48,7 @@ fn undeclared_names_are_errors() {
 
 #[test]
 fn wrong_arity_is_an_error() {
-    expect_error(
-        "sin(x1)",
-        "sin(x1, x2)",
-        7,
-        "`sin` takes 1 argument, 2 given",
-    );
+    expect_error("sin(x1)", "sin(x1, x2)", 7, "`sin` takes 1 argument, 2 given");
 }
 
 #[test]
@@ -77,118 +58,55 @@ fn expression_syntax_errors_are_errors() {
 
 #[test]
 fn a_map_of_the_wrong_length_is_an_error() {
-    expect_error(
-        "map = [\"x1 + dt*x2\",\n",
-        "map = [\n",
-        6,
-        "`map` has 1 entries but there are 2 states",
-    );
+    expect_error("map = [\"x1 + dt*x2\",\n", "map = [\n", 6, "`map` has 1 entries but there are 2 states");
 }
 
 #[test]
 fn empty_and_inverted_boxes_are_errors() {
-    expect_error(
-        "learn = [[-0.7, 0.7]",
-        "learn = [[0.7, -0.7]",
-        11,
-        "inverted",
-    );
+    expect_error("learn = [[-0.7, 0.7]", "learn = [[0.7, -0.7]", 11, "inverted");
     expect_error("learn = [[-0.7, 0.7]", "learn = [[0.0, 0.0]", 11, "empty");
-    expect_error(
-        "{ w = [0.25, 0.75] }",
-        "{ w = [0.75, 0.25] }",
-        4,
-        "inverted",
-    );
+    expect_error("{ w = [0.25, 0.75] }", "{ w = [0.75, 0.25] }", 4, "inverted");
     expect_error(
         "learn = [[-0.7, 0.7], [-0.7, 0.7]]",
         "learn = [[-0.7, 0.7]]",
         11,
         "1 intervals but there are 2 states",
     );
-    expect_error(
-        "learn = [[-0.7, 0.7]",
-        "learn = [[0.1, 0.7]",
-        11,
-        "must contain the origin",
-    );
+    expect_error("learn = [[-0.7, 0.7]", "learn = [[0.1, 0.7]", 11, "must contain the origin");
 }
 
 #[test]
 fn a_safe_set_that_excludes_the_origin_is_an_error() {
-    expect_error(
-        "g = [\"x1^2 + x2^2\"]",
-        "g = [\"x1^2 + x2^2 + 1\"]",
-        9,
-        "excludes the origin",
-    );
+    expect_error("g = [\"x1^2 + x2^2\"]", "g = [\"x1^2 + x2^2 + 1\"]", 9, "excludes the origin");
 }
 
 #[test]
 fn an_origin_that_is_not_an_equilibrium_for_every_w_is_an_error() {
     // f(0, w) = dt*(w - 0.5): zero at the centre only.
-    expect_error(
-        "sin(x1))",
-        "sin(x1) - w + 0.5)",
-        6,
-        "not an equilibrium for every disturbance",
-    );
+    expect_error("sin(x1))", "sin(x1) - w + 0.5)", 6, "not an equilibrium for every disturbance");
     expect_error("x1 + dt*x2", "x1 + dt*x2 + 0.001", 6, "not an equilibrium");
 }
 
 #[test]
 fn other_mistakes_are_errors() {
-    expect_error(
-        "constants = { dt = 0.2 }",
-        "constants = { x1 = 0.2 }",
-        5,
-        "`x1` is declared twice",
-    );
-    expect_error(
-        "constants = { dt = 0.2 }",
-        "constants = { pi = 0.2 }",
-        5,
-        "reserved",
-    );
-    expect_error(
-        "g = [\"x1^2 + x2^2\"]",
-        "g = [\"x1^2 + w\"]",
-        9,
-        "may not depend on a disturbance",
-    );
+    expect_error("constants = { dt = 0.2 }", "constants = { x1 = 0.2 }", 5, "`x1` is declared twice");
+    expect_error("constants = { dt = 0.2 }", "constants = { pi = 0.2 }", 5, "reserved");
+    expect_error("g = [\"x1^2 + x2^2\"]", "g = [\"x1^2 + w\"]", 9, "may not depend on a disturbance");
     expect_error(
         "[domain]\n",
         "[value]\nembedding = \"sphere\"\n[domain]\n",
         11,
         "`embedding` is point, box, zonotope or auto",
     );
-    expect_error(
-        "[domain]\n",
-        "[value]\nhorizon = 0\n[domain]\n",
-        11,
-        "`horizon` must be a positive integer",
-    );
+    expect_error("[domain]\n", "[value]\nhorizon = 0\n[domain]\n", 11, "`horizon` must be a positive integer");
     expect_error("name = \"t\"", "name = \"t", 1, "");
-    expect_error(
-        "[domain]\n",
-        "[initial]\nmethod = \"given\"\n[domain]\n",
-        10,
-        "needs both `nu` and `c1`",
-    );
-    expect_error(
-        "[domain]\n",
-        "[control]\ngain = [[1, 2]]\n[domain]\n",
-        10,
-        "declares no `input`",
-    );
+    expect_error("[domain]\n", "[initial]\nmethod = \"given\"\n[domain]\n", 10, "needs both `nu` and `c1`");
+    expect_error("[domain]\n", "[control]\ngain = [[1, 2]]\n[domain]\n", 10, "declares no `input`");
 }
 
 #[test]
 fn constants_keep_exactness_and_may_be_expressions() {
-    let text = BASE.replace(
-        "constants = { dt = 0.2 }",
-        "constants = { half = 0.5, dt = \"half/2.5\" }",
-    );
+    let text = BASE.replace("constants = { dt = 0.2 }", "constants = { half = 0.5, dt = \"half/2.5\" }");
     let p = Problem::from_str(&text, "c.toml").unwrap();
     let dt: f64 = p.constants[1].1.eval(&[]);
     assert!((dt - 0.2).abs() < 1e-16);
@@ -203,14 +121,7 @@ fn example(name: &str) -> Problem {
 #[test]
 fn the_seed_examples_load_with_the_seed_sizes() {
     let tm = example("two_machine");
-    assert_eq!(
-        (
-            tm.value.horizon,
-            tm.value.trajectories,
-            tm.train.data_points
-        ),
-        (500, 1000, 5000)
-    );
+    assert_eq!((tm.value.horizon, tm.value.trajectories, tm.train.data_points), (500, 1000, 5000));
     assert_eq!(tm.value.embedding, Embedding::Box);
     assert!(tm.affine_in_w());
 
@@ -221,28 +132,17 @@ fn the_seed_examples_load_with_the_seed_sizes() {
 
     let rod = example("rigid_rod");
     assert_eq!(
-        (
-            rod.n(),
-            rod.value.trajectories,
-            rod.train.data_points,
-            rod.train.hidden.clone()
-        ),
+        (rod.n(), rod.value.trajectories, rod.train.data_points, rod.train.hidden.clone()),
         (3, 3000, 7000, vec![30, 30])
     );
-    assert!(
-        !rod.affine_in_w(),
-        "w enters the rod through sin(x1) w / (I + m w^2)"
-    );
+    assert!(!rod.affine_in_w(), "w enters the rod through sin(x1) w / (I + m w^2)");
     let control = rod.control.as_ref().unwrap();
     assert_eq!(control.method, "lqr");
     assert!(control.spectral_radius < 1.0);
     assert_eq!(rod.safe.len(), 4);
 
     let rational = example("rational");
-    assert_eq!(
-        (rational.value.horizon, rational.train.collocation_points),
-        (1000, 30000)
-    );
+    assert_eq!((rational.value.horizon, rational.train.collocation_points), (1000, 30000));
     assert!(rational.safe.is_empty());
     assert_eq!(rational.learn, vec![[-3.0, 3.0], [-3.0, 3.0]]);
 }
@@ -278,11 +178,7 @@ learn = [[-1, 1]]
     let err = Problem::from_str(&open.replace("[[0.5]]", "[[0.1]]"), "u.toml").unwrap_err();
     assert!(err.message.contains("not stable"), "{err}");
     assert_eq!(err.line, 6);
-    let lqr = Problem::from_str(
-        &open.replace("gain = [[0.5]]", "lqr = { q = [1], r = [1] }"),
-        "u.toml",
-    )
-    .unwrap();
+    let lqr = Problem::from_str(&open.replace("gain = [[0.5]]", "lqr = { q = [1], r = [1] }"), "u.toml").unwrap();
     let k = lqr.control.unwrap().gain[0][0];
     // Scalar DARE: p = 1 + 1.44 p - 1.44 p^2/(1 + p), i.e. p^2 - 1.44 p - 1 = 0; K = 1.2 p / (1 + p).
     let pp = (1.44 + (1.44f64.powi(2) + 4.0).sqrt()) / 2.0;

@@ -13,16 +13,7 @@ fn kernel_and_signals(p: &Problem) -> (Kernel, Signals) {
     let nu = initial_nu(p).unwrap();
     let kernel = Kernel::new(p, Some(&p.alpha_expr(&nu)));
     let v = &p.value;
-    (
-        kernel,
-        padded(Signals::generate(
-            v.signals,
-            &p.w_box,
-            v.trajectories,
-            v.horizon,
-            v.seed,
-        )),
-    )
+    (kernel, padded(Signals::generate(v.signals, &p.w_box, v.trajectories, v.horizon, v.seed)))
 }
 
 const SCALAR_LINEAR: &str = r#"name = "linear"
@@ -97,18 +88,12 @@ fn parametric_map_matches_its_worst_case() {
         assert!((got - exact).abs() <= 2e-9, "x = {x}: {got} vs {exact}");
     }
     // Random signals under-approximate the supremum, but come close with many trajectories.
-    let random = problem(&PARAMETRIC.replace(
-        "trajectories = 2\nsignals = \"vertex\"",
-        "trajectories = 400",
-    ));
+    let random = problem(&PARAMETRIC.replace("trajectories = 2\nsignals = \"vertex\"", "trajectories = 400"));
     let (kernel, signals) = kernel_and_signals(&random);
     for x in [0.5, 1.5] {
         let got = value_at(&kernel, &signals, 60, &[x]);
         let exact = parametric_exact(x, 60);
-        assert!(
-            got <= exact + 1e-12 && got > exact - 0.05,
-            "x = {x}: {got} vs {exact}"
-        );
+        assert!(got <= exact + 1e-12 && got > exact - 0.05, "x = {x}: {got} vs {exact}");
     }
 }
 
@@ -134,22 +119,13 @@ fn value_data_is_identical_for_any_thread_count() {
     let (kernel, signals) = kernel_and_signals(&p);
     let points = uniform_points(&p.learn, p.train.data_points, 3);
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| value_data(&kernel, &signals, p.value.horizon, &points, &|| {}))
     };
     let one = run(1);
     let three = run(3);
-    assert!(one
-        .iter()
-        .zip(&three)
-        .all(|(a, b)| a.to_bits() == b.to_bits()));
-    assert!(
-        one.iter().any(|&w| w < 0.5) && one.contains(&1.0),
-        "a mix of inside and outside points"
-    );
+    assert!(one.iter().zip(&three).all(|(a, b)| a.to_bits() == b.to_bits()));
+    assert!(one.iter().any(|&w| w < 0.5) && one.contains(&1.0), "a mix of inside and outside points");
 }
 
 const HALF: &str = r#"name = "half"

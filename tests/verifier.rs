@@ -9,25 +9,16 @@ use zubov::num::Interval;
 use zubov::problem::Problem;
 use zubov::sim::{halton_points, uniform_points};
 use zubov::verify::certificate::{check, Certificate};
-use zubov::verify::claims::{Claim, ProblemView};
+use zubov::verify::claims::{Claim, Function, ProblemView};
 use zubov::verify::{
-    search, verify_claim, Atom, Condition, ConditionSpec, Enclosure, Functions, Limits, Outcome,
+    search, verify_claim, Atom, Condition, ConditionSpec, Enclosure, Functions, Limits, Outcome, Subject,
 };
 
 fn quick_limits() -> Limits {
-    Limits {
-        max_boxes: 300_000,
-        time: std::time::Duration::from_secs(60),
-        ..Limits::default()
-    }
+    Limits { max_boxes: 300_000, time: std::time::Duration::from_secs(60), ..Limits::default() }
 }
 
-fn condition(
-    premise: Vec<Atom>,
-    conclusion: Vec<Atom>,
-    variables: &[&str],
-    domain: Vec<[f64; 2]>,
-) -> Condition {
+fn condition(premise: Vec<Atom>, conclusion: Vec<Atom>, variables: &[&str], domain: Vec<[f64; 2]>) -> Condition {
     let spec = ConditionSpec {
         name: "test".into(),
         variables: variables.iter().map(|s| s.to_string()).collect(),
@@ -47,41 +38,17 @@ fn enclosures_at(cond: &Condition, point: &[f64]) -> Vec<Interval> {
 #[test]
 fn a_true_property_is_proved_and_a_false_one_refuted_with_a_real_point() {
     // On the disc x1² + x2² ≤ 1/2, max(x1 + x2) = 1.
-    let disc = || {
-        vec![Atom {
-            expr: "x1^2 + x2^2".into(),
-            lo: None,
-            hi: Some(0.5),
-            strict: false,
-        }]
-    };
+    let disc = || vec![Atom { expr: "x1^2 + x2^2".into(), lo: None, hi: Some(0.5), strict: false }];
     let dom = vec![[-1.0, 1.0], [-1.0, 1.0]];
-    let truth = condition(
-        disc(),
-        vec![Atom::at_most("x1 + x2", 1.01, true)],
-        &["x1", "x2"],
-        dom.clone(),
-    );
-    assert!(matches!(
-        search(&truth, Enclosure::Both, &quick_limits()),
-        Outcome::Proved { .. }
-    ));
-    let falsehood = condition(
-        disc(),
-        vec![Atom::at_most("x1 + x2", 0.99, true)],
-        &["x1", "x2"],
-        dom,
-    );
-    let Outcome::Refuted { point, .. } = search(&falsehood, Enclosure::Both, &quick_limits())
-    else {
+    let truth = condition(disc(), vec![Atom::at_most("x1 + x2", 1.01, true)], &["x1", "x2"], dom.clone());
+    assert!(matches!(search(&truth, Enclosure::Both, &quick_limits()), Outcome::Proved { .. }));
+    let falsehood = condition(disc(), vec![Atom::at_most("x1 + x2", 0.99, true)], &["x1", "x2"], dom);
+    let Outcome::Refuted { point, .. } = search(&falsehood, Enclosure::Both, &quick_limits()) else {
         panic!("should be refuted")
     };
     let e = enclosures_at(&falsehood, &point);
     assert!(e[0].hi <= 0.5, "premise holds at the counterexample: {e:?}");
-    assert!(
-        e[1].lo >= 0.99,
-        "conclusion fails at the counterexample: {e:?}"
-    );
+    assert!(e[1].lo >= 0.99, "conclusion fails at the counterexample: {e:?}");
 }
 
 #[test]
@@ -93,19 +60,14 @@ fn a_robust_decrease_over_a_disturbance_is_proved() {
         &["x", "w"],
         vec![[-1.0, 1.0], [0.2, 0.6]],
     );
-    assert!(matches!(
-        search(&cond, Enclosure::Both, &quick_limits()),
-        Outcome::Proved { .. }
-    ));
+    assert!(matches!(search(&cond, Enclosure::Both, &quick_limits()), Outcome::Proved { .. }));
     let too_much = condition(
         vec![Atom::between("x^2", 0.01, 1.0, false)],
         vec![Atom::at_most("(w*x)^2 - x^2", -0.007, false)],
         &["x", "w"],
         vec![[-1.0, 1.0], [0.2, 0.6]],
     );
-    let Outcome::Refuted { point, .. } = search(&too_much, Enclosure::Both, &quick_limits()) else {
-        panic!()
-    };
+    let Outcome::Refuted { point, .. } = search(&too_much, Enclosure::Both, &quick_limits()) else { panic!() };
     let e = enclosures_at(&too_much, &point);
     assert!(e[1].lo > -0.007);
 }
@@ -114,15 +76,10 @@ fn random_network(seed: u64, inputs: usize, width: usize) -> Mlp {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut layer = |fan_in: usize, fan_out: usize| Layer {
-        weight: (0..fan_out)
-            .map(|_| (0..fan_in).map(|_| rng.gen_range(-1.5..1.5)).collect())
-            .collect(),
+        weight: (0..fan_out).map(|_| (0..fan_in).map(|_| rng.gen_range(-1.5..1.5)).collect()).collect(),
         bias: (0..fan_out).map(|_| rng.gen_range(-0.5..0.5)).collect(),
     };
-    Mlp {
-        activation: "tanh".into(),
-        layers: vec![layer(inputs, width), layer(width, width), layer(width, 1)],
-    }
+    Mlp { activation: "tanh".into(), layers: vec![layer(inputs, width), layer(width, width), layer(width, 1)] }
 }
 
 fn example(name: &str) -> Problem {
@@ -138,33 +95,16 @@ fn nothing_is_proved_that_dense_sampling_refutes() {
         for trial in 0..4u64 {
             let net = random_network(100 * k as u64 + trial, 2, 6);
             // Levels around the network's range on the domain, so outcomes vary.
-            let values: Vec<f64> = halton_points(&view.verify, 2000)
-                .iter()
-                .map(|p| net.forward(p))
-                .collect();
-            let (min, max) = values
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                    (a.min(v), b.max(v))
-                });
+            let values: Vec<f64> = halton_points(&view.verify, 2000).iter().map(|p| net.forward(p)).collect();
+            let (min, max) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
             let lo = min + 0.3 * (max - min);
             let hi = min + (0.4 + 0.15 * trial as f64) * (max - min);
             let claims = [
-                Claim::Decrease {
-                    lo,
-                    hi,
-                    epsilon: 0.0,
-                },
-                Claim::Inclusion {
-                    level: lo,
-                    into: view.v_at_f(),
-                    bound: hi,
-                    strict: true,
-                },
+                Claim::Decrease { function: Function::V, lo, hi, epsilon: 0.0 },
+                Claim::Inclusion { level: lo, into: view.v_at_f(), bound: hi, strict: true },
             ];
             for claim in claims {
-                let v = verify_claim(&view, Some(&net), &claim, Enclosure::Both, &quick_limits())
-                    .unwrap();
+                let v = verify_claim(&view, &Subject::network(&net), &claim, Enclosure::Both, &quick_limits()).unwrap();
                 let (cond, outcome) = v.outcomes.last().unwrap();
                 match outcome {
                     Outcome::Proved { .. } => {
@@ -176,10 +116,7 @@ fn nothing_is_proved_that_dense_sampling_refutes() {
                             let np = cond.n_premise();
                             let premise = (0..np).all(|j| within(&cond.atoms()[j], e[j]));
                             let violated = (np..e.len()).any(|j| outside(&cond.atoms()[j], e[j]));
-                            assert!(
-                                !(premise && violated),
-                                "{name}: {claim:?} proved but refuted at {p:?}"
-                            );
+                            assert!(!(premise && violated), "{name}: {claim:?} proved but refuted at {p:?}");
                         }
                     }
                     Outcome::Refuted { point, .. } => {
@@ -194,10 +131,7 @@ fn nothing_is_proved_that_dense_sampling_refutes() {
             }
         }
     }
-    assert!(
-        proved >= 3 && refuted >= 3,
-        "a mix of verdicts: {proved} proved, {refuted} refuted"
-    );
+    assert!(proved >= 3 && refuted >= 3, "a mix of verdicts: {proved} proved, {refuted} refuted");
 }
 
 fn within(a: &Atom, e: Interval) -> bool {
@@ -207,15 +141,9 @@ fn within(a: &Atom, e: Interval) -> bool {
 /// The atom certainly fails on the whole enclosure.
 fn outside(a: &Atom, e: Interval) -> bool {
     let (below, above) = if a.strict {
-        (
-            a.lo.is_some_and(|lo| e.hi <= lo),
-            a.hi.is_some_and(|hi| e.lo >= hi),
-        )
+        (a.lo.is_some_and(|lo| e.hi <= lo), a.hi.is_some_and(|hi| e.lo >= hi))
     } else {
-        (
-            a.lo.is_some_and(|lo| e.hi < lo),
-            a.hi.is_some_and(|hi| e.lo > hi),
-        )
+        (a.lo.is_some_and(|lo| e.hi < lo), a.hi.is_some_and(|hi| e.lo > hi))
     };
     below || above
 }
@@ -223,10 +151,7 @@ fn outside(a: &Atom, e: Interval) -> bool {
 fn peer() -> (ProblemView, Mlp) {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer");
     let problem = Problem::from_file_for_conditions(&Path::new(dir).join("problem.toml")).unwrap();
-    assert!(
-        problem.equilibrium_warning.is_some(),
-        "the peer's float32 map moves the origin by ~3e-9"
-    );
+    assert!(problem.equilibrium_warning.is_some(), "the peer's float32 map moves the origin by ~3e-9");
     let net = Mlp::from_file(&Path::new(dir).join("network.json")).unwrap();
     (ProblemView::of(&problem), net)
 }
@@ -246,44 +171,21 @@ fn peer_inclusion() -> Claim {
 fn peer_head_to_head_verdicts() {
     let (view, net) = peer();
     let limits = Limits::default();
-    let inclusion = verify_claim(
-        &view,
-        Some(&net),
-        &peer_inclusion(),
-        Enclosure::Both,
-        &limits,
-    )
-    .unwrap();
+    let inclusion = verify_claim(&view, &Subject::network(&net), &peer_inclusion(), Enclosure::Both, &limits).unwrap();
     assert_eq!(inclusion.verdict(), "proved");
     check(inclusion.certificate.as_ref().unwrap()).unwrap();
 
-    let published = Claim::Decrease {
-        lo: PEER_C1,
-        hi: 0.478515625,
-        epsilon: 0.0,
-    };
-    let v = verify_claim(&view, Some(&net), &published, Enclosure::Both, &limits).unwrap();
+    let published = Claim::Decrease { function: Function::V, lo: PEER_C1, hi: 0.478515625, epsilon: 0.0 };
+    let v = verify_claim(&view, &Subject::network(&net), &published, Enclosure::Both, &limits).unwrap();
     let (cond, Outcome::Refuted { point, .. }) = v.outcomes.last().unwrap() else {
         panic!("published c2 must be refuted")
     };
     let e = enclosures_at(cond, point);
-    assert!(
-        e[0].lo >= PEER_C1 && e[0].hi <= 0.478515625,
-        "V(x) in the band: {:?}",
-        e[0]
-    );
-    assert!(
-        e[1].lo > 0.0,
-        "V(f(x)) - V(x) > 0 at the counterexample: {:?}",
-        e[1]
-    );
+    assert!(e[0].lo >= PEER_C1 && e[0].hi <= 0.478515625, "V(x) in the band: {:?}", e[0]);
+    assert!(e[1].lo > 0.0, "V(f(x)) - V(x) > 0 at the counterexample: {:?}", e[1]);
 
-    let smaller = Claim::Decrease {
-        lo: PEER_C1,
-        hi: 0.4765625,
-        epsilon: 0.0,
-    };
-    let v = verify_claim(&view, Some(&net), &smaller, Enclosure::Both, &limits).unwrap();
+    let smaller = Claim::Decrease { function: Function::V, lo: PEER_C1, hi: 0.4765625, epsilon: 0.0 };
+    let v = verify_claim(&view, &Subject::network(&net), &smaller, Enclosure::Both, &limits).unwrap();
     assert_eq!(v.verdict(), "proved");
     let cert = v.certificate.unwrap();
     let report = check(&cert).unwrap();
@@ -293,16 +195,9 @@ fn peer_head_to_head_verdicts() {
 #[test]
 fn peer_largest_band_lies_between_the_two_published_levels() {
     let (view, net) = peer();
-    let band = zubov::verify::largest_decrease(
-        &view,
-        &net,
-        PEER_C1,
-        0.0,
-        Enclosure::Both,
-        &Limits::default(),
-        &mut |_, _, _| {},
-    )
-    .unwrap();
+    let subject = Subject::network(&net);
+    let band = zubov::verify::Band { view: &view, subject: &subject, function: Function::V, lo: PEER_C1, epsilon: 0.0 };
+    let band = zubov::verify::largest_decrease(&band, Enclosure::Both, &Limits::default(), &mut |_, _, _| {}).unwrap();
     let best = band.best.unwrap();
     assert!((0.4765625..0.478515625).contains(&best), "{best}");
     check(band.proved.unwrap().certificate.as_ref().unwrap()).unwrap();
@@ -310,16 +205,10 @@ fn peer_largest_band_lies_between_the_two_published_levels() {
 
 fn inclusion_certificate() -> Certificate {
     let (view, net) = peer();
-    verify_claim(
-        &view,
-        Some(&net),
-        &peer_inclusion(),
-        Enclosure::Both,
-        &Limits::default(),
-    )
-    .unwrap()
-    .certificate
-    .unwrap()
+    verify_claim(&view, &Subject::network(&net), &peer_inclusion(), Enclosure::Both, &Limits::default())
+        .unwrap()
+        .certificate
+        .unwrap()
 }
 
 #[test]
@@ -329,7 +218,7 @@ fn tampered_certificates_are_rejected() {
 
     // A weight: the output layer scaled up makes the sublevel set larger than proved.
     let mut c = cert.clone();
-    let net = c.network.as_mut().unwrap();
+    let net = c.subject.network.as_mut().unwrap();
     let last = net.layers.last_mut().unwrap();
     last.bias[0] -= 0.5;
     assert!(check(&c).is_err(), "a changed bias must not re-verify");
@@ -339,9 +228,7 @@ fn tampered_certificates_are_rejected() {
     if let Claim::Inclusion { level, .. } = &mut c.claim {
         *level = 0.3;
     }
-    assert!(check(&c)
-        .unwrap_err()
-        .contains("not the one the claim requires"));
+    assert!(check(&c).unwrap_err().contains("not the one the claim requires"));
 
     // Claim and condition changed together to a false statement: some leaf fails.
     let mut c = cert.clone();
@@ -374,28 +261,14 @@ fn tampered_certificates_are_rejected() {
 fn verdicts_and_proofs_do_not_depend_on_the_thread_count() {
     let (view, net) = peer();
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
-            verify_claim(
-                &view,
-                Some(&net),
-                &peer_inclusion(),
-                Enclosure::Both,
-                &Limits::default(),
-            )
-            .unwrap()
+            verify_claim(&view, &Subject::network(&net), &peer_inclusion(), Enclosure::Both, &Limits::default())
+                .unwrap()
         })
     };
     let (one, two) = (run(1), run(2));
-    let tree = |v: &zubov::verify::Verified| {
-        v.certificate.as_ref().unwrap().conditions[0]
-            .proof
-            .tree
-            .clone()
-    };
+    let tree = |v: &zubov::verify::Verified| v.certificate.as_ref().unwrap().conditions[0].proof.tree.clone();
     assert_eq!(tree(&one), tree(&two));
 }
 

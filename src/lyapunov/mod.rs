@@ -1,5 +1,7 @@
 //! Quadratic Lyapunov functions ν(x) = xᵀPx for the initial ROA.
 
+pub mod lmi;
+
 use crate::num::{Dual, Scalar, DUAL_MAX};
 use crate::problem::expr::{Expr, Tape};
 use crate::problem::{Initial, Problem};
@@ -35,12 +37,7 @@ pub fn discrete_lyapunov(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
 /// P scaled so that its largest eigenvalue is 1 (so ν(x) ≤ |x|²; α = c·ν then has the
 /// scale of the states rather than of the solver's normalisation).
 pub fn normalised(p: DMatrix<f64>) -> DMatrix<f64> {
-    let top = p
-        .clone()
-        .symmetric_eigenvalues()
-        .iter()
-        .copied()
-        .fold(0.0, f64::max);
+    let top = p.clone().symmetric_eigenvalues().iter().copied().fold(0.0, f64::max);
     p / top
 }
 
@@ -50,23 +47,13 @@ pub fn quadratic_form(p: &DMatrix<f64>) -> Expr {
     let mut terms = Vec::new();
     for i in 0..n {
         for j in i..n {
-            let coef = if i == j {
-                p[(i, i)]
-            } else {
-                p[(i, j)] + p[(j, i)]
-            };
+            let coef = if i == j { p[(i, i)] } else { p[(i, j)] + p[(j, i)] };
             if coef != 0.0 {
-                terms.push(Expr::mul(
-                    Expr::num(coef),
-                    Expr::mul(Expr::Var(i), Expr::Var(j)),
-                ));
+                terms.push(Expr::mul(Expr::num(coef), Expr::mul(Expr::Var(i), Expr::Var(j))));
             }
         }
     }
-    terms
-        .into_iter()
-        .reduce(Expr::add)
-        .unwrap_or_else(Expr::zero)
+    terms.into_iter().reduce(Expr::add).unwrap_or_else(Expr::zero)
 }
 
 /// The initial Lyapunov function ν named by `alpha`. For `method = "given"` it is the file's

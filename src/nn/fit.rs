@@ -16,25 +16,17 @@ pub fn initial_network(widths: &[usize], seed: u64) -> Mlp {
             let (fan_in, fan_out) = (w[0], w[1]);
             let a = (6.0 / (fan_in + fan_out) as f64).sqrt();
             Layer {
-                weight: (0..fan_out)
-                    .map(|_| (0..fan_in).map(|_| rng.gen_range(-a..a)).collect())
-                    .collect(),
+                weight: (0..fan_out).map(|_| (0..fan_in).map(|_| rng.gen_range(-a..a)).collect()).collect(),
                 bias: vec![0.0; fan_out],
             }
         })
         .collect();
-    Mlp {
-        activation: "tanh".into(),
-        layers,
-    }
+    Mlp { activation: "tanh".into(), layers }
 }
 
 /// The parameters as one flat vector (layer by layer: weights row-major, then biases).
 fn flatten(net: &Mlp) -> Vec<f64> {
-    net.layers
-        .iter()
-        .flat_map(|l| l.weight.iter().flatten().chain(&l.bias).copied())
-        .collect()
+    net.layers.iter().flat_map(|l| l.weight.iter().flatten().chain(&l.bias).copied()).collect()
 }
 
 fn unflatten(net: &mut Mlp, theta: &[f64]) {
@@ -178,13 +170,8 @@ mod tests {
             let mut minus = net.clone();
             t[k] -= 2.0 * h;
             unflatten(&mut minus, &t);
-            let fd =
-                (mse_gradient(&plus, &xs, &ts).0 - mse_gradient(&minus, &xs, &ts).0) / (2.0 * h);
-            assert!(
-                (fd - g[k]).abs() < 1e-7 * (1.0 + fd.abs()),
-                "param {k}: {fd} vs {}",
-                g[k]
-            );
+            let fd = (mse_gradient(&plus, &xs, &ts).0 - mse_gradient(&minus, &xs, &ts).0) / (2.0 * h);
+            assert!((fd - g[k]).abs() < 1e-7 * (1.0 + fd.abs()), "param {k}: {fd} vs {}", g[k]);
         }
     }
 

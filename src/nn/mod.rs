@@ -25,22 +25,18 @@ pub struct Mlp {
 
 impl Mlp {
     pub fn inputs(&self) -> usize {
-        self.layers
-            .first()
-            .map(|l| l.weight.first().map_or(0, |r| r.len()))
-            .unwrap_or(0)
+        self.layers.first().map(|l| l.weight.first().map_or(0, |r| r.len())).unwrap_or(0)
     }
 
     /// Read and check a network file (other top-level keys, such as `source`, are ignored).
     pub fn from_file(path: &Path) -> Result<Mlp, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("{}: cannot read the network: {e}", path.display()))?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read the network: {e}", path.display()))?;
         Mlp::from_json(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
     pub fn from_json(text: &str) -> Result<Mlp, String> {
-        let net: Mlp =
-            serde_json::from_str(text).map_err(|e| format!("not a network file: {e}"))?;
+        let net: Mlp = serde_json::from_str(text).map_err(|e| format!("not a network file: {e}"))?;
         net.validate()?;
         Ok(net)
     }
@@ -52,10 +48,7 @@ impl Mlp {
     /// Dimensions agree layer to layer, the output is a scalar, every number is finite.
     pub fn validate(&self) -> Result<(), String> {
         if self.activation != "tanh" {
-            return Err(format!(
-                "activation \"{}\" is not supported (only \"tanh\")",
-                self.activation
-            ));
+            return Err(format!("activation \"{}\" is not supported (only \"tanh\")", self.activation));
         }
         if self.layers.is_empty() {
             return Err("the network has no layers".into());
@@ -66,25 +59,12 @@ impl Mlp {
         }
         for (i, l) in self.layers.iter().enumerate() {
             if l.weight.is_empty() || l.weight.len() != l.bias.len() {
-                return Err(format!(
-                    "layer {i}: {} weight rows but {} biases",
-                    l.weight.len(),
-                    l.bias.len()
-                ));
+                return Err(format!("layer {i}: {} weight rows but {} biases", l.weight.len(), l.bias.len()));
             }
             if let Some(r) = l.weight.iter().find(|r| r.len() != width) {
-                return Err(format!(
-                    "layer {i}: a weight row has {} entries, expected {width}",
-                    r.len()
-                ));
+                return Err(format!("layer {i}: a weight row has {} entries, expected {width}", r.len()));
             }
-            if !l
-                .weight
-                .iter()
-                .flatten()
-                .chain(&l.bias)
-                .all(|v| v.is_finite())
-            {
+            if !l.weight.iter().flatten().chain(&l.bias).all(|v| v.is_finite()) {
                 return Err(format!("layer {i}: non-finite weight or bias"));
             }
             width = l.bias.len();
@@ -105,10 +85,7 @@ impl Mlp {
                 .iter()
                 .zip(&l.bias)
                 .map(|(row, &b)| {
-                    let z = row
-                        .iter()
-                        .zip(&h)
-                        .fold(S::from_f64(b), |acc, (&w, &hj)| acc + S::from_f64(w) * hj);
+                    let z = row.iter().zip(&h).fold(S::from_f64(b), |acc, (&w, &hj)| acc + S::from_f64(w) * hj);
                     if last {
                         z
                     } else {
@@ -178,9 +155,7 @@ mod tests {
 
     #[test]
     fn bad_networks_are_rejected() {
-        assert!(Mlp::from_json(r#"{"activation": "relu", "layers": []}"#)
-            .unwrap_err()
-            .contains("relu"));
+        assert!(Mlp::from_json(r#"{"activation": "relu", "layers": []}"#).unwrap_err().contains("relu"));
         let bad = r#"{"activation": "tanh", "layers": [{"weight": [[1.0, 2.0]], "bias": [0.0]}, {"weight": [[1.0, 2.0]], "bias": [0.0]}]}"#;
         assert!(Mlp::from_json(bad).unwrap_err().contains("expected 1"));
         assert!(Mlp::from_json("{}").is_err());

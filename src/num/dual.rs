@@ -104,10 +104,7 @@ impl<S: Scalar, const N: usize> Neg for Dual<S, N> {
 
 impl<S: Scalar, const N: usize> Scalar for Dual<S, N> {
     fn constant(value: f64, exact: bool) -> Self {
-        Dual {
-            v: S::constant(value, exact),
-            d: [S::from_f64(0.0); N],
-        }
+        Dual { v: S::constant(value, exact), d: [S::from_f64(0.0); N] }
     }
     #[inline]
     fn scale(self, c: f64) -> Self {
@@ -115,10 +112,7 @@ impl<S: Scalar, const N: usize> Scalar for Dual<S, N> {
         for di in d.iter_mut() {
             *di = di.scale(c);
         }
-        Dual {
-            v: self.v.scale(c),
-            d,
-        }
+        Dual { v: self.v.scale(c), d }
     }
     fn sin(self) -> Self {
         self.chain(self.v.sin(), self.v.cos())
@@ -159,11 +153,7 @@ impl<S: Scalar, const N: usize> Scalar for Dual<S, N> {
         self.combine(o, self.v.max(o.v), S::from_f64(1.0) - s, s)
     }
     fn powi(self, n: i32) -> Self {
-        let slope = if n == 0 {
-            S::from_f64(0.0)
-        } else {
-            S::from_f64(n as f64) * self.v.powi(n - 1)
-        };
+        let slope = if n == 0 { S::from_f64(0.0) } else { S::from_f64(n as f64) * self.v.powi(n - 1) };
         self.chain(self.v.powi(n), slope)
     }
     fn powf(self, p: f64) -> Self {

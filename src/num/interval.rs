@@ -41,10 +41,7 @@ fn up_n(mut x: f64, n: u32) -> f64 {
 }
 
 impl Interval {
-    pub const ENTIRE: Interval = Interval {
-        lo: f64::NEG_INFINITY,
-        hi: f64::INFINITY,
-    };
+    pub const ENTIRE: Interval = Interval { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
     pub const ZERO: Interval = Interval { lo: 0.0, hi: 0.0 };
 
     /// The interval `[lo, hi]`; panics on inverted or NaN bounds (a programming error).
@@ -66,10 +63,7 @@ impl Interval {
         if lo.is_nan() || hi.is_nan() {
             Self::ENTIRE
         } else {
-            Interval {
-                lo: lo.min(f64::MAX),
-                hi: hi.max(f64::MIN),
-            }
+            Interval { lo: lo.min(f64::MAX), hi: hi.max(f64::MIN) }
         }
     }
 
@@ -82,10 +76,7 @@ impl Interval {
     }
 
     fn libm_bounds(lo_value: f64, hi_value: f64) -> Self {
-        Self::checked(
-            down_n(lo_value, LIBM_WIDEN_ULPS),
-            up_n(hi_value, LIBM_WIDEN_ULPS),
-        )
+        Self::checked(down_n(lo_value, LIBM_WIDEN_ULPS), up_n(hi_value, LIBM_WIDEN_ULPS))
     }
 
     pub fn width(self) -> f64 {
@@ -122,10 +113,7 @@ impl Interval {
     }
 
     pub fn hull(self, other: Interval) -> Self {
-        Interval {
-            lo: self.lo.min(other.lo),
-            hi: self.hi.max(other.hi),
-        }
+        Interval { lo: self.lo.min(other.lo), hi: self.hi.max(other.hi) }
     }
 
     /// Intersection, or `None` if empty.
@@ -136,10 +124,7 @@ impl Interval {
     }
 
     fn clamp_to(self, lo: f64, hi: f64) -> Self {
-        Interval {
-            lo: self.lo.clamp(lo, hi),
-            hi: self.hi.clamp(lo, hi),
-        }
+        Interval { lo: self.lo.clamp(lo, hi), hi: self.hi.clamp(lo, hi) }
     }
 
     /// `x^n` for `x >= 0`, each multiplication rounded down (`round_up = false`) or up.
@@ -192,10 +177,7 @@ impl Sub for Interval {
 impl Neg for Interval {
     type Output = Interval;
     fn neg(self) -> Interval {
-        Interval {
-            lo: -self.hi,
-            hi: -self.lo,
-        }
+        Interval { lo: -self.hi, hi: -self.lo }
     }
 }
 
@@ -213,12 +195,8 @@ fn bound_mul(a: f64, b: f64) -> f64 {
 impl Mul for Interval {
     type Output = Interval;
     fn mul(self, o: Interval) -> Interval {
-        let p = [
-            bound_mul(self.lo, o.lo),
-            bound_mul(self.lo, o.hi),
-            bound_mul(self.hi, o.lo),
-            bound_mul(self.hi, o.hi),
-        ];
+        let p =
+            [bound_mul(self.lo, o.lo), bound_mul(self.lo, o.hi), bound_mul(self.hi, o.lo), bound_mul(self.hi, o.hi)];
         if p.iter().any(|v| v.is_nan()) {
             return Interval::ENTIRE;
         }
@@ -237,12 +215,7 @@ impl Div for Interval {
         if o.contains_zero() {
             return Interval::ENTIRE;
         }
-        let q = [
-            self.lo / o.lo,
-            self.lo / o.hi,
-            self.hi / o.lo,
-            self.hi / o.hi,
-        ];
+        let q = [self.lo / o.lo, self.lo / o.hi, self.hi / o.lo, self.hi / o.hi];
         if q.iter().any(|v| v.is_nan()) {
             return Interval::ENTIRE;
         }
@@ -310,21 +283,14 @@ impl Scalar for Interval {
 
     fn exp(self) -> Self {
         let r = self.increasing(libm::exp);
-        Interval {
-            lo: r.lo.max(0.0),
-            hi: r.hi,
-        }
+        Interval { lo: r.lo.max(0.0), hi: r.hi }
     }
 
     fn ln(self) -> Self {
         if self.lo < 0.0 || self.lo.is_nan() {
             return Interval::ENTIRE;
         }
-        let lo = if self.lo == 0.0 {
-            f64::NEG_INFINITY
-        } else {
-            libm::log(self.lo)
-        };
+        let lo = if self.lo == 0.0 { f64::NEG_INFINITY } else { libm::log(self.lo) };
         Interval::libm_bounds(lo, libm::log(self.hi))
     }
 
@@ -333,10 +299,7 @@ impl Scalar for Interval {
             return Interval::ENTIRE;
         }
         let r = Interval::libm_bounds(libm::sqrt(self.lo), libm::sqrt(self.hi));
-        Interval {
-            lo: r.lo.max(0.0),
-            hi: r.hi,
-        }
+        Interval { lo: r.lo.max(0.0), hi: r.hi }
     }
 
     fn tanh(self) -> Self {
@@ -349,25 +312,16 @@ impl Scalar for Interval {
         } else if self.hi <= 0.0 {
             -self
         } else {
-            Interval {
-                lo: 0.0,
-                hi: (-self.lo).max(self.hi),
-            }
+            Interval { lo: 0.0, hi: (-self.lo).max(self.hi) }
         }
     }
 
     fn min(self, o: Self) -> Self {
-        Interval {
-            lo: self.lo.min(o.lo),
-            hi: self.hi.min(o.hi),
-        }
+        Interval { lo: self.lo.min(o.lo), hi: self.hi.min(o.hi) }
     }
 
     fn max(self, o: Self) -> Self {
-        Interval {
-            lo: self.lo.max(o.lo),
-            hi: self.hi.max(o.hi),
-        }
+        Interval { lo: self.lo.max(o.lo), hi: self.hi.max(o.hi) }
     }
 
     fn powi(self, n: i32) -> Self {
@@ -389,10 +343,7 @@ impl Scalar for Interval {
             Interval::checked(pow_signed(self.lo, false), pow_signed(self.hi, true))
         } else {
             let m = self.abs();
-            Interval::checked(
-                Interval::pow_nonneg(m.lo, k, false),
-                Interval::pow_nonneg(m.hi, k, true),
-            )
+            Interval::checked(Interval::pow_nonneg(m.lo, k, false), Interval::pow_nonneg(m.hi, k, true))
         }
     }
 
@@ -402,17 +353,11 @@ impl Scalar for Interval {
         }
         let (a, b) = (libm::pow(self.lo, p), libm::pow(self.hi, p));
         let r = Interval::libm_bounds(a.min(b), a.max(b));
-        Interval {
-            lo: r.lo.max(0.0),
-            hi: r.hi,
-        }
+        Interval { lo: r.lo.max(0.0), hi: r.hi }
     }
 
     fn sign(self) -> Self {
-        Interval {
-            lo: Scalar::sign(self.lo),
-            hi: Scalar::sign(self.hi),
-        }
+        Interval { lo: Scalar::sign(self.lo), hi: Scalar::sign(self.hi) }
     }
 
     fn step(self) -> Self {
@@ -454,14 +399,8 @@ mod tests {
 
     #[test]
     fn division_by_an_interval_with_zero_is_the_whole_line() {
-        assert_eq!(
-            Interval::new(1.0, 2.0) / Interval::new(-1.0, 1.0),
-            Interval::ENTIRE
-        );
-        assert_eq!(
-            Interval::new(1.0, 2.0) / Interval::new(0.0, 1.0),
-            Interval::ENTIRE
-        );
+        assert_eq!(Interval::new(1.0, 2.0) / Interval::new(-1.0, 1.0), Interval::ENTIRE);
+        assert_eq!(Interval::new(1.0, 2.0) / Interval::new(0.0, 1.0), Interval::ENTIRE);
     }
 
     #[test]

@@ -57,8 +57,7 @@ impl<const N: usize> Pack<N> {
         for i in 0..N {
             let (y, z) = (y[i], y[i] * y[i]);
             let s = y + y * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
-            let c =
-                1.0 - 0.5 * z + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+            let c = 1.0 - 0.5 * z + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
             let base = if quadrant[i] & 1 == 0 { s } else { c };
             r[i] = if quadrant[i] & 2 == 0 { base } else { -base };
         }

@@ -4,9 +4,7 @@
 use super::control::{self, Control, ControlGain};
 use super::expr::{parse, parse_literal, Expr, Tape};
 use super::spec::*;
-use super::{
-    DoaSettings, Embedding, GammaMode, Initial, Problem, SignalKind, TrainSettings, ValueSettings,
-};
+use super::{DoaSettings, Embedding, GammaMode, Initial, Problem, SignalKind, TrainSettings, ValueSettings};
 use crate::num::Interval;
 use std::collections::HashMap;
 use std::fmt;
@@ -31,10 +29,8 @@ impl std::error::Error for ProblemError {}
 pub type Result<T> = std::result::Result<T, ProblemError>;
 
 /// Names reserved by the expression language.
-const RESERVED: &[&str] = &[
-    "pi", "e", "nu", "sin", "cos", "tan", "exp", "log", "ln", "sqrt", "tanh", "abs", "min", "max",
-    "norm2",
-];
+const RESERVED: &[&str] =
+    &["pi", "e", "nu", "sin", "cos", "tan", "exp", "log", "ln", "sqrt", "tanh", "abs", "min", "max", "norm2"];
 
 /// How far from 0 the interval enclosure of f(0, W) may reach and still count as 0: the
 /// rounding of a few elementary functions, not a modelling error.
@@ -48,18 +44,11 @@ pub(crate) struct Ctx<'a> {
 impl Ctx<'_> {
     pub fn line(&self, offset: usize) -> usize {
         let end = offset.min(self.src.len());
-        1 + self.src.as_bytes()[..end]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count()
+        1 + self.src.as_bytes()[..end].iter().filter(|&&b| b == b'\n').count()
     }
 
     pub fn error(&self, span: Range<usize>, message: impl Into<String>) -> ProblemError {
-        ProblemError {
-            file: self.file.to_string(),
-            line: self.line(span.start),
-            message: message.into(),
-        }
+        ProblemError { file: self.file.to_string(), line: self.line(span.start), message: message.into() }
     }
 
     pub fn fail<T>(&self, span: Range<usize>, message: impl Into<String>) -> Result<T> {
@@ -105,11 +94,7 @@ impl Problem {
         let ctx = Ctx { file, src };
         let spec: FileSpec = toml::from_str(src).map_err(|e| {
             let line = e.span().map(|s| ctx.line(s.start)).unwrap_or(0);
-            ProblemError {
-                file: file.to_string(),
-                line,
-                message: e.message().trim().to_string(),
-            }
+            ProblemError { file: file.to_string(), line, message: e.message().trim().to_string() }
         })?;
         build(&ctx, spec, require_equilibrium)
     }
@@ -121,16 +106,10 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
     let declare = |name: &Text, value: Expr, names: &mut HashMap<String, Expr>| -> Result<()> {
         let n = name.get_ref();
         if !is_identifier(n) {
-            return ctx.fail(
-                name.span(),
-                format!("`{n}` is not a valid name (letters, digits, `_`)"),
-            );
+            return ctx.fail(name.span(), format!("`{n}` is not a valid name (letters, digits, `_`)"));
         }
         if RESERVED.contains(&n.as_str()) {
-            return ctx.fail(
-                name.span(),
-                format!("`{n}` is reserved by the expression language"),
-            );
+            return ctx.fail(name.span(), format!("`{n}` is reserved by the expression language"));
         }
         if names.insert(n.clone(), value).is_some() {
             return ctx.fail(name.span(), format!("`{n}` is declared twice"));
@@ -138,17 +117,9 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
         Ok(())
     };
 
-    let states: Vec<String> = system
-        .state
-        .get_ref()
-        .iter()
-        .map(|s| s.get_ref().clone())
-        .collect();
+    let states: Vec<String> = system.state.get_ref().iter().map(|s| s.get_ref().clone()).collect();
     if states.is_empty() {
-        return ctx.fail(
-            system.state.span(),
-            "`state` must name at least one state variable",
-        );
+        return ctx.fail(system.state.span(), "`state` must name at least one state variable");
     }
     let n = states.len();
     for (i, s) in system.state.get_ref().iter().enumerate() {
@@ -180,34 +151,21 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
 
     // The map: states, disturbances, constants, inputs.
     let any = |_: &Expr| None;
-    let map_scope = Scope {
-        names: &names,
-        allowed: &any,
-    };
+    let map_scope = Scope { names: &names, allowed: &any };
     let map_texts = system.map.get_ref();
     if map_texts.len() != n {
         return ctx.fail(
             system.map.span(),
-            format!(
-                "`map` has {} entries but there are {n} states; give one expression per state",
-                map_texts.len()
-            ),
+            format!("`map` has {} entries but there are {n} states; give one expression per state", map_texts.len()),
         );
     }
-    let mut map = map_texts
-        .iter()
-        .map(|t| expression(ctx, t, &map_scope))
-        .collect::<Result<Vec<_>>>()?;
+    let mut map = map_texts.iter().map(|t| expression(ctx, t, &map_scope)).collect::<Result<Vec<_>>>()?;
 
     // The safe set: no disturbances.
     let no_w = |e: &Expr| -> Option<&'static str> {
-        e.any_var(&|v| v >= n && v < n + m)
-            .then_some("the safe set may not depend on a disturbance")
+        e.any_var(&|v| v >= n && v < n + m).then_some("the safe set may not depend on a disturbance")
     };
-    let safe_scope = Scope {
-        names: &names,
-        allowed: &no_w,
-    };
+    let safe_scope = Scope { names: &names, allowed: &no_w };
     let (mut safe, gamma, gamma0) = match &spec.safe {
         None => (Vec::new(), GammaMode::Max, 1.0),
         Some(s) => safe_set(ctx, s.get_ref(), &safe_scope)?,
@@ -244,9 +202,7 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
     if let Some(c) = &control {
         value.alpha = value.alpha.substitute(&c.law(n, m));
     }
-    value.alpha = value
-        .alpha
-        .substitute(&|v| (v == nu_slot).then_some(Expr::Var(n)));
+    value.alpha = value.alpha.substitute(&|v| (v == nu_slot).then_some(Expr::Var(n)));
     let train = train_settings(ctx, &spec)?;
     let doa = doa_settings(ctx, &spec, &value, &verify)?;
 
@@ -289,11 +245,8 @@ fn expression(ctx: &Ctx, text: &Text, scope: &Scope) -> Result<Expr> {
             v.sort();
             v.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
         };
-        let hint = if pe.message.starts_with("undeclared") {
-            format!("; declared names: {names}")
-        } else {
-            String::new()
-        };
+        let hint =
+            if pe.message.starts_with("undeclared") { format!("; declared names: {names}") } else { String::new() };
         ctx.error(at..at, format!("in `{}`: {}{hint}", text.get_ref(), pe))
     })?;
     if let Some(why) = (scope.allowed)(&e) {
@@ -306,10 +259,7 @@ fn expression(ctx: &Ctx, text: &Text, scope: &Scope) -> Result<Expr> {
 /// earlier constants.
 fn constant_value(ctx: &Ctx, value: &Bound, names: &HashMap<String, Expr>) -> Result<Expr> {
     match value.get_ref() {
-        toml::Value::Integer(i) => Ok(Expr::Const {
-            value: *i as f64,
-            exact: i.unsigned_abs() < (1u64 << 53),
-        }),
+        toml::Value::Integer(i) => Ok(Expr::Const { value: *i as f64, exact: i.unsigned_abs() < (1u64 << 53) }),
         toml::Value::Float(f) => {
             let raw = &ctx.src[value.span()];
             let (v, exact) = parse_literal(raw).unwrap_or((*f, false));
@@ -319,20 +269,12 @@ fn constant_value(ctx: &Ctx, value: &Bound, names: &HashMap<String, Expr>) -> Re
             Ok(Expr::Const { value: v, exact })
         }
         toml::Value::String(s) => {
-            let only_consts = |e: &Expr| {
-                e.any_var(&|_| true)
-                    .then_some("a constant may only use numbers and earlier constants")
-            };
-            let scope = Scope {
-                names,
-                allowed: &only_consts,
-            };
+            let only_consts =
+                |e: &Expr| e.any_var(&|_| true).then_some("a constant may only use numbers and earlier constants");
+            let scope = Scope { names, allowed: &only_consts };
             expression(ctx, &Spanned::new(value.span(), s.clone()), &scope)
         }
-        _ => ctx.fail(
-            value.span(),
-            "a constant must be a number or a string expression",
-        ),
+        _ => ctx.fail(value.span(), "a constant must be a number or a string expression"),
     }
 }
 
@@ -347,85 +289,39 @@ fn bound_value(ctx: &Ctx, b: &Bound, names: &HashMap<String, Expr>) -> Result<f6
 }
 
 /// `[lo, hi]`; `strict` demands lo < hi (a domain), else lo <= hi (a disturbance).
-fn pair(
-    ctx: &Ctx,
-    b: &Spanned<Vec<Bound>>,
-    names: &HashMap<String, Expr>,
-    strict: bool,
-) -> Result<[f64; 2]> {
+fn pair(ctx: &Ctx, b: &Spanned<Vec<Bound>>, names: &HashMap<String, Expr>, strict: bool) -> Result<[f64; 2]> {
     let v = b.get_ref();
     if v.len() != 2 {
-        return ctx.fail(
-            b.span(),
-            format!(
-                "an interval is written [lo, hi]; this one has {} entries",
-                v.len()
-            ),
-        );
+        return ctx.fail(b.span(), format!("an interval is written [lo, hi]; this one has {} entries", v.len()));
     }
-    let (lo, hi) = (
-        bound_value(ctx, &v[0], names)?,
-        bound_value(ctx, &v[1], names)?,
-    );
+    let (lo, hi) = (bound_value(ctx, &v[0], names)?, bound_value(ctx, &v[1], names)?);
     if lo > hi {
-        return ctx.fail(
-            b.span(),
-            format!("the interval [{lo}, {hi}] is inverted (lo > hi)"),
-        );
+        return ctx.fail(b.span(), format!("the interval [{lo}, {hi}] is inverted (lo > hi)"));
     }
     if strict && lo == hi {
-        return ctx.fail(
-            b.span(),
-            format!("the interval [{lo}, {hi}] is empty (lo = hi)"),
-        );
+        return ctx.fail(b.span(), format!("the interval [{lo}, {hi}] is empty (lo = hi)"));
     }
     Ok([lo, hi])
 }
 
-fn domain_box(
-    ctx: &Ctx,
-    b: &BoxSpec,
-    names: &HashMap<String, Expr>,
-    n: usize,
-    what: &str,
-) -> Result<Vec<[f64; 2]>> {
+fn domain_box(ctx: &Ctx, b: &BoxSpec, names: &HashMap<String, Expr>, n: usize, what: &str) -> Result<Vec<[f64; 2]>> {
     let rows = b.get_ref();
     if rows.len() != n {
-        return ctx.fail(
-            b.span(),
-            format!(
-                "the `{what}` box has {} intervals but there are {n} states",
-                rows.len()
-            ),
-        );
+        return ctx.fail(b.span(), format!("the `{what}` box has {} intervals but there are {n} states", rows.len()));
     }
-    let bx = rows
-        .iter()
-        .map(|r| pair(ctx, r, names, true))
-        .collect::<Result<Vec<_>>>()?;
+    let bx = rows.iter().map(|r| pair(ctx, r, names, true)).collect::<Result<Vec<_>>>()?;
     if bx.iter().any(|[lo, hi]| *lo > 0.0 || *hi < 0.0) {
-        return ctx.fail(
-            b.span(),
-            format!("the `{what}` box must contain the origin (the equilibrium)"),
-        );
+        return ctx.fail(b.span(), format!("the `{what}` box must contain the origin (the equilibrium)"));
     }
     Ok(bx)
 }
 
 fn safe_set(ctx: &Ctx, s: &SafeSpec, scope: &Scope) -> Result<(Vec<Expr>, GammaMode, f64)> {
-    let g =
-        s.g.iter()
-            .map(|t| expression(ctx, t, scope))
-            .collect::<Result<Vec<_>>>()?;
+    let g = s.g.iter().map(|t| expression(ctx, t, scope)).collect::<Result<Vec<_>>>()?;
     let gamma = match s.gamma.as_ref().map(|t| (t.get_ref().as_str(), t.span())) {
         None | Some(("max", _)) => GammaMode::Max,
         Some(("sum", _)) => GammaMode::Sum,
-        Some((other, span)) => {
-            return ctx.fail(
-                span,
-                format!("`gamma` is \"max\" or \"sum\", not \"{other}\""),
-            )
-        }
+        Some((other, span)) => return ctx.fail(span, format!("`gamma` is \"max\" or \"sum\", not \"{other}\"")),
     };
     let gamma0 = match &s.gamma0 {
         None => 1.0,
@@ -447,14 +343,8 @@ fn closed_loop(
     let system_span = spec.system.span();
     match (&spec.control, inputs.is_empty()) {
         (None, true) => Ok(None),
-        (None, false) => ctx.fail(
-            system_span,
-            "the system declares inputs but there is no [control] section",
-        ),
-        (Some(c), true) => ctx.fail(
-            c.span(),
-            "[control] is given but the system declares no `input`",
-        ),
+        (None, false) => ctx.fail(system_span, "the system declares inputs but there is no [control] section"),
+        (Some(c), true) => ctx.fail(c.span(), "[control] is given but the system declares no `input`"),
         (Some(c), false) => {
             let names: Vec<String> = inputs.iter().map(|t| t.get_ref().clone()).collect();
             let cs = c.get_ref();
@@ -470,31 +360,19 @@ fn closed_loop(
                 _ => return ctx.fail(c.span(), "[control] needs exactly one of `gain` or `lqr`"),
             };
             let w_centre: Vec<f64> = w_box.iter().map(|[lo, hi]| 0.5 * (lo + hi)).collect();
-            Control::resolve(names, gain, map, n, m, &w_centre)
-                .map(Some)
-                .map_err(|msg| ctx.error(c.span(), msg))
+            Control::resolve(names, gain, map, n, m, &w_centre).map(Some).map_err(|msg| ctx.error(c.span(), msg))
         }
     }
 }
 
-fn check_equilibrium(
-    ctx: &Ctx,
-    spec: &FileSpec,
-    map: &[Expr],
-    n: usize,
-    w_box: &[[f64; 2]],
-) -> Result<()> {
+fn check_equilibrium(ctx: &Ctx, spec: &FileSpec, map: &[Expr], n: usize, w_box: &[[f64; 2]]) -> Result<()> {
     let tape = Tape::compile(map, n + w_box.len());
     let mut inputs = vec![Interval::ZERO; n];
     inputs.extend(w_box.iter().map(|[lo, hi]| Interval::new(*lo, *hi)));
     let fx = tape.eval_vec(&inputs);
     for (i, v) in fx.iter().enumerate() {
         if !(v.lo >= -EQUILIBRIUM_TOLERANCE && v.hi <= EQUILIBRIUM_TOLERANCE) {
-            let what = if w_box.is_empty() {
-                String::new()
-            } else {
-                " for every disturbance in W".to_string()
-            };
+            let what = if w_box.is_empty() { String::new() } else { " for every disturbance in W".to_string() };
             return ctx.fail(
                 spec.system.get_ref().map.span(),
                 format!(
@@ -514,19 +392,8 @@ fn check_origin_safe(ctx: &Ctx, spec: &FileSpec, safe: &[Expr], n: usize) -> Res
     for (i, g) in safe.iter().enumerate() {
         let v: Interval = g.eval(&zero);
         if !(v.hi < 1.0) {
-            let s = spec
-                .safe
-                .as_ref()
-                .map(|s| s.get_ref().g[i].span())
-                .unwrap_or(0..0);
-            return ctx.fail(
-                s,
-                format!(
-                    "the safe set excludes the origin: g{}(0) = {:.6} is not < 1",
-                    i + 1,
-                    v.mid()
-                ),
-            );
+            let s = spec.safe.as_ref().map(|s| s.get_ref().g[i].span()).unwrap_or(0..0);
+            return ctx.fail(s, format!("the safe set excludes the origin: g{}(0) = {:.6} is not < 1", i + 1, v.mid()));
         }
     }
     Ok(())
@@ -552,11 +419,7 @@ fn initial(
             if let Some(c1) = &s.c1 {
                 return ctx.fail(c1.span(), "`c1` is only used with method = \"given\"");
             }
-            let box_ = s
-                .box_
-                .as_ref()
-                .map(|b| domain_box(ctx, b, names, n, "initial.box"))
-                .transpose()?;
+            let box_ = s.box_.as_ref().map(|b| domain_box(ctx, b, names, n, "initial.box")).transpose()?;
             Ok(Initial::Quadratic { box_ })
         }
         "given" => {
@@ -564,31 +427,15 @@ fn initial(
                 return ctx.fail(init.span(), "method = \"given\" needs both `nu` and `c1`");
             };
             let no_inputs = |e: &Expr| -> Option<&'static str> {
-                no_w(e).or_else(|| {
-                    e.any_var(&|v| v >= n + m)
-                        .then_some("`nu` may only use the states")
-                })
+                no_w(e).or_else(|| e.any_var(&|v| v >= n + m).then_some("`nu` may only use the states"))
             };
-            let nu_expr = expression(
-                ctx,
-                nu,
-                &Scope {
-                    names,
-                    allowed: &no_inputs,
-                },
-            )?;
+            let nu_expr = expression(ctx, nu, &Scope { names, allowed: &no_inputs })?;
             if !(*c1.get_ref() > 0.0 && c1.get_ref().is_finite()) {
                 return ctx.fail(c1.span(), "`c1` must be a positive number");
             }
-            Ok(Initial::Given {
-                nu: nu_expr,
-                c1: *c1.get_ref(),
-            })
+            Ok(Initial::Given { nu: nu_expr, c1: *c1.get_ref() })
         }
-        other => ctx.fail(
-            s.method.span(),
-            format!("`method` is \"quadratic\" or \"given\", not \"{other}\""),
-        ),
+        other => ctx.fail(s.method.span(), format!("`method` is \"quadratic\" or \"given\", not \"{other}\"")),
     }
 }
 
@@ -607,43 +454,22 @@ fn value_settings(
     alpha_names: &HashMap<String, Expr>,
     allowed: &dyn Fn(&Expr) -> Option<&'static str>,
 ) -> Result<ValueSettings> {
-    let default_seed = spec
-        .train
-        .as_ref()
-        .and_then(|t| t.get_ref().seed.as_ref())
-        .map(|s| *s.get_ref())
-        .unwrap_or(1);
-    let empty = ValueSpec {
-        alpha: None,
-        horizon: None,
-        trajectories: None,
-        embedding: None,
-        signals: None,
-        seed: None,
-    };
+    let default_seed = spec.train.as_ref().and_then(|t| t.get_ref().seed.as_ref()).map(|s| *s.get_ref()).unwrap_or(1);
+    let empty =
+        ValueSpec { alpha: None, horizon: None, trajectories: None, embedding: None, signals: None, seed: None };
     let v = spec.value.as_ref().map(|v| v.get_ref()).unwrap_or(&empty);
-    let scope = Scope {
-        names: alpha_names,
-        allowed,
-    };
+    let scope = Scope { names: alpha_names, allowed };
     let alpha = match &v.alpha {
         Some(t) => expression(ctx, t, &scope)?,
         None => expression(ctx, &Spanned::new(0..0, "0.1*nu".to_string()), &scope)?,
     };
-    let embedding = match v
-        .embedding
-        .as_ref()
-        .map(|t| (t.get_ref().as_str(), t.span()))
-    {
+    let embedding = match v.embedding.as_ref().map(|t| (t.get_ref().as_str(), t.span())) {
         None | Some(("auto", _)) => Embedding::Auto,
         Some(("point", _)) => Embedding::Point,
         Some(("box", _)) => Embedding::Box,
         Some(("zonotope", _)) => Embedding::Zonotope,
         Some((other, span)) => {
-            return ctx.fail(
-                span,
-                format!("`embedding` is point, box, zonotope or auto, not \"{other}\""),
-            )
+            return ctx.fail(span, format!("`embedding` is point, box, zonotope or auto, not \"{other}\""))
         }
     };
     let signals = match v.signals.as_ref().map(|t| (t.get_ref().as_str(), t.span())) {
@@ -651,10 +477,7 @@ fn value_settings(
         Some(("vertex", _)) => SignalKind::Vertex,
         Some(("bangbang", _)) => SignalKind::BangBang,
         Some((other, span)) => {
-            return ctx.fail(
-                span,
-                format!("`signals` is uniform, vertex or bangbang, not \"{other}\""),
-            )
+            return ctx.fail(span, format!("`signals` is uniform, vertex or bangbang, not \"{other}\""))
         }
     };
     Ok(ValueSettings {
@@ -663,11 +486,7 @@ fn value_settings(
         trajectories: positive(ctx, &v.trajectories, 1000, "trajectories")?,
         embedding,
         signals,
-        seed: v
-            .seed
-            .as_ref()
-            .map(|s| *s.get_ref())
-            .unwrap_or(default_seed) as u64,
+        seed: v.seed.as_ref().map(|s| *s.get_ref()).unwrap_or(default_seed) as u64,
     })
 }
 
@@ -682,55 +501,26 @@ fn train_settings(ctx: &Ctx, spec: &FileSpec) -> Result<TrainSettings> {
         Some(h) if !h.get_ref().is_empty() && h.get_ref().iter().all(|&w| w >= 1) => {
             h.get_ref().iter().map(|&w| w as usize).collect()
         }
-        Some(h) => {
-            return ctx.fail(
-                h.span(),
-                "`hidden` is a non-empty list of positive layer widths",
-            )
-        }
+        Some(h) => return ctx.fail(h.span(), "`hidden` is a non-empty list of positive layer widths"),
     };
     let (data_weight, physics_weight) = match &t.loss_weights {
         None => (d.data_weight, d.physics_weight),
-        Some(w) if w.get_ref().data >= 0.0 && w.get_ref().physics >= 0.0 => {
-            (w.get_ref().data, w.get_ref().physics)
-        }
+        Some(w) if w.get_ref().data >= 0.0 && w.get_ref().physics >= 0.0 => (w.get_ref().data, w.get_ref().physics),
         Some(w) => return ctx.fail(w.span(), "loss weights must be non-negative"),
     };
     Ok(TrainSettings {
         hidden,
         data_points: positive(ctx, &t.data_points, d.data_points, "data_points")?,
-        collocation_points: positive(
-            ctx,
-            &t.collocation_points,
-            d.collocation_points,
-            "collocation_points",
-        )?,
+        collocation_points: positive(ctx, &t.collocation_points, d.collocation_points, "collocation_points")?,
         data_weight,
         physics_weight,
-        seed: t
-            .seed
-            .as_ref()
-            .map(|s| *s.get_ref() as u64)
-            .unwrap_or(d.seed),
+        seed: t.seed.as_ref().map(|s| *s.get_ref() as u64).unwrap_or(d.seed),
     })
 }
 
-fn doa_settings(
-    ctx: &Ctx,
-    spec: &FileSpec,
-    value: &ValueSettings,
-    verify: &[[f64; 2]],
-) -> Result<DoaSettings> {
-    let scale = verify
-        .iter()
-        .map(|[lo, hi]| lo.abs().max(hi.abs()))
-        .fold(0.0, f64::max);
-    let default = DoaSettings {
-        points: 20_000,
-        horizon: 4 * value.horizon,
-        ball: 1e-3 * scale,
-        signals: 32,
-    };
+fn doa_settings(ctx: &Ctx, spec: &FileSpec, value: &ValueSettings, verify: &[[f64; 2]]) -> Result<DoaSettings> {
+    let scale = verify.iter().map(|[lo, hi]| lo.abs().max(hi.abs())).fold(0.0, f64::max);
+    let default = DoaSettings { points: 20_000, horizon: 4 * value.horizon, ball: 1e-3 * scale, signals: 32 };
     let Some(d) = &spec.doa else {
         return Ok(default);
     };

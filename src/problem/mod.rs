@@ -131,8 +131,7 @@ impl Problem {
     }
 
     pub fn two_machine() -> Problem {
-        Problem::from_str(TWO_MACHINE, "examples/two_machine.toml")
-            .expect("the embedded example is valid")
+        Problem::from_str(TWO_MACHINE, "examples/two_machine.toml").expect("the embedded example is valid")
     }
 
     pub fn w_centre(&self) -> Vec<f64> {
@@ -154,29 +153,15 @@ impl Problem {
         };
         match (self.safe.is_empty(), self.gamma) {
             (true, _) => Expr::one(),
-            (false, GammaMode::Max) => term(
-                self.safe
-                    .iter()
-                    .cloned()
-                    .reduce(Expr::max)
-                    .unwrap_or_else(Expr::zero),
-            ),
-            (false, GammaMode::Sum) => self
-                .safe
-                .iter()
-                .cloned()
-                .map(term)
-                .reduce(Expr::add)
-                .unwrap_or_else(Expr::one),
+            (false, GammaMode::Max) => term(self.safe.iter().cloned().reduce(Expr::max).unwrap_or_else(Expr::zero)),
+            (false, GammaMode::Sum) => self.safe.iter().cloned().map(term).reduce(Expr::add).unwrap_or_else(Expr::one),
         }
     }
 
     /// α(x) with the initial Lyapunov function `nu` (an expression over x) substituted.
     pub fn alpha_expr(&self, nu: &Expr) -> Expr {
         let n = self.n();
-        self.value
-            .alpha
-            .substitute(&|v| (v == n).then(|| nu.clone()))
+        self.value.alpha.substitute(&|v| (v == n).then(|| nu.clone()))
     }
 
     /// Whether f is affine in every disturbance (read off the symbolic derivative).

@@ -9,20 +9,11 @@ use std::io::Write;
 use std::path::Path;
 
 /// `value_data.csv`: header `x1,…,xn,W`, one row per point.
-pub fn write_value_csv(
-    path: &Path,
-    problem: &Problem,
-    points: &[Vec<f64>],
-    values: &[f64],
-) -> std::io::Result<()> {
+pub fn write_value_csv(path: &Path, problem: &Problem, points: &[Vec<f64>], values: &[f64]) -> std::io::Result<()> {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
     writeln!(f, "{},W", problem.states.join(","))?;
     for (x, w) in points.iter().zip(values) {
-        let row: Vec<String> = x
-            .iter()
-            .chain(std::iter::once(w))
-            .map(|v| format!("{v:e}"))
-            .collect();
+        let row: Vec<String> = x.iter().chain(std::iter::once(w)).map(|v| format!("{v:e}")).collect();
         writeln!(f, "{}", row.join(","))?;
     }
     f.flush()

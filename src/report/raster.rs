@@ -14,11 +14,7 @@ pub type Rgb = [u8; 3];
 
 impl Raster {
     pub fn new(width: usize, height: usize, background: Rgb) -> Raster {
-        Raster {
-            width,
-            height,
-            rgb: background.repeat(width * height),
-        }
+        Raster { width, height, rgb: background.repeat(width * height) }
     }
 
     pub fn set(&mut self, x: usize, y: usize, c: Rgb) {
@@ -38,18 +34,13 @@ impl Raster {
         if x < self.width && y < self.height {
             let old = self.get(x, y);
             let mix = |a: u8, b: u8| (a as f64 * (1.0 - t) + b as f64 * t).round() as u8;
-            self.set(
-                x,
-                y,
-                [mix(old[0], c[0]), mix(old[1], c[1]), mix(old[2], c[2])],
-            );
+            self.set(x, y, [mix(old[0], c[0]), mix(old[1], c[1]), mix(old[2], c[2])]);
         }
     }
 
     pub fn save_png(&self, path: &Path) -> std::io::Result<()> {
         let file = std::fs::File::create(path)?;
-        let mut enc =
-            png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
+        let mut enc = png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         let mut w = enc.write_header().map_err(std::io::Error::other)?;

@@ -39,16 +39,9 @@ impl Kernel {
     /// the map are needed (empirical DOA).
     pub fn new(problem: &Problem, alpha: Option<&Expr>) -> Kernel {
         let (n, m) = (problem.n(), problem.m());
-        let mut outputs = vec![
-            problem.gamma_expr(),
-            alpha.cloned().unwrap_or_else(Expr::zero),
-        ];
+        let mut outputs = vec![problem.gamma_expr(), alpha.cloned().unwrap_or_else(Expr::zero)];
         outputs.extend(problem.map.iter().cloned());
-        Kernel {
-            tape: Tape::compile(&outputs, n + m),
-            n,
-            m,
-        }
+        Kernel { tape: Tape::compile(&outputs, n + m), n, m }
     }
 }
 
@@ -64,11 +57,7 @@ struct Lockstep {
 
 impl Lockstep {
     fn new(kernel: &Kernel, signals: &Signals) -> Self {
-        assert_eq!(
-            signals.count % LANES,
-            0,
-            "signal count must be a multiple of LANES"
-        );
+        assert_eq!(signals.count % LANES, 0, "signal count must be a multiple of LANES");
         Lockstep {
             xs: vec![0.0; kernel.n * signals.count],
             count: signals.count,
@@ -96,9 +85,7 @@ impl Lockstep {
         for c in 0..m {
             self.inputs[n + c] = Lanes::load(&signals.lanes(k, c)[j0..j0 + LANES]);
         }
-        kernel
-            .tape
-            .eval(&self.inputs, &mut self.regs, &mut self.out);
+        kernel.tape.eval(&self.inputs, &mut self.regs, &mut self.out);
         for c in 0..n {
             let s = &mut self.xs[c * self.count + j0..c * self.count + j0 + LANES];
             s.copy_from_slice(&self.out[2 + c].0);
@@ -134,13 +121,7 @@ pub fn value_at(kernel: &Kernel, signals: &Signals, horizon: usize, x0: &[f64]) 
     value_with(&mut ls, kernel, signals, horizon, x0)
 }
 
-fn value_with(
-    ls: &mut Lockstep,
-    kernel: &Kernel,
-    signals: &Signals,
-    horizon: usize,
-    x0: &[f64],
-) -> f64 {
+fn value_with(ls: &mut Lockstep, kernel: &Kernel, signals: &Signals, horizon: usize, x0: &[f64]) -> f64 {
     ls.start(x0);
     let mut sum = 0.0;
     let mut previous = f64::INFINITY;
@@ -246,29 +227,17 @@ fn doa_with(
                 }
             }
             ls.advance(kernel, signals, k, j0);
-            let unsafe_lane = ls.out[0]
-                .0
-                .iter()
-                .zip(&converged[j0..j0 + LANES])
-                .any(|(g, &done)| !done && !g.is_finite());
+            let unsafe_lane =
+                ls.out[0].0.iter().zip(&converged[j0..j0 + LANES]).any(|(g, &done)| !done && !g.is_finite());
             if unsafe_lane {
-                return DoaOutcome {
-                    in_x_and_xv: false,
-                    in_x: false,
-                };
+                return DoaOutcome { in_x_and_xv: false, in_x: false };
             }
         }
         if all_converged {
-            return DoaOutcome {
-                in_x_and_xv: !left_xv,
-                in_x: true,
-            };
+            return DoaOutcome { in_x_and_xv: !left_xv, in_x: true };
         }
     }
-    DoaOutcome {
-        in_x_and_xv: false,
-        in_x: false,
-    }
+    DoaOutcome { in_x_and_xv: false, in_x: false }
 }
 
 /// The empirical DOA over `points`, in parallel.
@@ -305,10 +274,6 @@ pub struct Fraction {
 impl Fraction {
     pub fn of(hits: usize, samples: usize) -> Fraction {
         let p = hits as f64 / samples.max(1) as f64;
-        Fraction {
-            value: p,
-            plus_minus: 1.96 * (p * (1.0 - p) / samples.max(1) as f64).sqrt(),
-            samples,
-        }
+        Fraction { value: p, plus_minus: 1.96 * (p * (1.0 - p) / samples.max(1) as f64).sqrt(), samples }
     }
 }

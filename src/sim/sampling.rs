@@ -7,13 +7,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 /// `count` points drawn uniformly from the box, reproducible from `seed`.
 pub fn uniform_points(bx: &[[f64; 2]], count: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    (0..count)
-        .map(|_| {
-            bx.iter()
-                .map(|[lo, hi]| lo + (hi - lo) * rng.gen::<f64>())
-                .collect()
-        })
-        .collect()
+    (0..count).map(|_| bx.iter().map(|[lo, hi]| lo + (hi - lo) * rng.gen::<f64>()).collect()).collect()
 }
 
 const PRIMES: [u64; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
@@ -31,18 +25,9 @@ fn radical_inverse(mut i: u64, b: u64) -> f64 {
 
 /// The first `count` Halton points (skipping index 0, the corner) scaled to the box.
 pub fn halton_points(bx: &[[f64; 2]], count: usize) -> Vec<Vec<f64>> {
-    assert!(
-        bx.len() <= PRIMES.len(),
-        "Halton points up to {} dimensions",
-        PRIMES.len()
-    );
+    assert!(bx.len() <= PRIMES.len(), "Halton points up to {} dimensions", PRIMES.len());
     (1..=count as u64)
-        .map(|i| {
-            bx.iter()
-                .zip(PRIMES)
-                .map(|([lo, hi], p)| lo + (hi - lo) * radical_inverse(i, p))
-                .collect()
-        })
+        .map(|i| bx.iter().zip(PRIMES).map(|([lo, hi], p)| lo + (hi - lo) * radical_inverse(i, p)).collect())
         .collect()
 }
 
@@ -55,9 +40,7 @@ mod tests {
         let pts = halton_points(&[[-1.0, 1.0], [0.0, 2.0]], 4096);
         let in_quadrant = pts.iter().filter(|p| p[0] < 0.0 && p[1] < 1.0).count();
         assert!((in_quadrant as f64 / 4096.0 - 0.25).abs() < 0.01);
-        assert!(pts
-            .iter()
-            .all(|p| (-1.0..=1.0).contains(&p[0]) && (0.0..=2.0).contains(&p[1])));
+        assert!(pts.iter().all(|p| (-1.0..=1.0).contains(&p[0]) && (0.0..=2.0).contains(&p[1])));
     }
 
     #[test]

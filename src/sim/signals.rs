@@ -19,12 +19,7 @@ pub struct Signals {
 }
 
 impl Signals {
-    fn from_fn(
-        count: usize,
-        horizon: usize,
-        m: usize,
-        mut f: impl FnMut(usize, usize, usize) -> f64,
-    ) -> Self {
+    fn from_fn(count: usize, horizon: usize, m: usize, mut f: impl FnMut(usize, usize, usize) -> f64) -> Self {
         let horizon = horizon.max(1);
         let mut data = vec![0.0; horizon * m * count];
         // Signal-major generation keeps each signal's random stream in one piece.
@@ -35,39 +30,20 @@ impl Signals {
                 }
             }
         }
-        Signals {
-            count,
-            horizon,
-            m,
-            data,
-        }
+        Signals { count, horizon, m, data }
     }
 
     /// Signals of one kind (seed §VI-A uses `Uniform`).
-    pub fn generate(
-        kind: SignalKind,
-        w_box: &[[f64; 2]],
-        count: usize,
-        horizon: usize,
-        seed: u64,
-    ) -> Self {
+    pub fn generate(kind: SignalKind, w_box: &[[f64; 2]], count: usize, horizon: usize, seed: u64) -> Self {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let m = w_box.len();
         match kind {
-            SignalKind::Uniform => {
-                Signals::from_fn(count, horizon, m, |_, _, c| uniform(&mut rng, w_box[c]))
-            }
-            SignalKind::Vertex => {
-                Signals::from_fn(count, horizon, m, |j, _, c| vertex(w_box, j, c))
-            }
+            SignalKind::Uniform => Signals::from_fn(count, horizon, m, |_, _, c| uniform(&mut rng, w_box[c])),
+            SignalKind::Vertex => Signals::from_fn(count, horizon, m, |j, _, c| vertex(w_box, j, c)),
             SignalKind::BangBang => {
                 let mut level = vec![false; m];
                 Signals::from_fn(count, horizon, m, |_, k, c| {
-                    let switch = if k == 0 {
-                        rng.gen_bool(0.5)
-                    } else {
-                        rng.gen_bool(BANG_BANG_SWITCH)
-                    };
+                    let switch = if k == 0 { rng.gen_bool(0.5) } else { rng.gen_bool(BANG_BANG_SWITCH) };
                     level[c] ^= switch;
                     if level[c] {
                         w_box[c][1]
@@ -87,20 +63,8 @@ impl Signals {
         let uniform = (count - vertices) / 2;
         let parts = [
             Signals::generate(SignalKind::Vertex, w_box, vertices, horizon, seed),
-            Signals::generate(
-                SignalKind::Uniform,
-                w_box,
-                uniform,
-                horizon,
-                seed ^ 0x9e37_79b9,
-            ),
-            Signals::generate(
-                SignalKind::BangBang,
-                w_box,
-                count - vertices - uniform,
-                horizon,
-                seed ^ 0x7f4a_7c15,
-            ),
+            Signals::generate(SignalKind::Uniform, w_box, uniform, horizon, seed ^ 0x9e37_79b9),
+            Signals::generate(SignalKind::BangBang, w_box, count - vertices - uniform, horizon, seed ^ 0x7f4a_7c15),
         ];
         let mut offsets = Vec::new();
         for (p, part) in parts.iter().enumerate() {
@@ -118,9 +82,7 @@ impl Signals {
         if count == self.count {
             return self;
         }
-        Signals::from_fn(count, self.horizon, self.m, |j, k, c| {
-            self.value(k, c, if j < self.count { j } else { 0 })
-        })
+        Signals::from_fn(count, self.horizon, self.m, |j, k, c| self.value(k, c, if j < self.count { j } else { 0 }))
     }
 
     /// Component `c` of signal `j` at step `k` (the last step repeats past the horizon).
@@ -159,11 +121,7 @@ mod tests {
     #[test]
     fn signals_stay_in_the_box_and_vertices_are_extreme() {
         let w = [[0.25, 0.75], [-1.0, 2.0]];
-        for kind in [
-            SignalKind::Uniform,
-            SignalKind::Vertex,
-            SignalKind::BangBang,
-        ] {
+        for kind in [SignalKind::Uniform, SignalKind::Vertex, SignalKind::BangBang] {
             let s = Signals::generate(kind, &w, 9, 50, 3);
             for k in 0..50 {
                 for (c, [lo, hi]) in w.iter().enumerate() {
@@ -178,12 +136,7 @@ mod tests {
             }
         }
         let s = Signals::mixed(&w, 16, 10, 1);
-        let corners: Vec<(f64, f64)> = (0..4)
-            .map(|j| (s.value(0, 0, j), s.value(0, 1, j)))
-            .collect();
-        assert_eq!(
-            corners,
-            vec![(0.25, -1.0), (0.75, -1.0), (0.25, 2.0), (0.75, 2.0)]
-        );
+        let corners: Vec<(f64, f64)> = (0..4).map(|j| (s.value(0, 0, j), s.value(0, 1, j))).collect();
+        assert_eq!(corners, vec![(0.25, -1.0), (0.75, -1.0), (0.25, 2.0), (0.75, 2.0)]);
     }
 }

@@ -6,8 +6,7 @@
 use super::claims::{Claim, ProblemView};
 use super::enclose::{BoxStatus, Enclosure, Evaluator};
 use super::search::{decode_leaves, domain_box, SearchStats};
-use super::{Condition, ConditionSpec, Functions};
-use crate::nn::Mlp;
+use super::{Condition, ConditionSpec, Functions, Subject};
 use crate::num::Interval;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -36,8 +35,9 @@ pub struct Certificate {
     pub format: String,
     pub claim: Claim,
     pub problem: ProblemView,
-    /// The function `V`, weights as exact f64.
-    pub network: Option<Mlp>,
+    /// The functions the claim is about: `network` (weights as exact f64) and/or `nu`.
+    #[serde(flatten)]
+    pub subject: Subject,
     pub conditions: Vec<ProvedCondition>,
 }
 
@@ -48,17 +48,12 @@ impl Certificate {
     }
 
     pub fn load(path: &Path) -> Result<Certificate, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        serde_json::from_str(&text)
-            .map_err(|e| format!("{}: not a certificate: {e}", path.display()))
+        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("{}: not a certificate: {e}", path.display()))
     }
 
-    pub fn functions(&self) -> Functions {
-        self.network
-            .as_ref()
-            .map(Functions::with_network)
-            .unwrap_or_default()
+    pub fn functions(&self) -> Result<Functions, String> {
+        self.subject.functions(&self.problem.states)
     }
 }
 
@@ -72,13 +67,7 @@ pub struct CheckReport {
 pub fn check(cert: &Certificate) -> Result<CheckReport, String> {
     let start = Instant::now();
     if cert.format != FORMAT {
-        return Err(format!(
-            "unknown format \"{}\" (expected \"{FORMAT}\")",
-            cert.format
-        ));
-    }
-    if let Some(net) = &cert.network {
-        net.validate().map_err(|e| format!("network: {e}"))?;
+        return Err(format!("unknown format \"{}\" (expected \"{FORMAT}\")", cert.format));
     }
     let expected = cert.claim.conditions(&cert.problem);
     if expected.len() != cert.conditions.len() {
@@ -88,31 +77,22 @@ pub fn check(cert: &Certificate) -> Result<CheckReport, String> {
             cert.conditions.len()
         ));
     }
-    let functions = cert.functions();
+    let functions = cert.functions()?;
     let mut leaves = 0;
     for (want, got) in expected.into_iter().zip(&cert.conditions) {
         if want != got.condition {
-            return Err(format!(
-                "condition `{}` is not the one the claim requires",
-                got.condition.name
-            ));
+            return Err(format!("condition `{}` is not the one the claim requires", got.condition.name));
         }
         let cond = Condition::compile(want, &functions)?;
         leaves += check_condition(&cond, &got.proof.tree)?;
     }
-    Ok(CheckReport {
-        leaves,
-        seconds: start.elapsed().as_secs_f64(),
-    })
+    Ok(CheckReport { leaves, seconds: start.elapsed().as_secs_f64() })
 }
 
 /// Replay the tree and close every leaf; the first leaf that does not close is the error.
 fn check_condition(cond: &Condition, tree: &str) -> Result<usize, String> {
     if cond.dim() > crate::num::DUAL_MAX {
-        return Err(format!(
-            "conditions have at most {} variables",
-            crate::num::DUAL_MAX
-        ));
+        return Err(format!("conditions have at most {} variables", crate::num::DUAL_MAX));
     }
     crate::with_dual_width!(cond.dim(), check_with(cond, tree))
 }
@@ -127,30 +107,18 @@ fn check_with<const N: usize>(cond: &Condition, tree: &str) -> Result<usize, Str
             |ev, (c, chunk)| {
                 chunk
                     .iter()
-                    .position(|bx| {
-                        !matches!(
-                            ev.judge(bx, false),
-                            BoxStatus::Proved | BoxStatus::PremiseInfeasible
-                        )
-                    })
+                    .position(|bx| !matches!(ev.judge(bx, false), BoxStatus::Proved | BoxStatus::PremiseInfeasible))
                     .map(|i| c * 64 + i)
             },
         )
         .collect();
     if let Some(i) = failures.into_iter().flatten().next() {
-        return Err(format!(
-            "condition `{}`: leaf {i} does not close: {}",
-            cond.spec.name,
-            describe_box(&boxes[i])
-        ));
+        return Err(format!("condition `{}`: leaf {i} does not close: {}", cond.spec.name, describe_box(&boxes[i])));
     }
     Ok(boxes.len())
 }
 
 fn describe_box(bx: &[Interval]) -> String {
-    let parts: Vec<String> = bx
-        .iter()
-        .map(|b| format!("[{:e}, {:e}]", b.lo, b.hi))
-        .collect();
+    let parts: Vec<String> = bx.iter().map(|b| format!("[{:e}, {:e}]", b.lo, b.hi)).collect();
     parts.join(" × ")
 }

@@ -21,12 +21,7 @@ pub struct ProblemView {
 
 impl ProblemView {
     pub fn of(problem: &Problem) -> ProblemView {
-        let names: Vec<String> = problem
-            .states
-            .iter()
-            .chain(&problem.disturbances)
-            .cloned()
-            .collect();
+        let names: Vec<String> = problem.states.iter().chain(&problem.disturbances).cloned().collect();
         let name = |v: usize| names[v].clone();
         ProblemView {
             name: problem.name.clone(),
@@ -40,26 +35,50 @@ impl ProblemView {
     }
 
     fn variables(&self) -> Vec<String> {
-        self.states
-            .iter()
-            .chain(&self.disturbances)
-            .cloned()
-            .collect()
+        self.states.iter().chain(&self.disturbances).cloned().collect()
     }
 
     fn domain(&self) -> Vec<[f64; 2]> {
         self.verify.iter().chain(&self.w_box).copied().collect()
     }
 
-    /// `V(x1, …, xn)`.
-    pub fn v_at_x(&self) -> String {
-        format!("V({})", self.states.join(", "))
+    /// `V(x1, …, xn)` (or `nu(…)`).
+    pub fn at_x(&self, function: Function) -> String {
+        format!("{}({})", function.name(), self.states.join(", "))
     }
 
-    /// `V(f1(x, w), …, fn(x, w))`.
-    pub fn v_at_f(&self) -> String {
+    /// `V(f1(x, w), …, fn(x, w))` (or `nu(…)`).
+    pub fn at_f(&self, function: Function) -> String {
         let args: Vec<String> = self.map.iter().map(|f| format!("({f})")).collect();
-        format!("V({})", args.join(", "))
+        format!("{}({})", function.name(), args.join(", "))
+    }
+
+    pub fn v_at_x(&self) -> String {
+        self.at_x(Function::V)
+    }
+
+    pub fn v_at_f(&self) -> String {
+        self.at_f(Function::V)
+    }
+}
+
+/// Which function a claim is about.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Function {
+    /// The network.
+    #[default]
+    V,
+    /// The initial Lyapunov function.
+    #[serde(rename = "nu")]
+    Nu,
+}
+
+impl Function {
+    pub fn name(self) -> &'static str {
+        match self {
+            Function::V => "V",
+            Function::Nu => "nu",
+        }
     }
 }
 
@@ -67,40 +86,30 @@ impl ProblemView {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Claim {
-    /// The seed's (dW) shape: for x ∈ X_v, w ∈ W with lo ≤ V(x) ≤ hi:
-    /// V(f(x, w)) − V(x) ≤ −ε (< 0 when ε = 0), g_i(x) < 1, and f(x, w) in the open box X_v.
-    Decrease { lo: f64, hi: f64, epsilon: f64 },
+    /// The seed's (dW) and (dVP) shape: for x ∈ X_v, w ∈ W with lo ≤ F(x) ≤ hi (F = V or ν):
+    /// F(f(x, w)) − F(x) ≤ −ε (< 0 when ε = 0), g_i(x) < 1, and f(x, w) in the open box X_v.
+    Decrease {
+        #[serde(default)]
+        function: Function,
+        lo: f64,
+        hi: f64,
+        epsilon: f64,
+    },
     /// For x ∈ X_v, w ∈ W with V(x) ≤ level: `into` < bound (≤ when not strict); `into` may
     /// name the states and the disturbances.
-    Inclusion {
-        level: f64,
-        into: String,
-        bound: f64,
-        strict: bool,
-    },
+    Inclusion { level: f64, into: String, bound: f64, strict: bool },
 }
 
 impl Claim {
     pub fn describe(&self) -> String {
         match self {
-            Claim::Decrease { lo, hi, epsilon } => {
-                let rhs = if *epsilon == 0.0 {
-                    "< 0".to_string()
-                } else {
-                    format!("<= -{epsilon}")
-                };
-                format!("{lo} <= V(x) <= {hi}  =>  V(f(x,w)) - V(x) {rhs}, g(x) < 1, f(x,w) in X_v")
+            Claim::Decrease { function, lo, hi, epsilon } => {
+                let rhs = if *epsilon == 0.0 { "< 0".to_string() } else { format!("<= -{epsilon}") };
+                let f = function.name();
+                format!("{lo} <= {f}(x) <= {hi}  =>  {f}(f(x,w)) - {f}(x) {rhs}, g(x) < 1, f(x,w) in X_v")
             }
-            Claim::Inclusion {
-                level,
-                into,
-                bound,
-                strict,
-            } => {
-                format!(
-                    "V(x) <= {level}  =>  {into} {} {bound}",
-                    if *strict { "<" } else { "<=" }
-                )
+            Claim::Inclusion { level, into, bound, strict } => {
+                format!("V(x) <= {level}  =>  {into} {} {bound}", if *strict { "<" } else { "<=" })
             }
         }
     }
@@ -108,13 +117,8 @@ impl Claim {
     /// The conditions whose proof establishes the claim.
     pub fn conditions(&self, view: &ProblemView) -> Vec<ConditionSpec> {
         match self {
-            Claim::Decrease { lo, hi, epsilon } => vec![decrease(view, *lo, *hi, *epsilon)],
-            Claim::Inclusion {
-                level,
-                into,
-                bound,
-                strict,
-            } => vec![ConditionSpec {
+            Claim::Decrease { function, lo, hi, epsilon } => vec![decrease(view, *function, *lo, *hi, *epsilon)],
+            Claim::Inclusion { level, into, bound, strict } => vec![ConditionSpec {
                 name: "inclusion".into(),
                 variables: view.variables(),
                 domain: view.domain(),
@@ -126,29 +130,18 @@ impl Claim {
 }
 
 /// The decrease band `lo ≤ V ≤ hi` (hi may be +∞ for sampling the whole band).
-pub fn decrease(view: &ProblemView, lo: f64, hi: f64, epsilon: f64) -> ConditionSpec {
-    let mut conclusion = vec![Atom::at_most(
-        format!("{} - {}", view.v_at_f(), view.v_at_x()),
-        -epsilon,
-        epsilon == 0.0,
-    )];
-    conclusion.extend(
-        view.safe
-            .iter()
-            .map(|g| Atom::at_most(g.clone(), 1.0, true)),
-    );
-    conclusion.extend(
-        view.map
-            .iter()
-            .zip(&view.verify)
-            .map(|(f, [lo, hi])| Atom::between(f.clone(), *lo, *hi, true)),
-    );
+pub fn decrease(view: &ProblemView, function: Function, lo: f64, hi: f64, epsilon: f64) -> ConditionSpec {
+    let bound = if epsilon == 0.0 { 0.0 } else { -epsilon };
+    let difference = format!("{} - {}", view.at_f(function), view.at_x(function));
+    let mut conclusion = vec![Atom::at_most(difference, bound, epsilon == 0.0)];
+    conclusion.extend(view.safe.iter().map(|g| Atom::at_most(g.clone(), 1.0, true)));
+    conclusion.extend(view.map.iter().zip(&view.verify).map(|(f, [lo, hi])| Atom::between(f.clone(), *lo, *hi, true)));
     ConditionSpec {
         name: "decrease".into(),
         variables: view.variables(),
         domain: view.domain(),
         premise: vec![Atom {
-            expr: view.v_at_x(),
+            expr: view.at_x(function),
             lo: Some(lo),
             hi: hi.is_finite().then_some(hi),
             strict: false,

@@ -88,10 +88,8 @@ fn relation(a: &Atom, e: Interval) -> Relation {
 
 /// Whether an f64 value satisfies an atom (NaN satisfies nothing).
 pub(crate) fn holds_f64(a: &Atom, v: f64) -> bool {
-    let lo_ok =
-        a.lo.is_none_or(|lo| if a.strict { lo < v } else { lo <= v });
-    let hi_ok =
-        a.hi.is_none_or(|hi| if a.strict { v < hi } else { v <= hi });
+    let lo_ok = a.lo.is_none_or(|lo| if a.strict { lo < v } else { lo <= v });
+    let hi_ok = a.hi.is_none_or(|hi| if a.strict { v < hi } else { v <= hi });
     !v.is_nan() && lo_ok && hi_ok
 }
 
@@ -116,10 +114,7 @@ pub struct Evaluator<'a, const N: usize> {
 impl<'a, const N: usize> Evaluator<'a, N> {
     pub fn new(cond: &'a Condition, mode: Enclosure) -> Self {
         let k = cond.atoms.len();
-        assert!(
-            cond.dim() <= N || mode == Enclosure::Natural,
-            "dual width {N} below the dimension"
-        );
+        assert!(cond.dim() <= N || mode == Enclosure::Natural, "dual width {N} below the dimension");
         Evaluator {
             cond,
             mode,
@@ -178,11 +173,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     fn mean_value(&mut self, bx: &[Interval], centre: &[f64]) {
         let tape = self.cond.tape();
         let n = bx.len();
-        let duals: Vec<Dual<Interval, N>> = bx
-            .iter()
-            .enumerate()
-            .map(|(i, &b)| Dual::variable(b, i, n))
-            .collect();
+        let duals: Vec<Dual<Interval, N>> = bx.iter().enumerate().map(|(i, &b)| Dual::variable(b, i, n)).collect();
         tape.eval(&duals, &mut self.dual_regs, &mut self.dual_out);
         let point: Vec<Interval> = centre.iter().map(|&c| Interval::point(c)).collect();
         tape.eval(&point, &mut self.iv_regs, &mut self.point_out);
@@ -235,14 +226,11 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let np = self.cond.n_premise;
         let atoms = &self.cond.atoms;
         let premise = (0..np).all(|j| relation(&atoms[j], self.point_out[j]) == Relation::Inside);
-        let fails =
-            (np..atoms.len()).any(|j| relation(&atoms[j], self.point_out[j]) == Relation::Outside);
+        let fails = (np..atoms.len()).any(|j| relation(&atoms[j], self.point_out[j]) == Relation::Outside);
         if !(premise && fails) {
             return false;
         }
-        self.cond
-            .tape()
-            .eval(centre, &mut self.f64_regs, &mut self.f64_out);
+        self.cond.tape().eval(centre, &mut self.f64_regs, &mut self.f64_out);
         let premise_f64 = (0..np).all(|j| holds_f64(&atoms[j], self.f64_out[j]));
         let fails_f64 = (np..atoms.len()).any(|j| !holds_f64(&atoms[j], self.f64_out[j]));
         premise_f64 && fails_f64
@@ -263,19 +251,9 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             if !(w > MIN_RELATIVE_WIDTH * full) {
                 continue;
             }
-            let slope: f64 = if gradients {
-                undecided
-                    .iter()
-                    .map(|&j| magnitude(self.dual_out[j].d[i]))
-                    .sum()
-            } else {
-                0.0
-            };
-            let sensitivity = if (w * slope).is_nan() {
-                f64::INFINITY
-            } else {
-                w * slope
-            };
+            let slope: f64 =
+                if gradients { undecided.iter().map(|&j| magnitude(self.dual_out[j].d[i])).sum() } else { 0.0 };
+            let sensitivity = if (w * slope).is_nan() { f64::INFINITY } else { w * slope };
             let score = (sensitivity, w / full);
             if best.is_none_or(|(_, s)| score > s) {
                 best = Some((i, score));

@@ -31,21 +31,11 @@ pub struct Atom {
 
 impl Atom {
     pub fn at_most(expr: impl Into<String>, hi: f64, strict: bool) -> Atom {
-        Atom {
-            expr: expr.into(),
-            lo: None,
-            hi: Some(hi),
-            strict,
-        }
+        Atom { expr: expr.into(), lo: None, hi: Some(hi), strict }
     }
 
     pub fn between(expr: impl Into<String>, lo: f64, hi: f64, strict: bool) -> Atom {
-        Atom {
-            expr: expr.into(),
-            lo: Some(lo),
-            hi: Some(hi),
-            strict,
-        }
+        Atom { expr: expr.into(), lo: Some(lo), hi: Some(hi), strict }
     }
 
     /// The bounds as text, e.g. `0.1 <= V(x1, x2) <= 0.4` or `g < 1`.
@@ -71,38 +61,86 @@ pub struct ConditionSpec {
     pub conclusion: Vec<Atom>,
 }
 
-/// The functions a condition may call besides the built-in ones.
+/// The initial Lyapunov function ν, as a certificate stores it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Nu {
+    /// ν(x) = xᵀPx, P as exact f64 rows.
+    Quadratic { p: Vec<Vec<f64>> },
+    /// ν given by the user as an expression over the states.
+    Given { expr: String },
+}
+
+/// What a claim is about: the network `V` and/or the Lyapunov function `nu`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Subject {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub network: Option<Mlp>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nu: Option<Nu>,
+}
+
+impl Subject {
+    pub fn network(net: &Mlp) -> Subject {
+        Subject { network: Some(net.clone()), nu: None }
+    }
+
+    pub fn nu(nu: Nu) -> Subject {
+        Subject { network: None, nu: Some(nu) }
+    }
+
+    /// The callable functions, for conditions over `states`.
+    pub fn functions(&self, states: &[String]) -> Result<Functions, String> {
+        let mut f = Functions::default();
+        if let Some(net) = &self.network {
+            net.validate().map_err(|e| format!("network: {e}"))?;
+            let inputs: Vec<Expr> = (0..net.inputs()).map(Expr::Var).collect();
+            f.network = Some((net.inputs(), net.expr(&inputs)));
+        }
+        if let Some(nu) = &self.nu {
+            let n = states.len();
+            let body = match nu {
+                Nu::Quadratic { p } => {
+                    if p.len() != n || p.iter().any(|r| r.len() != n) {
+                        return Err(format!("nu: P must be {n} × {n}"));
+                    }
+                    crate::lyapunov::quadratic_form(&nalgebra::DMatrix::from_fn(n, n, |i, j| p[i][j]))
+                }
+                Nu::Given { expr } => {
+                    let resolve = |name: &str| states.iter().position(|s| s == name).map(Expr::Var);
+                    crate::problem::expr::parse(expr, &resolve).map_err(|e| format!("nu `{expr}`: {e}"))?
+                }
+            };
+            f.nu = Some((n, body));
+        }
+        Ok(f)
+    }
+}
+
+/// The functions a condition may call besides the built-in ones: `V(…)` (the network) and
+/// `nu(…)`, each an expression over its inputs `0..k`, built once.
 #[derive(Clone, Debug, Default)]
 pub struct Functions {
-    /// `V(…)`: the network, with its expression over inputs `0..inputs` built once.
-    network: Option<(Mlp, Expr)>,
+    network: Option<(usize, Expr)>,
+    nu: Option<(usize, Expr)>,
 }
 
 impl Functions {
     pub fn with_network(net: &Mlp) -> Functions {
-        let inputs: Vec<Expr> = (0..net.inputs()).map(Expr::Var).collect();
-        Functions {
-            network: Some((net.clone(), net.expr(&inputs))),
-        }
-    }
-
-    pub fn network(&self) -> Option<&Mlp> {
-        self.network.as_ref().map(|(n, _)| n)
+        Subject::network(net).functions(&[]).expect("a validated network")
     }
 
     fn call(&self, name: &str, args: Vec<Expr>) -> Option<Result<Expr, String>> {
-        if name != "V" {
-            return None;
-        }
-        let Some((net, body)) = &self.network else {
-            return Some(Err("`V` is used but no network is given".into()));
+        let (slot, what) = match name {
+            "V" => (&self.network, "no network is given"),
+            "nu" => (&self.nu, "no nu is given"),
+            _ => return None,
         };
-        if args.len() != net.inputs() {
-            return Some(Err(format!(
-                "`V` takes {} arguments, {} given",
-                net.inputs(),
-                args.len()
-            )));
+        let Some((arity, body)) = slot else {
+            return Some(Err(format!("`{name}` is used but {what}")));
+        };
+        if args.len() != *arity {
+            return Some(Err(format!("`{name}` takes {arity} arguments, {} given", args.len())));
         }
         Some(Ok(body.substitute(&|v| args.get(v).cloned())))
     }
@@ -128,30 +166,15 @@ impl Condition {
                 spec.domain.len()
             ));
         }
-        if let Some([lo, hi]) = spec
-            .domain
-            .iter()
-            .find(|[lo, hi]| !(lo <= hi) || !lo.is_finite() || !hi.is_finite())
-        {
-            return Err(format!(
-                "condition `{}`: bad domain interval [{lo}, {hi}]",
-                spec.name
-            ));
+        if let Some([lo, hi]) = spec.domain.iter().find(|[lo, hi]| !(lo <= hi) || !lo.is_finite() || !hi.is_finite()) {
+            return Err(format!("condition `{}`: bad domain interval [{lo}, {hi}]", spec.name));
         }
         if let Some(a) = spec.premise.iter().find(|a| a.strict) {
-            return Err(format!(
-                "condition `{}`: premise `{}` may not be strict",
-                spec.name, a.expr
-            ));
+            return Err(format!("condition `{}`: premise `{}` may not be strict", spec.name, a.expr));
         }
         let resolve = |name: &str| spec.variables.iter().position(|v| v == name).map(Expr::Var);
         let hook = |name: &str, args: Vec<Expr>| functions.call(name, args);
-        let atoms: Vec<Atom> = spec
-            .premise
-            .iter()
-            .chain(&spec.conclusion)
-            .cloned()
-            .collect();
+        let atoms: Vec<Atom> = spec.premise.iter().chain(&spec.conclusion).cloned().collect();
         let exprs = atoms
             .iter()
             .map(|a| {
@@ -160,12 +183,7 @@ impl Condition {
             })
             .collect::<Result<Vec<_>, _>>()?;
         let tape = Tape::compile(&exprs, spec.variables.len());
-        Ok(Condition {
-            n_premise: spec.premise.len(),
-            tape,
-            atoms,
-            spec,
-        })
+        Ok(Condition { n_premise: spec.premise.len(), tape, atoms, spec })
     }
 
     pub fn dim(&self) -> usize {
@@ -203,25 +221,18 @@ impl Condition {
 pub fn decrease_candidate(
     view: &claims::ProblemView,
     functions: &Functions,
+    function: claims::Function,
     lo: f64,
     epsilon: f64,
     samples: usize,
 ) -> Result<f64, String> {
     use rayon::prelude::*;
-    let cond = Condition::compile(
-        claims::decrease(view, lo, f64::INFINITY, epsilon),
-        functions,
-    )?;
+    let cond = Condition::compile(claims::decrease(view, function, lo, f64::INFINITY, epsilon), functions)?;
     let points = crate::sim::halton_points(&cond.spec.domain, samples);
     let (violating, largest) = points
         .par_chunks(512)
         .map_init(
-            || {
-                (
-                    crate::problem::expr::Registers::<f64>::new(),
-                    vec![0.0; cond.atoms.len()],
-                )
-            },
+            || (crate::problem::expr::Registers::<f64>::new(), vec![0.0; cond.atoms.len()]),
             |(regs, out), chunk| {
                 let (mut violating, mut largest) = (f64::INFINITY, f64::NEG_INFINITY);
                 for p in chunk {
@@ -238,10 +249,7 @@ pub fn decrease_candidate(
                 (violating, largest)
             },
         )
-        .reduce(
-            || (f64::INFINITY, f64::NEG_INFINITY),
-            |a, b| (a.0.min(b.0), a.1.max(b.1)),
-        );
+        .reduce(|| (f64::INFINITY, f64::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
     if violating.is_finite() {
         Ok(violating)
     } else if largest.is_finite() {
@@ -275,12 +283,12 @@ impl Verified {
 /// Search every condition of `claim`; stops at the first that is not proved.
 pub fn verify_claim(
     view: &claims::ProblemView,
-    network: Option<&Mlp>,
+    subject: &Subject,
     claim: &claims::Claim,
     mode: Enclosure,
     limits: &Limits,
 ) -> Result<Verified, String> {
-    let functions = network.map(Functions::with_network).unwrap_or_default();
+    let functions = subject.functions(&view.states)?;
     let mut outcomes = Vec::new();
     let mut proved = Vec::new();
     for spec in claim.conditions(view) {
@@ -290,31 +298,22 @@ pub fn verify_claim(
         if let Outcome::Proved { tree, stats } = &outcome {
             proved.push(certificate::ProvedCondition {
                 condition: spec,
-                proof: certificate::Proof {
-                    tree: tree.clone(),
-                    search: stats.clone(),
-                },
+                proof: certificate::Proof { tree: tree.clone(), search: stats.clone() },
             });
         }
         outcomes.push((cond, outcome));
         if done {
-            return Ok(Verified {
-                outcomes,
-                certificate: None,
-            });
+            return Ok(Verified { outcomes, certificate: None });
         }
     }
     let certificate = certificate::Certificate {
         format: certificate::FORMAT.into(),
         claim: claim.clone(),
         problem: view.clone(),
-        network: network.cloned(),
+        subject: subject.clone(),
         conditions: proved,
     };
-    Ok(Verified {
-        outcomes,
-        certificate: Some(certificate),
-    })
+    Ok(Verified { outcomes, certificate: Some(certificate) })
 }
 
 /// The result of `largest_decrease`.
@@ -326,46 +325,42 @@ pub struct LargestBand {
     pub proved: Option<Verified>,
 }
 
+/// A decrease band whose top is to be found: `lo ≤ F(x) ≤ ?` for F = `function` of `subject`.
+pub struct Band<'a> {
+    pub view: &'a claims::ProblemView,
+    pub subject: &'a Subject,
+    pub function: claims::Function,
+    pub lo: f64,
+    pub epsilon: f64,
+}
+
 /// `--decrease LO:max`: the sampled candidate for the top of the band, then bisection to the
 /// largest level that verifies. `each` sees every attempt (level and outcome).
 pub fn largest_decrease(
-    view: &claims::ProblemView,
-    network: &Mlp,
-    lo: f64,
-    epsilon: f64,
+    band: &Band,
     mode: Enclosure,
     limits: &Limits,
     each: &mut dyn FnMut(f64, &Condition, &Outcome),
 ) -> Result<LargestBand, String> {
+    let Band { view, subject, function, lo, epsilon } = *band;
     use crate::levels::{largest_level, LevelVerdict};
-    let candidate = decrease_candidate(
-        view,
-        &Functions::with_network(network),
-        lo,
-        epsilon,
-        200_000,
-    )?;
+    let candidate = decrease_candidate(view, &subject.functions(&view.states)?, function, lo, epsilon, 200_000)?;
     let mut proved = None;
     let mut error = None;
     let (best, attempts) = largest_level(lo, candidate, 1e-3, |hi| {
-        let claim = claims::Claim::Decrease { lo, hi, epsilon };
-        let v = match verify_claim(view, Some(network), &claim, mode, limits) {
+        let claim = claims::Claim::Decrease { function, lo, hi, epsilon };
+        let v = match verify_claim(view, subject, &claim, mode, limits) {
             Ok(v) => v,
             Err(e) => {
                 error = Some(e);
                 return LevelVerdict::Unknown;
             }
         };
-        let (cond, outcome) = v
-            .outcomes
-            .last()
-            .expect("a decrease claim has one condition");
+        let (cond, outcome) = v.outcomes.last().expect("a decrease claim has one condition");
         each(hi, cond, outcome);
         let verdict = match outcome {
             Outcome::Proved { .. } => LevelVerdict::Proved,
-            Outcome::Refuted { point, .. } => LevelVerdict::Refuted {
-                counterexample_level: cond.values_at(point)[0],
-            },
+            Outcome::Refuted { point, .. } => LevelVerdict::Refuted { counterexample_level: cond.values_at(point)[0] },
             Outcome::Unknown { .. } => LevelVerdict::Unknown,
         };
         if verdict == LevelVerdict::Proved {
@@ -375,11 +370,6 @@ pub fn largest_decrease(
     });
     match error {
         Some(e) => Err(e),
-        None => Ok(LargestBand {
-            candidate,
-            best,
-            attempts,
-            proved,
-        }),
+        None => Ok(LargestBand { candidate, best, attempts, proved }),
     }
 }

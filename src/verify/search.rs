@@ -21,12 +21,7 @@ pub struct Limits {
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits {
-            max_boxes: 4_000_000,
-            max_depth: 80,
-            time: Duration::from_secs(600),
-            samples: 20_000,
-        }
+        Limits { max_boxes: 4_000_000, max_depth: 80, time: Duration::from_secs(600), samples: 20_000 }
     }
 }
 
@@ -58,9 +53,7 @@ pub enum Outcome {
 impl Outcome {
     pub fn stats(&self) -> &SearchStats {
         match self {
-            Outcome::Proved { stats, .. }
-            | Outcome::Refuted { stats, .. }
-            | Outcome::Unknown { stats, .. } => stats,
+            Outcome::Proved { stats, .. } | Outcome::Refuted { stats, .. } | Outcome::Unknown { stats, .. } => stats,
         }
     }
 
@@ -85,11 +78,7 @@ pub fn split_box(bx: &[Interval], d: usize) -> (Vec<Interval>, Vec<Interval>) {
 }
 
 pub fn domain_box(cond: &Condition) -> Vec<Interval> {
-    cond.spec
-        .domain
-        .iter()
-        .map(|[lo, hi]| Interval::new(*lo, *hi))
-        .collect()
+    cond.spec.domain.iter().map(|[lo, hi]| Interval::new(*lo, *hi)).collect()
 }
 
 #[derive(Clone, Copy)]
@@ -106,10 +95,7 @@ enum Node {
 /// Prove or refute `cond`.
 pub fn search(cond: &Condition, mode: Enclosure, limits: &Limits) -> Outcome {
     if cond.dim() > crate::num::DUAL_MAX {
-        return unknown(
-            format!("conditions have at most {} variables", crate::num::DUAL_MAX),
-            SearchStats::default(),
-        );
+        return unknown(format!("conditions have at most {} variables", crate::num::DUAL_MAX), SearchStats::default());
     }
     crate::with_dual_width!(cond.dim(), search_with(cond, mode, limits))
 }
@@ -122,39 +108,24 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         stats
     };
     if let Some(point) = sample_counterexample(cond, limits.samples) {
-        return Outcome::Refuted {
-            point,
-            stats: finish(stats),
-        };
+        return Outcome::Refuted { point, stats: finish(stats) };
     }
     let mut nodes = vec![Node::Open];
     let mut frontier: Vec<(usize, Vec<Interval>)> = vec![(0, domain_box(cond))];
     let mut depth = 0;
     while !frontier.is_empty() {
         if depth > limits.max_depth {
-            return unknown(
-                format!("depth limit {} reached", limits.max_depth),
-                finish(stats),
-            );
+            return unknown(format!("depth limit {} reached", limits.max_depth), finish(stats));
         }
         if stats.boxes + frontier.len() > limits.max_boxes {
-            return unknown(
-                format!("box limit {} reached", limits.max_boxes),
-                finish(stats),
-            );
+            return unknown(format!("box limit {} reached", limits.max_boxes), finish(stats));
         }
         if start.elapsed() > limits.time {
-            return unknown(
-                format!("time limit {:.0} s reached", limits.time.as_secs_f64()),
-                finish(stats),
-            );
+            return unknown(format!("time limit {:.0} s reached", limits.time.as_secs_f64()), finish(stats));
         }
         let statuses: Vec<BoxStatus> = frontier
             .par_iter()
-            .map_init(
-                || Evaluator::<N>::new(cond, mode),
-                |ev, (_, bx)| ev.judge(bx, true),
-            )
+            .map_init(|| Evaluator::<N>::new(cond, mode), |ev, (_, bx)| ev.judge(bx, true))
             .collect();
         stats.boxes += frontier.len();
         stats.depth = depth;
@@ -162,16 +133,10 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
             BoxStatus::Counterexample(p) => Some(p.clone()),
             _ => None,
         }) {
-            return Outcome::Refuted {
-                point,
-                stats: finish(stats),
-            };
+            return Outcome::Refuted { point, stats: finish(stats) };
         }
         if statuses.contains(&BoxStatus::Stuck) {
-            return unknown(
-                "a box too small to split could not be decided".into(),
-                finish(stats),
-            );
+            return unknown("a box too small to split could not be decided".into(), finish(stats));
         }
         let mut next = Vec::new();
         for ((node, bx), status) in frontier.into_iter().zip(statuses) {
@@ -191,10 +156,7 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         frontier = next;
         depth += 1;
     }
-    Outcome::Proved {
-        tree: encode(&nodes),
-        stats: finish(stats),
-    }
+    Outcome::Proved { tree: encode(&nodes), stats: finish(stats) }
 }
 
 fn unknown(reason: String, stats: SearchStats) -> Outcome {
@@ -225,18 +187,13 @@ pub fn decode_leaves(tree: &str, domain: &[Interval]) -> Result<Vec<Vec<Interval
     let mut stack = vec![domain.to_vec()];
     for (k, c) in tree.chars().enumerate() {
         let Some(bx) = stack.pop() else {
-            return Err(format!(
-                "split tree: extra entries after the tree ends (at {k})"
-            ));
+            return Err(format!("split tree: extra entries after the tree ends (at {k})"));
         };
         if c == '.' {
             leaves.push(bx);
             continue;
         }
-        let dim = c
-            .to_digit(36)
-            .map(|d| d as usize)
-            .filter(|&d| d < domain.len());
+        let dim = c.to_digit(36).map(|d| d as usize).filter(|&d| d < domain.len());
         let Some(dim) = dim else {
             return Err(format!("split tree: bad entry `{c}` at {k}"));
         };
@@ -260,12 +217,7 @@ fn sample_counterexample(cond: &Condition, samples: usize) -> Option<Vec<f64>> {
     let hits: Vec<Option<Vec<f64>>> = points
         .par_chunks(256)
         .map_init(
-            || {
-                (
-                    Evaluator::<1>::new(cond, Enclosure::Natural),
-                    Registers::<f64>::new(),
-                )
-            },
+            || (Evaluator::<1>::new(cond, Enclosure::Natural), Registers::<f64>::new()),
             |(ev, regs), chunk| chunk.iter().find(|p| ev.refutes(p, regs)).cloned(),
         )
         .collect();

@@ -8,14 +8,11 @@ use crate::problem::expr::{parse_with, Expr, Func};
 
 /// One query per condition: (condition name, SMT-LIB2 text).
 pub fn export(cert: &Certificate) -> Result<Vec<(String, String)>, String> {
-    cert.conditions
-        .iter()
-        .map(|c| Ok((c.condition.name.clone(), query(&c.condition, cert)?)))
-        .collect()
+    cert.conditions.iter().map(|c| Ok((c.condition.name.clone(), query(&c.condition, cert)?))).collect()
 }
 
 fn query(spec: &ConditionSpec, cert: &Certificate) -> Result<String, String> {
-    let functions = cert.functions();
+    let functions = cert.functions()?;
     let resolve = |name: &str| spec.variables.iter().position(|v| v == name).map(Expr::Var);
     // V is expanded into plain terms (tanh, +, *), which dReal reads directly.
     let network_hook = |name: &str, args: Vec<Expr>| functions.call(name, args);
@@ -40,15 +37,8 @@ fn query(spec: &ConditionSpec, cert: &Certificate) -> Result<String, String> {
     for a in &spec.premise {
         out.push_str(&format!("(assert {})\n", bounds(a, &term(a)?)));
     }
-    let conclusions = spec
-        .conclusion
-        .iter()
-        .map(|a| Ok(bounds(a, &term(a)?)))
-        .collect::<Result<Vec<_>, String>>()?;
-    out.push_str(&format!(
-        "(assert (not (and {})))\n(check-sat)\n(exit)\n",
-        conclusions.join(" ")
-    ));
+    let conclusions = spec.conclusion.iter().map(|a| Ok(bounds(a, &term(a)?))).collect::<Result<Vec<_>, String>>()?;
+    out.push_str(&format!("(assert (not (and {})))\n(check-sat)\n(exit)\n", conclusions.join(" ")));
     Ok(out)
 }
 
@@ -89,20 +79,11 @@ fn decimal_without_exponent(text: &str) -> String {
     let digits = format!("{int_part}{frac_part}");
     let point = int_part.len() as i64 + exp;
     let (int, frac) = if point <= 0 {
-        (
-            "0".to_string(),
-            format!("{}{digits}", "0".repeat((-point) as usize)),
-        )
+        ("0".to_string(), format!("{}{digits}", "0".repeat((-point) as usize)))
     } else if point as usize >= digits.len() {
-        (
-            format!("{digits}{}", "0".repeat(point as usize - digits.len())),
-            String::new(),
-        )
+        (format!("{digits}{}", "0".repeat(point as usize - digits.len())), String::new())
     } else {
-        (
-            digits[..point as usize].to_string(),
-            digits[point as usize..].to_string(),
-        )
+        (digits[..point as usize].to_string(), digits[point as usize..].to_string())
     };
     let int = int.trim_start_matches('0');
     let int = if int.is_empty() { "0" } else { int };
@@ -142,10 +123,7 @@ mod tests {
     fn decimals_are_expanded_exactly() {
         assert_eq!(num(0.5), "0.5");
         assert_eq!(num(-2.0), "(- 2.0)");
-        assert_eq!(
-            num(1e-3),
-            "0.001000000000000000020816681711721685132943093776702880859375"
-        );
+        assert_eq!(num(1e-3), "0.001000000000000000020816681711721685132943093776702880859375");
         assert_eq!(num(1e20), "100000000000000000000.0");
         assert_eq!(num(0.0), "0.0");
     }

@@ -91,8 +91,7 @@ impl Expr {
     }
 
     fn exact_int(&self) -> Option<f64> {
-        self.exact_value()
-            .filter(|v| v.fract() == 0.0 && v.abs() <= FOLD_LIMIT)
+        self.exact_value().filter(|v| v.fract() == 0.0 && v.abs() <= FOLD_LIMIT)
     }
 
     fn fold(a: &Expr, b: &Expr, op: impl Fn(f64, f64) -> f64) -> Option<Expr> {
@@ -102,10 +101,7 @@ impl Expr {
 
     pub fn neg(a: Expr) -> Expr {
         match a {
-            Expr::Const { value, exact } => Expr::Const {
-                value: -value,
-                exact,
-            },
+            Expr::Const { value, exact } => Expr::Const { value: -value, exact },
             Expr::Neg(inner) => (*inner).clone(),
             other => Expr::Neg(Rc::new(other)),
         }
@@ -242,16 +238,8 @@ impl Expr {
 
     /// `substitute` visiting each shared subtree once (networks are DAGs: every neuron feeds
     /// the whole next layer).
-    fn substitute_shared(
-        &self,
-        f: &dyn Fn(usize) -> Option<Expr>,
-        memo: &mut HashMap<*const Expr, Expr>,
-    ) -> Expr {
-        fn child(
-            e: &Rc<Expr>,
-            f: &dyn Fn(usize) -> Option<Expr>,
-            memo: &mut HashMap<*const Expr, Expr>,
-        ) -> Expr {
+    fn substitute_shared(&self, f: &dyn Fn(usize) -> Option<Expr>, memo: &mut HashMap<*const Expr, Expr>) -> Expr {
+        fn child(e: &Rc<Expr>, f: &dyn Fn(usize) -> Option<Expr>, memo: &mut HashMap<*const Expr, Expr>) -> Expr {
             if let Some(r) = memo.get(&Rc::as_ptr(e)) {
                 return r.clone();
             }
@@ -308,10 +296,7 @@ impl Expr {
             Expr::Pow(a, b) => {
                 // a^b = exp(b ln a): (a^b)' = a^b (b' ln a + b a' / a)
                 let ln_a = Expr::call(Func::Ln, c(a));
-                let inner = Expr::add(
-                    Expr::mul(d(b), ln_a),
-                    Expr::div(Expr::mul(c(b), d(a)), c(a)),
-                );
+                let inner = Expr::add(Expr::mul(d(b), ln_a), Expr::div(Expr::mul(c(b), d(a)), c(a)));
                 Expr::mul(self.clone(), inner)
             }
             Expr::Min(a, b) => {
@@ -379,11 +364,7 @@ impl Expr {
         };
         match self {
             Expr::Const { value, exact } => {
-                let t = if *exact {
-                    super::literal::exact_literal(*value)
-                } else {
-                    format!("{value:?}")
-                };
+                let t = if *exact { super::literal::exact_literal(*value) } else { format!("{value:?}") };
                 if t.starts_with('-') {
                     (format!("({t})"), Prec::Atom)
                 } else {
@@ -392,34 +373,13 @@ impl Expr {
             }
             Expr::Var(v) => (name(*v), Prec::Atom),
             Expr::Neg(a) => (format!("-{}", wrap(a, Prec::Unary)), Prec::Unary),
-            Expr::Add(a, b) => (
-                format!("{} + {}", wrap(a, Prec::Sum), wrap(b, Prec::Product)),
-                Prec::Sum,
-            ),
-            Expr::Sub(a, b) => (
-                format!("{} - {}", wrap(a, Prec::Sum), wrap(b, Prec::Product)),
-                Prec::Sum,
-            ),
-            Expr::Mul(a, b) => (
-                format!("{}*{}", wrap(a, Prec::Product), wrap(b, Prec::Unary)),
-                Prec::Product,
-            ),
-            Expr::Div(a, b) => (
-                format!("{}/{}", wrap(a, Prec::Product), wrap(b, Prec::Unary)),
-                Prec::Product,
-            ),
-            Expr::Pow(a, b) => (
-                format!("{}^{}", wrap(a, Prec::Atom), wrap(b, Prec::Atom)),
-                Prec::Power,
-            ),
-            Expr::Min(a, b) => (
-                format!("min({}, {})", a.to_text(name), b.to_text(name)),
-                Prec::Atom,
-            ),
-            Expr::Max(a, b) => (
-                format!("max({}, {})", a.to_text(name), b.to_text(name)),
-                Prec::Atom,
-            ),
+            Expr::Add(a, b) => (format!("{} + {}", wrap(a, Prec::Sum), wrap(b, Prec::Product)), Prec::Sum),
+            Expr::Sub(a, b) => (format!("{} - {}", wrap(a, Prec::Sum), wrap(b, Prec::Product)), Prec::Sum),
+            Expr::Mul(a, b) => (format!("{}*{}", wrap(a, Prec::Product), wrap(b, Prec::Unary)), Prec::Product),
+            Expr::Div(a, b) => (format!("{}/{}", wrap(a, Prec::Product), wrap(b, Prec::Unary)), Prec::Product),
+            Expr::Pow(a, b) => (format!("{}^{}", wrap(a, Prec::Atom), wrap(b, Prec::Atom)), Prec::Power),
+            Expr::Min(a, b) => (format!("min({}, {})", a.to_text(name), b.to_text(name)), Prec::Atom),
+            Expr::Max(a, b) => (format!("max({}, {})", a.to_text(name), b.to_text(name)), Prec::Atom),
             Expr::Call(f, a) => (format!("{}({})", f.name(), a.to_text(name)), Prec::Atom),
         }
     }

@@ -5,10 +5,7 @@
 /// Returns `None` for text that is not a finite decimal number.
 pub fn parse_literal(text: &str) -> Option<(f64, bool)> {
     let clean: String = text.chars().filter(|&c| c != '_').collect();
-    if clean
-        .chars()
-        .any(|c| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
-    {
+    if clean.chars().any(|c| c.is_ascii_alphabetic() && c != 'e' && c != 'E') {
         return None;
     }
     let value: f64 = clean.parse().ok()?;
@@ -37,11 +34,7 @@ fn canonical(text: &str) -> Option<(String, i64)> {
         None => (body, 0),
     };
     let (int_part, frac_part) = mantissa.split_once('.').unwrap_or((mantissa, ""));
-    if !(int_part
-        .chars()
-        .chain(frac_part.chars())
-        .all(|c| c.is_ascii_digit()))
-    {
+    if !(int_part.chars().chain(frac_part.chars()).all(|c| c.is_ascii_digit())) {
         return None;
     }
     let all = format!("{int_part}{frac_part}");
@@ -64,12 +57,7 @@ pub fn exact_literal(v: f64) -> String {
     }
     let (digits, exp) = canonical(&exact_digits(v)).unwrap_or_default();
     let sign = if v < 0.0 { "-" } else { "" };
-    format!(
-        "{sign}{}.{}e{}",
-        &digits[..1],
-        &digits[1..],
-        exp + digits.len() as i64 - 1
-    )
+    format!("{sign}{}.{}e{}", &digits[..1], &digits[1..], exp + digits.len() as i64 - 1)
 }
 
 #[cfg(test)]
@@ -84,14 +72,8 @@ mod tests {
         assert_eq!(parse_literal("-2.5e-1"), Some((-0.25, true)));
         assert_eq!(parse_literal("0.1"), Some((0.1, false)));
         assert_eq!(parse_literal("9.81"), Some((9.81, false)));
-        assert_eq!(
-            parse_literal("0.10000000149011612"),
-            Some((0.10000000149011612, false))
-        );
-        assert_eq!(
-            parse_literal("0.100000001490116119384765625"),
-            Some((0.10000000149011612, true))
-        );
+        assert_eq!(parse_literal("0.10000000149011612"), Some((0.10000000149011612, false)));
+        assert_eq!(parse_literal("0.100000001490116119384765625"), Some((0.10000000149011612, true)));
         assert_eq!(parse_literal("1_000"), Some((1000.0, true)));
         assert_eq!(parse_literal("abc"), None);
         assert_eq!(parse_literal("inf"), None);
@@ -99,16 +81,7 @@ mod tests {
 
     #[test]
     fn exact_literals_round_trip_as_exact() {
-        for v in [
-            0.1,
-            -3.7026212215423584,
-            1e-300,
-            5e-324,
-            123456789.0,
-            0.0,
-            -0.5,
-            2f64.powi(80),
-        ] {
+        for v in [0.1, -3.7026212215423584, 1e-300, 5e-324, 123456789.0, 0.0, -0.5, 2f64.powi(80)] {
             let text = exact_literal(v);
             assert_eq!(parse_literal(&text), Some((v, true)), "{v} -> {text}");
         }

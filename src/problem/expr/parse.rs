@@ -49,12 +49,7 @@ pub fn parse_with(
     functions: FunctionHook,
 ) -> Result<Expr, ParseError> {
     let toks = lex(text)?;
-    let mut p = Parser {
-        toks,
-        at: 0,
-        resolve,
-        functions,
-    };
+    let mut p = Parser { toks, at: 0, resolve, functions };
     let e = p.sum()?;
     match p.peek() {
         Tok::End => Ok(e),
@@ -79,13 +74,9 @@ fn lex(text: &str) -> Result<Vec<(Tok, usize)>, ParseError> {
         let c = bytes[i] as char;
         if c.is_ascii_whitespace() {
             i += 1;
-        } else if c.is_ascii_digit()
-            || (c == '.' && i + 1 < bytes.len() && bytes[i + 1].is_ascii_digit())
-        {
+        } else if c.is_ascii_digit() || (c == '.' && i + 1 < bytes.len() && bytes[i + 1].is_ascii_digit()) {
             let start = i;
-            while i < bytes.len()
-                && (bytes[i].is_ascii_digit() || bytes[i] == b'.' || bytes[i] == b'_')
-            {
+            while i < bytes.len() && (bytes[i].is_ascii_digit() || bytes[i] == b'.' || bytes[i] == b'_') {
                 i += 1;
             }
             if i < bytes.len() && (bytes[i] == b'e' || bytes[i] == b'E') {
@@ -101,10 +92,8 @@ fn lex(text: &str) -> Result<Vec<(Tok, usize)>, ParseError> {
                 }
             }
             let lit = &text[start..i];
-            let (v, exact) = parse_literal(lit).ok_or_else(|| ParseError {
-                pos: start,
-                message: format!("malformed number `{lit}`"),
-            })?;
+            let (v, exact) = parse_literal(lit)
+                .ok_or_else(|| ParseError { pos: start, message: format!("malformed number `{lit}`") })?;
             toks.push((Tok::Num(v, exact), start));
         } else if c.is_ascii_alphabetic() || c == '_' {
             let start = i;
@@ -117,10 +106,7 @@ fn lex(text: &str) -> Result<Vec<(Tok, usize)>, ParseError> {
             i += 1;
         } else {
             let ch = text[i..].chars().next().unwrap_or('?');
-            return Err(ParseError {
-                pos: i,
-                message: format!("unexpected character `{ch}`"),
-            });
+            return Err(ParseError { pos: i, message: format!("unexpected character `{ch}`") });
         }
     }
     toks.push((Tok::End, text.len()));
@@ -145,10 +131,7 @@ impl Parser<'_> {
     }
 
     fn error(&self, message: String) -> ParseError {
-        ParseError {
-            pos: self.pos(),
-            message,
-        }
+        ParseError { pos: self.pos(), message }
     }
 
     fn eat(&mut self, c: char) -> bool {
@@ -235,15 +218,9 @@ impl Parser<'_> {
                 if let Some(e) = builtin_constant(&name) {
                     return Ok(e);
                 }
-                (self.resolve)(&name).ok_or_else(|| ParseError {
-                    pos,
-                    message: format!("undeclared name `{name}`"),
-                })
+                (self.resolve)(&name).ok_or_else(|| ParseError { pos, message: format!("undeclared name `{name}`") })
             }
-            t => Err(ParseError {
-                pos,
-                message: format!("expected a value, found {}", describe(&t)),
-            }),
+            t => Err(ParseError { pos, message: format!("expected a value, found {}", describe(&t)) }),
         }
     }
 
@@ -264,14 +241,8 @@ impl Parser<'_> {
 
 fn builtin_constant(name: &str) -> Option<Expr> {
     match name {
-        "pi" => Some(Expr::Const {
-            value: std::f64::consts::PI,
-            exact: false,
-        }),
-        "e" => Some(Expr::Const {
-            value: std::f64::consts::E,
-            exact: false,
-        }),
+        "pi" => Some(Expr::Const { value: std::f64::consts::PI, exact: false }),
+        "e" => Some(Expr::Const { value: std::f64::consts::E, exact: false }),
         _ => None,
     }
 }
@@ -285,10 +256,7 @@ fn call(name: &str, args: Vec<Expr>) -> Result<Expr, String> {
     };
     let fold = |args: Vec<Expr>, k: fn(Expr, Expr) -> Expr| -> Result<Expr, String> {
         if args.len() < 2 {
-            return Err(format!(
-                "`{name}` takes at least 2 arguments, {} given",
-                args.len()
-            ));
+            return Err(format!("`{name}` takes at least 2 arguments, {} given", args.len()));
         }
         let mut it = args.into_iter();
         let first = it.next().unwrap_or_else(Expr::zero);
@@ -314,9 +282,7 @@ fn call(name: &str, args: Vec<Expr>) -> Result<Expr, String> {
             let squares = args.into_iter().map(|a| Expr::pow(a, Expr::num(2.0)));
             Ok(squares.reduce(Expr::add).unwrap_or_else(Expr::zero))
         }
-        _ => Err(format!(
-            "unknown function `{name}` (known: sin cos tan exp log sqrt tanh abs min max norm2)"
-        )),
+        _ => Err(format!("unknown function `{name}` (known: sin cos tan exp log sqrt tanh abs min max norm2)")),
     }
 }
 
@@ -378,20 +344,10 @@ mod tests {
         assert_eq!(e.pos, 4);
         assert!(e.message.contains("undeclared name `zz`"));
         let e = parse("sin(x, y)", &vars).unwrap_err();
-        assert!(
-            e.message.contains("takes 1 argument, 2 given"),
-            "{}",
-            e.message
-        );
+        assert!(e.message.contains("takes 1 argument, 2 given"), "{}", e.message);
         assert!(parse("x +", &vars).is_err());
         assert!(parse("(x", &vars).is_err());
-        assert!(parse("x $ y", &vars)
-            .unwrap_err()
-            .message
-            .contains("unexpected character"));
-        assert!(parse("foo(x)", &vars)
-            .unwrap_err()
-            .message
-            .contains("unknown function"));
+        assert!(parse("x $ y", &vars).unwrap_err().message.contains("unexpected character"));
+        assert!(parse("foo(x)", &vars).unwrap_err().message.contains("unknown function"));
     }
 }

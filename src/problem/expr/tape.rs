@@ -61,10 +61,7 @@ pub struct Registers<S> {
 
 impl<S> Default for Registers<S> {
     fn default() -> Self {
-        Registers {
-            values: Vec::new(),
-            tape: 0,
-        }
+        Registers { values: Vec::new(), tape: 0 }
     }
 }
 
@@ -142,10 +139,7 @@ impl Builder {
 
     fn expr(&mut self, e: &Expr) -> u32 {
         let op = match e {
-            Expr::Const { value, exact } => Op::Const {
-                value: *value,
-                exact: *exact,
-            },
+            Expr::Const { value, exact } => Op::Const { value: *value, exact: *exact },
             Expr::Var(v) => Op::Input(*v as u32),
             Expr::Neg(a) => Op::Neg(self.node(a)),
             Expr::Add(a, b) | Expr::Sub(a, b) => {
@@ -206,10 +200,7 @@ impl Builder {
         if let Some(&r) = self.seen.get(&key) {
             return r;
         }
-        let op = Op::Linear {
-            start: self.terms.len() as u32,
-            len: terms.len() as u32,
-        };
+        let op = Op::Linear { start: self.terms.len() as u32, len: terms.len() as u32 };
         self.terms.extend(terms);
         let r = self.ops.len() as u32;
         self.ops.push(op);
@@ -237,18 +228,11 @@ impl Builder {
 impl Tape {
     /// Compile `outputs`, expressions over variables `0..n_inputs`.
     pub fn compile(outputs: &[Expr], n_inputs: usize) -> Tape {
-        let mut b = Builder {
-            ops: Vec::new(),
-            terms: Vec::new(),
-            seen: HashMap::new(),
-            nodes: HashMap::new(),
-        };
+        let mut b = Builder { ops: Vec::new(), terms: Vec::new(), seen: HashMap::new(), nodes: HashMap::new() };
         let outs: Vec<u32> = outputs.iter().map(|e| b.expr(e)).collect();
         let tape = Tape::constants_first(n_inputs, b.ops, b.terms, outs);
         assert!(
-            tape.ops
-                .iter()
-                .all(|op| !matches!(op, Op::Input(i) if *i as usize >= n_inputs)),
+            tape.ops.iter().all(|op| !matches!(op, Op::Input(i) if *i as usize >= n_inputs)),
             "expression uses a variable beyond the tape's {n_inputs} inputs"
         );
         tape
@@ -256,35 +240,23 @@ impl Tape {
 
     /// Reorder so that input-independent operations come first (a stable partition: an
     /// operation's operands still precede it).
-    fn constants_first(
-        n_inputs: usize,
-        ops: Vec<Op>,
-        mut terms: Vec<(u32, f64)>,
-        outputs: Vec<u32>,
-    ) -> Tape {
+    fn constants_first(n_inputs: usize, ops: Vec<Op>, mut terms: Vec<(u32, f64)>, outputs: Vec<u32>) -> Tape {
         let mut constant = vec![false; ops.len()];
         for (i, op) in ops.iter().enumerate() {
             constant[i] = match *op {
                 Op::Const { .. } => true,
                 Op::Input(_) => false,
-                Op::Linear { start, len } => terms[start as usize..(start + len) as usize]
-                    .iter()
-                    .all(|&(r, _)| constant[r as usize]),
-                Op::Neg(a) | Op::PowI(a, _) | Op::PowF(a, _) | Op::Scale(a, _) | Op::Call(_, a) => {
-                    constant[a as usize]
+                Op::Linear { start, len } => {
+                    terms[start as usize..(start + len) as usize].iter().all(|&(r, _)| constant[r as usize])
                 }
-                Op::Add(a, b)
-                | Op::Sub(a, b)
-                | Op::Mul(a, b)
-                | Op::Div(a, b)
-                | Op::Min(a, b)
-                | Op::Max(a, b) => constant[a as usize] && constant[b as usize],
+                Op::Neg(a) | Op::PowI(a, _) | Op::PowF(a, _) | Op::Scale(a, _) | Op::Call(_, a) => constant[a as usize],
+                Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Min(a, b) | Op::Max(a, b) => {
+                    constant[a as usize] && constant[b as usize]
+                }
             };
         }
-        let order: Vec<usize> = (0..ops.len())
-            .filter(|&i| constant[i])
-            .chain((0..ops.len()).filter(|&i| !constant[i]))
-            .collect();
+        let order: Vec<usize> =
+            (0..ops.len()).filter(|&i| constant[i]).chain((0..ops.len()).filter(|&i| !constant[i])).collect();
         let mut new_index = vec![0u32; ops.len()];
         for (new, &old) in order.iter().enumerate() {
             new_index[old] = new as u32;
@@ -362,9 +334,7 @@ impl Tape {
                             x.scale(c)
                         }
                     };
-                    terms[1..]
-                        .iter()
-                        .fold(term(&terms[0]), |acc, t| acc + term(t))
+                    terms[1..].iter().fold(term(&terms[0]), |acc, t| acc + term(t))
                 }
                 Op::Min(a, b) => r(a).min(r(b)),
                 Op::Max(a, b) => r(a).max(r(b)),
@@ -425,40 +395,24 @@ mod tests {
     fn common_subexpressions_are_shared() {
         let e = parse("sin(x*y) + sin(x*y)^2 + y*x", &xy).unwrap();
         let t = Tape::compile(&[e], 2);
-        let constants_first = t.ops[..t.n_constant]
-            .iter()
-            .all(|o| !matches!(o, Op::Input(_)));
+        let constants_first = t.ops[..t.n_constant].iter().all(|o| !matches!(o, Op::Input(_)));
         assert!(constants_first);
-        let sins = t
-            .ops
-            .iter()
-            .filter(|o| matches!(o, Op::Call(Func::Sin, _)))
-            .count();
+        let sins = t.ops.iter().filter(|o| matches!(o, Op::Call(Func::Sin, _))).count();
         let muls = t.ops.iter().filter(|o| matches!(o, Op::Mul(..))).count();
         assert_eq!((sins, muls), (1, 1));
     }
 
     #[test]
     fn symbolic_derivative_matches_dual_numbers() {
-        let texts = [
-            "x^3*y - sin(x)/y",
-            "exp(x*y) + sqrt(x) + tanh(y)^2",
-            "x^y",
-            "abs(x - 2*y) + max(x, y^2)",
-        ];
+        let texts = ["x^3*y - sin(x)/y", "exp(x*y) + sqrt(x) + tanh(y)^2", "x^y", "abs(x - 2*y) + max(x, y^2)"];
         for text in texts {
             let e = parse(text, &xy).unwrap();
             let grads = [e.derivative(0), e.derivative(1)];
             let (x, y) = (0.7, 1.3);
-            let dual = Tape::compile(&[e], 2)
-                .eval_one(&[Dual::<f64, 2>::variable(x, 0, 2), Dual::variable(y, 1, 2)]);
+            let dual = Tape::compile(&[e], 2).eval_one(&[Dual::<f64, 2>::variable(x, 0, 2), Dual::variable(y, 1, 2)]);
             for (i, g) in grads.iter().enumerate() {
                 let sym: f64 = g.eval(&[x, y]);
-                assert!(
-                    (sym - dual.d[i]).abs() < 1e-12,
-                    "{text}: d/d{i} {sym} vs {}",
-                    dual.d[i]
-                );
+                assert!((sym - dual.d[i]).abs() < 1e-12, "{text}: d/d{i} {sym} vs {}", dual.d[i]);
             }
         }
     }
