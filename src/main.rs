@@ -42,6 +42,14 @@ enum Command {
         #[arg(long)]
         quick: bool,
     },
+    /// The initial ellipsoid E_c1 and the enlarged E_c2, Scenario 1 and 2, with certificates.
+    Ellipsoid {
+        problem: PathBuf,
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        quick: bool,
+    },
     /// Verify a network trained anywhere against the seed's condition shapes.
     /// Exit status: 0 proved, 1 refuted, 3 unknown, 2 bad input.
     Verify(VerifyArgs),
@@ -110,6 +118,7 @@ fn main() -> ExitCode {
         None => run(None, None, false),
         Some(Command::Run { problem, out, quick }) => run(problem.as_deref(), out, quick),
         Some(Command::Simulate { problem, out, quick }) => simulate(&problem, out, quick),
+        Some(Command::Ellipsoid { problem, out, quick }) => ellipsoid(&problem, out, quick),
         Some(Command::Verify(args)) => verify(&args),
         Some(Command::Check { certificate }) => check_file(&certificate),
         Some(Command::ExportSmt2 { certificate, out }) => export_smt2(&certificate, out),
@@ -152,6 +161,33 @@ fn simulate(path: &Path, out: Option<PathBuf>, quick: bool) -> Result<(), Failur
     let summary = pipeline::simulate(&problem, &dir, quick)?;
     print_summary(&summary, &dir);
     Ok(())
+}
+
+fn ellipsoid(path: &Path, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
+    let problem = load(Some(path), quick)?;
+    let dir = out_dir(out, &problem);
+    let results = pipeline::ellipsoid_stage(&problem, &dir, quick)?;
+    print_ellipsoids(&results);
+    println!("\nwritten to {} (e_c1_*.json, e_c2_*.json, ellipsoid.json)", dir.display());
+    Ok(())
+}
+
+fn print_ellipsoids(results: &[pipeline::Ellipsoids]) {
+    println!("scenario  method     c1            c2            vol E_c1 (X_v)     vol E_c2 (X_v)     t E_c1   t E_c2");
+    for e in results {
+        let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
+        println!(
+            "{:<9} {:<10} {:<13.6e} {:<13.6e} {:<18} {:<18} {:>6.3}s {:>7.3}s",
+            e.scenario,
+            e.method,
+            e.c1,
+            e.c2,
+            f(&e.volume_fraction_c1),
+            f(&e.volume_fraction_c2),
+            e.timings_s.e_c1,
+            e.timings_s.e_c2
+        );
+    }
 }
 
 fn print_summary(s: &SimulateSummary, dir: &Path) {
@@ -321,10 +357,18 @@ fn finish(v: Verified, out: PathBuf) -> Result<(), Failure> {
 
 fn check_file(path: &Path) -> Result<(), Failure> {
     let cert = Certificate::load(path)?;
-    println!("claim     {}", cert.claim.describe());
+    for c in &cert.claims {
+        println!("claim     {}", c.claim.describe());
+    }
     match check(&cert) {
         Ok(r) => {
             println!("valid: {} leaves re-verified in {:.3} s", r.leaves, r.seconds);
+            for e in &r.established {
+                println!("  proved:  {e}");
+            }
+            for a in &r.assumptions {
+                println!("  assumed: {a}");
+            }
             Ok(())
         }
         Err(e) => {

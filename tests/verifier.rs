@@ -225,30 +225,30 @@ fn tampered_certificates_are_rejected() {
 
     // The level in the claim, alone: the stored condition no longer matches.
     let mut c = cert.clone();
-    if let Claim::Inclusion { level, .. } = &mut c.claim {
+    if let Claim::Inclusion { level, .. } = &mut c.claims[0].claim {
         *level = 0.3;
     }
     assert!(check(&c).unwrap_err().contains("not the one the claim requires"));
 
     // Claim and condition changed together to a false statement: some leaf fails.
     let mut c = cert.clone();
-    if let Claim::Inclusion { level, .. } = &mut c.claim {
+    if let Claim::Inclusion { level, .. } = &mut c.claims[0].claim {
         *level = 0.3;
     }
-    c.conditions[0].condition.premise[0].hi = Some(0.3);
+    c.claims[0].conditions[0].condition.premise[0].hi = Some(0.3);
     assert!(check(&c).unwrap_err().contains("does not close"));
 
     // A leaf: merge the first split into one leaf, or cut the tree short.
     let mut c = cert.clone();
-    let tree = &mut c.conditions[0].proof.tree;
+    let tree = &mut c.claims[0].conditions[0].proof.tree;
     let first_split = tree.find(|ch: char| ch != '.').unwrap();
     tree.replace_range(first_split..first_split + 1, ".");
     assert!(check(&c).is_err());
     let mut c = cert.clone();
-    c.conditions[0].proof.tree.pop();
+    c.claims[0].conditions[0].proof.tree.pop();
     assert!(check(&c).unwrap_err().contains("incomplete"));
     let mut c = cert.clone();
-    c.conditions[0].proof.tree.push('.');
+    c.claims[0].conditions[0].proof.tree.push('.');
     assert!(check(&c).unwrap_err().contains("extra"));
 
     // The format.
@@ -268,7 +268,7 @@ fn verdicts_and_proofs_do_not_depend_on_the_thread_count() {
         })
     };
     let (one, two) = (run(1), run(2));
-    let tree = |v: &zubov::verify::Verified| v.certificate.as_ref().unwrap().conditions[0].proof.tree.clone();
+    let tree = |v: &zubov::verify::Verified| v.certificate.as_ref().unwrap().claims[0].conditions[0].proof.tree.clone();
     assert_eq!(tree(&one), tree(&two));
 }
 

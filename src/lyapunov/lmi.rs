@@ -1,6 +1,9 @@
 //! The common quadratic Lyapunov LMI of the seed's Appendix: find P ≻ 0 with
 //! Q_i = P − A_iᵀ P A_i ≻ 0 at every vertex A_i, maximising the decrease margin
-//! t = min(min_i λ_min(Q_i), λ_min(P)) subject to trace(P) = 1.
+//! t = min(min_i λ_min(Q_i), λ_min(P)) subject to P ⪯ I. With λ_max(P) ≤ 1 the margin
+//! bounds the guaranteed contraction ν(Ax) ≤ (1 − t) ν(x) of every vertex linearisation, so
+//! this normalisation maximises a decay rate, which is better founded than a trace
+//! normalisation (on the rigid rod both gave P of similar conditioning).
 //!
 //! The objective is concave in P (a minimum of smallest eigenvalues of affine maps), so
 //! Kelley's cutting-plane method solves it: each LP (pure-Rust `clarabel`, no SDP cone)
@@ -10,13 +13,13 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT,
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
 };
 use nalgebra::{DMatrix, DVector};
 
 #[derive(Clone, Debug)]
 pub struct LmiSolution {
-    /// trace(P) = 1.
+    /// λ_max(P) ≤ 1.
     pub p: DMatrix<f64>,
     /// min(min_i λ_min(Q_i), λ_min(P)) at `p`, by a symmetric eigen-decomposition.
     pub margin: f64,
@@ -79,7 +82,11 @@ fn evaluate(p: &DMatrix<f64>, vertices: &[DMatrix<f64>]) -> (f64, Vec<Smallest>)
         let (value, vector) = smallest_eigen(&(p - a.transpose() * p * a));
         parts.push(Smallest { value, vector, vertex: Some(i) });
     }
-    let margin = parts.iter().map(|x| x.value).fold(f64::INFINITY, f64::min);
+    let top = p.clone().symmetric_eigen();
+    let (k, &lmax) = top.eigenvalues.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).expect("non-empty");
+    // Scaling P by 1/λ_max keeps it feasible and scales the margin by the same factor.
+    let margin = parts.iter().map(|x| x.value).fold(f64::INFINITY, f64::min) / lmax.max(1.0);
+    parts.push(Smallest { value: lmax, vector: top.eigenvectors.column(k).into_owned(), vertex: Some(usize::MAX) });
     (margin, parts)
 }
 
@@ -102,15 +109,19 @@ pub fn solve(vertices: &[DMatrix<f64>]) -> Result<LmiSolution, String> {
             add_cut(&mut cuts, &e, Some(a));
         }
     }
+    // vᵀPv ≤ 1 at the eigenvectors where λ_max(P) exceeded 1 (P ⪯ I).
+    let mut upper_cuts: Vec<Vec<f64>> =
+        (0..n).map(|k| cut_row(&identity.column(k).into_owned(), &DVector::zeros(n))).collect();
     let mut best: Option<(f64, DMatrix<f64>)> = None;
     let mut upper = f64::INFINITY;
     for iteration in 1..=400 {
-        let (p_vec, t) = solve_lp(&cuts, n, nv)?;
+        let (p_vec, t) = solve_lp(&cuts, &upper_cuts, nv)?;
         upper = upper.min(t);
         let p = matrix_of(&p_vec, n);
         let (margin, parts) = evaluate(&p, vertices);
         if best.as_ref().is_none_or(|(m, _)| margin > *m) {
-            best = Some((margin, p));
+            let scale = p.clone().symmetric_eigenvalues().max().max(1.0);
+            best = Some((margin, p / scale));
         }
         let best_margin = best.as_ref().map_or(f64::NEG_INFINITY, |b| b.0);
         if upper - best_margin <= 1e-9 + 1e-6 * best_margin.abs() {
@@ -120,8 +131,13 @@ pub fn solve(vertices: &[DMatrix<f64>]) -> Result<LmiSolution, String> {
             break; // the LP proves no positive margin is possible
         }
         for part in parts {
-            if part.value < t - 1e-12 {
-                add_cut(&mut cuts, &part.vector, part.vertex.map(|i| &vertices[i]));
+            match part.vertex {
+                Some(usize::MAX) if part.value > 1.0 + 1e-12 => {
+                    upper_cuts.push(cut_row(&part.vector, &DVector::zeros(n)))
+                }
+                Some(usize::MAX) => {}
+                vertex if part.value < t - 1e-12 => add_cut(&mut cuts, &part.vector, vertex.map(|i| &vertices[i])),
+                _ => {}
             }
         }
     }
@@ -139,30 +155,23 @@ fn finish(best: Option<(f64, DMatrix<f64>)>, upper: f64, iterations: usize) -> R
     }
 }
 
-/// max t s.t. cut·p ≥ t for every cut, trace(P) = 1, |p_k| ≤ 1, t ≤ 1.
-fn solve_lp(cuts: &[Vec<f64>], n: usize, nv: usize) -> Result<(Vec<f64>, f64), String> {
+/// max t s.t. cut·p ≥ t for every cut, upper·p ≤ 1 for every upper cut, |p_k| ≤ 1, t ≤ 1.
+fn solve_lp(cuts: &[Vec<f64>], upper_cuts: &[Vec<f64>], nv: usize) -> Result<(Vec<f64>, f64), String> {
     let nx = nv + 1;
     let mut rows: Vec<Vec<f64>> = Vec::new();
     let mut b = Vec::new();
-    // Equality: trace(P) = 1 (zero cone first).
-    let mut trace = vec![0.0; nx];
-    let mut k = 0;
-    for i in 0..n {
-        for j in i..n {
-            if i == j {
-                trace[k] = 1.0;
-            }
-            k += 1;
-        }
-    }
-    rows.push(trace);
-    b.push(1.0);
-    // Inequalities A x ≤ b: t − cut·p ≤ 0; ±p_k ≤ 1; t ≤ 1.
+    // Inequalities A x ≤ b: t − cut·p ≤ 0; upper·p ≤ 1; ±p_k ≤ 1; t ≤ 1.
     for cut in cuts {
         let mut r: Vec<f64> = cut.iter().map(|c| -c).collect();
         r.push(1.0);
         rows.push(r);
         b.push(0.0);
+    }
+    for cut in upper_cuts {
+        let mut r = cut.clone();
+        r.push(0.0);
+        rows.push(r);
+        b.push(1.0);
     }
     for k in 0..nv {
         for sign in [1.0, -1.0] {
@@ -180,7 +189,7 @@ fn solve_lp(cuts: &[Vec<f64>], n: usize, nv: usize) -> Result<(Vec<f64>, f64), S
     let p = CscMatrix::<f64>::zeros((nx, nx));
     let mut q = vec![0.0; nx];
     q[nv] = -1.0;
-    let cones: [SupportedConeT<f64>; 2] = [ZeroConeT(1), NonnegativeConeT(rows.len() - 1)];
+    let cones: [SupportedConeT<f64>; 1] = [NonnegativeConeT(rows.len())];
     let settings = DefaultSettingsBuilder::default().verbose(false).max_iter(200).build().map_err(|e| e.to_string())?;
     let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| format!("LP set-up: {e:?}"))?;
     solver.solve();
@@ -212,7 +221,7 @@ mod tests {
     use super::*;
 
     fn check_vertices(p: &DMatrix<f64>, vertices: &[DMatrix<f64>], margin: f64) {
-        assert!((p.trace() - 1.0).abs() < 1e-9);
+        assert!(p.clone().symmetric_eigenvalues().max() <= 1.0 + 1e-9);
         assert!(p.clone().symmetric_eigenvalues().min() > 0.0);
         for a in vertices {
             let q = p - a.transpose() * p * a;
@@ -234,7 +243,7 @@ mod tests {
 
     #[test]
     fn a_scalar_contraction_has_the_closed_form_margin() {
-        // n = 1, trace P = 1: P = 1, Q = 1 - a^2; margin = min(1, 1 - a^2).
+        // n = 1, P ≤ 1: P = 1, Q = 1 - a^2; margin = min(1, 1 - a^2).
         let s = solve(&[DMatrix::from_element(1, 1, 0.6), DMatrix::from_element(1, 1, -0.8)]).unwrap();
         assert!((s.margin - 0.36).abs() < 1e-7, "{}", s.margin);
     }

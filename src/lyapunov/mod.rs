@@ -1,5 +1,6 @@
 //! Quadratic Lyapunov functions ν(x) = xᵀPx for the initial ROA.
 
+pub mod ellipsoid;
 pub mod lmi;
 
 use crate::num::{Dual, Scalar, DUAL_MAX};
@@ -56,18 +57,14 @@ pub fn quadratic_form(p: &DMatrix<f64>) -> Expr {
     terms.into_iter().reduce(Expr::add).unwrap_or_else(Expr::zero)
 }
 
-/// The initial Lyapunov function ν named by `alpha`. For `method = "given"` it is the file's
-/// ν. For `method = "quadratic"` this is, for now, the Lyapunov-equation P of the
-/// linearisation at the centre of W; the robust LMI of the seed's Appendix replaces it.
+/// The initial Lyapunov function ν named by `alpha`: the file's ν for `method = "given"`,
+/// xᵀPx with the LMI's P (trace 1) over the linearisation polytope for `"quadratic"`.
 pub fn initial_nu(problem: &Problem) -> Result<Expr, String> {
     match &problem.initial {
         Initial::Given { nu, .. } => Ok(nu.clone()),
         Initial::Quadratic { .. } => {
-            let a = jacobian_at_origin(problem, &problem.w_centre());
-            let p = discrete_lyapunov(&a).ok_or(
-                "the linearisation at the origin is not Schur stable (spectral radius >= 1): no quadratic Lyapunov function",
-            )?;
-            Ok(quadratic_form(&normalised(p)))
+            let data = ellipsoid::MapData { map: &problem.map, n: problem.n(), w_box: &problem.w_box };
+            Ok(quadratic_form(&lmi::solve(&data.linearisation()?.vertices)?.p))
         }
     }
 }

@@ -1,12 +1,14 @@
 //! Certificates (`zubov-certificate/1`, documented in the README) and the independent
 //! checker. The checker trusts nothing it can recompute: it rebuilds every condition from
-//! the claim and the problem, replays the split tree from the domain, and re-judges every
-//! leaf with interval arithmetic.
+//! the claims and the problem, replays each split tree from its domain, re-judges every leaf
+//! with interval arithmetic, recomputes the initial ellipsoid's c1 from the theorem, and
+//! checks that the claims chain (E_c1 → E_c2 → …).
 
-use super::claims::{Claim, ProblemView};
+use super::claims::{Claim, Function, ProblemView};
 use super::enclose::{BoxStatus, Enclosure, Evaluator};
 use super::search::{decode_leaves, domain_box, SearchStats};
-use super::{Condition, ConditionSpec, Functions, Subject};
+use super::{Condition, ConditionSpec, Functions, Nu, Subject};
+use crate::lyapunov::ellipsoid::{theorem, MapData};
 use crate::num::Interval;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -31,17 +33,26 @@ pub struct ProvedCondition {
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Certificate {
-    pub format: String,
+pub struct ProvedClaim {
     pub claim: Claim,
-    pub problem: ProblemView,
-    /// The functions the claim is about: `network` (weights as exact f64) and/or `nu`.
-    #[serde(flatten)]
-    pub subject: Subject,
     pub conditions: Vec<ProvedCondition>,
 }
 
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Certificate {
+    pub format: String,
+    pub problem: ProblemView,
+    /// The functions the claims are about: `network` (weights as exact f64) and/or `nu`.
+    #[serde(flatten)]
+    pub subject: Subject,
+    pub claims: Vec<ProvedClaim>,
+}
+
 impl Certificate {
+    pub fn new(view: &ProblemView, subject: &Subject, claims: Vec<ProvedClaim>) -> Certificate {
+        Certificate { format: FORMAT.into(), problem: view.clone(), subject: subject.clone(), claims }
+    }
+
     pub fn save(&self, path: &Path) -> Result<(), String> {
         let text = serde_json::to_string_pretty(self).map_err(|e| e.to_string())?;
         std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
@@ -55,12 +66,21 @@ impl Certificate {
     pub fn functions(&self) -> Result<Functions, String> {
         self.subject.functions(&self.problem.states)
     }
+
+    /// Every condition of every claim.
+    pub fn conditions(&self) -> impl Iterator<Item = &ProvedCondition> {
+        self.claims.iter().flat_map(|c| &c.conditions)
+    }
 }
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct CheckReport {
     pub leaves: usize,
     pub seconds: f64,
+    /// What the certificate proves, in words.
+    pub established: Vec<String>,
+    /// What it assumes without proof.
+    pub assumptions: Vec<String>,
 }
 
 /// Re-verify a certificate from its contents alone.
@@ -69,24 +89,75 @@ pub fn check(cert: &Certificate) -> Result<CheckReport, String> {
     if cert.format != FORMAT {
         return Err(format!("unknown format \"{}\" (expected \"{FORMAT}\")", cert.format));
     }
-    let expected = cert.claim.conditions(&cert.problem);
-    if expected.len() != cert.conditions.len() {
-        return Err(format!(
-            "the claim needs {} condition(s), the certificate has {}",
-            expected.len(),
-            cert.conditions.len()
-        ));
-    }
     let functions = cert.functions()?;
-    let mut leaves = 0;
-    for (want, got) in expected.into_iter().zip(&cert.conditions) {
-        if want != got.condition {
-            return Err(format!("condition `{}` is not the one the claim requires", got.condition.name));
+    let mut report = CheckReport::default();
+    let mut initial: Option<f64> = None;
+    for pc in &cert.claims {
+        let expected = pc.claim.conditions(&cert.problem);
+        if expected.len() != pc.conditions.len() {
+            return Err(format!(
+                "the claim needs {} condition(s), the certificate has {}",
+                expected.len(),
+                pc.conditions.len()
+            ));
         }
-        let cond = Condition::compile(want, &functions)?;
-        leaves += check_condition(&cond, &got.proof.tree)?;
+        for (want, got) in expected.into_iter().zip(&pc.conditions) {
+            if want != got.condition {
+                return Err(format!("condition `{}` is not the one the claim requires", got.condition.name));
+            }
+            let cond = Condition::compile(want, &functions)?;
+            report.leaves += check_condition(&cond, &got.proof.tree)?;
+        }
+        check_chain(cert, &pc.claim, &mut initial, &mut report)?;
     }
-    Ok(CheckReport { leaves, seconds: start.elapsed().as_secs_f64() })
+    report.seconds = start.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+/// The part of a claim that is not a condition: the theorem behind E_c1, and the link from
+/// E_c1 to a decrease band of ν.
+fn check_chain(
+    cert: &Certificate,
+    claim: &Claim,
+    initial: &mut Option<f64>,
+    report: &mut CheckReport,
+) -> Result<(), String> {
+    let view = &cert.problem;
+    match claim {
+        Claim::InitialEllipsoid { r_b, c1 } => {
+            let Some(Nu::Quadratic { p }) = &cert.subject.nu else {
+                return Err("an initial ellipsoid needs a quadratic nu".into());
+            };
+            let n = view.states.len();
+            if r_b.len() != n || r_b.iter().zip(&view.verify).any(|(r, [lo, hi])| !(*r > 0.0 && -r >= *lo && *r <= *hi))
+            {
+                return Err("the theorem's box B is not inside X_v".into());
+            }
+            let map = view.map_exprs()?;
+            let data = MapData { map: &map, n, w_box: &view.w_box };
+            let p = nalgebra::DMatrix::from_fn(n, n, |i, j| p[i][j]);
+            let th = theorem(&data, &data.linearisation()?, &p, r_b)?;
+            if !(*c1 <= th.c1) {
+                return Err(format!("c1 = {c1} exceeds the theorem's c1 = {} recomputed from P and B", th.c1));
+            }
+            report.established.push(claim.describe());
+            *initial = Some(*c1);
+        }
+        Claim::InitialGiven { c1 } => {
+            if !matches!(cert.subject.nu, Some(Nu::Given { .. })) {
+                return Err("a given initial ROA needs a given nu".into());
+            }
+            report.assumptions.push(claim.describe());
+            *initial = Some(*c1);
+        }
+        Claim::Decrease { function: Function::Nu, lo, hi, .. } if initial.is_some_and(|c1| *lo <= c1) => {
+            report.established.push(format!(
+                "E_c2 = {{x in X_v : nu(x) <= {hi}}} is a safe robust ROA within X ∩ X_v (Lemma enlarge_quad)"
+            ));
+        }
+        other => report.established.push(other.describe()),
+    }
+    Ok(())
 }
 
 /// Replay the tree and close every leaf; the first leaf that does not close is the error.

@@ -34,6 +34,16 @@ impl ProblemView {
         }
     }
 
+    /// The map as expressions over [x, w].
+    pub fn map_exprs(&self) -> Result<Vec<crate::problem::expr::Expr>, String> {
+        let names = self.variables();
+        let resolve = |name: &str| names.iter().position(|v| v == name).map(crate::problem::expr::Expr::Var);
+        self.map
+            .iter()
+            .map(|f| crate::problem::expr::parse(f, &resolve).map_err(|e| format!("map `{f}`: {e}")))
+            .collect()
+    }
+
     fn variables(&self) -> Vec<String> {
         self.states.iter().chain(&self.disturbances).cloned().collect()
     }
@@ -98,6 +108,12 @@ pub enum Claim {
     /// For x ∈ X_v, w ∈ W with V(x) ≤ level: `into` < bound (≤ when not strict); `into` may
     /// name the states and the disturbances.
     Inclusion { level: f64, into: String, bound: f64, strict: bool },
+    /// The seed's Appendix theorem: E_c1 = {xᵀPx ≤ c1} (P in the subject's `nu`) is a safe
+    /// robust ROA within the box B = [−r_b, r_b] ⊂ X ∩ X_v. The condition proves B ⊂ X; the
+    /// checker recomputes the theorem's c1 from P, r_b and the map.
+    InitialEllipsoid { r_b: Vec<f64>, c1: f64 },
+    /// E_c1 = {ν ≤ c1} for the user's ν: an assumption, never a proved fact.
+    InitialGiven { c1: f64 },
 }
 
 impl Claim {
@@ -111,6 +127,10 @@ impl Claim {
             Claim::Inclusion { level, into, bound, strict } => {
                 format!("V(x) <= {level}  =>  {into} {} {bound}", if *strict { "<" } else { "<=" })
             }
+            Claim::InitialEllipsoid { c1, .. } => {
+                format!("E_c1 = {{x : nu(x) <= {c1}}} is a safe robust ROA (seed Appendix theorem)")
+            }
+            Claim::InitialGiven { c1 } => format!("E_c1 = {{x : nu(x) <= {c1}}} is a safe robust ROA (assumed)"),
         }
     }
 
@@ -125,6 +145,14 @@ impl Claim {
                 premise: vec![Atom::at_most(view.v_at_x(), *level, false)],
                 conclusion: vec![Atom::at_most(into.clone(), *bound, *strict)],
             }],
+            Claim::InitialEllipsoid { r_b, .. } => vec![ConditionSpec {
+                name: "box_in_safe_set".into(),
+                variables: view.states.clone(),
+                domain: r_b.iter().map(|r| [-r, *r]).collect(),
+                premise: vec![],
+                conclusion: view.safe.iter().map(|g| Atom::at_most(g.clone(), 1.0, true)).collect(),
+            }],
+            Claim::InitialGiven { .. } => vec![],
         }
     }
 }

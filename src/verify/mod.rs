@@ -263,6 +263,9 @@ pub fn decrease_candidate(
 /// are proved.
 pub struct Verified {
     pub outcomes: Vec<(Condition, Outcome)>,
+    /// The claim with its proofs, when every condition was proved.
+    pub proved: Option<certificate::ProvedClaim>,
+    /// A certificate of that one claim.
     pub certificate: Option<certificate::Certificate>,
 }
 
@@ -303,17 +306,12 @@ pub fn verify_claim(
         }
         outcomes.push((cond, outcome));
         if done {
-            return Ok(Verified { outcomes, certificate: None });
+            return Ok(Verified { outcomes, proved: None, certificate: None });
         }
     }
-    let certificate = certificate::Certificate {
-        format: certificate::FORMAT.into(),
-        claim: claim.clone(),
-        problem: view.clone(),
-        subject: subject.clone(),
-        conditions: proved,
-    };
-    Ok(Verified { outcomes, certificate: Some(certificate) })
+    let proved = certificate::ProvedClaim { claim: claim.clone(), conditions: proved };
+    let certificate = certificate::Certificate::new(view, subject, vec![proved.clone()]);
+    Ok(Verified { outcomes, proved: Some(proved), certificate: Some(certificate) })
 }
 
 /// The result of `largest_decrease`.

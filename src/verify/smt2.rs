@@ -8,7 +8,7 @@ use crate::problem::expr::{parse_with, Expr, Func};
 
 /// One query per condition: (condition name, SMT-LIB2 text).
 pub fn export(cert: &Certificate) -> Result<Vec<(String, String)>, String> {
-    cert.conditions.iter().map(|c| Ok((c.condition.name.clone(), query(&c.condition, cert)?))).collect()
+    cert.conditions().map(|c| Ok((c.condition.name.clone(), query(&c.condition, cert)?))).collect()
 }
 
 fn query(spec: &ConditionSpec, cert: &Certificate) -> Result<String, String> {

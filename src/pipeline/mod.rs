@@ -1,6 +1,10 @@
 //! The stages in order, with progress bars and timings. So far: the value data and the
 //! empirical DOA (`zubov simulate`).
 
+mod ellipsoid;
+
+pub use ellipsoid::{ellipsoids, Ellipsoids};
+
 use crate::lyapunov::initial_nu;
 use crate::problem::Problem;
 use crate::report;
@@ -126,4 +130,33 @@ fn with_bar<T>(len: usize, label: &str, work: impl FnOnce(&(dyn Fn() + Sync)) ->
     let result = work(&tick);
     bar.finish_and_clear();
     result
+}
+
+/// Points for the Monte Carlo volume fractions.
+fn volume_points(quick: bool) -> usize {
+    if quick {
+        100_000
+    } else {
+        1_000_000
+    }
+}
+
+/// E_c1 and E_c2 under Scenario 1 (W reduced to its centre) and Scenario 2 (full W);
+/// writes `e_c1_<scenario>.json`, `e_c2_<scenario>.json` and `ellipsoid.json` into `out`.
+pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec<Ellipsoids>, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let limits = crate::verify::Limits::default();
+    let mut results = Vec::new();
+    for (scenario, p) in [("nominal", problem.nominal()), ("robust", problem.clone())] {
+        let bar = progress_bar(1, &format!("E_c2 {scenario}"));
+        let e = ellipsoids(&p, scenario, &limits, volume_points(quick))?;
+        bar.finish_and_clear();
+        e.certificate_c1.save(&out.join(format!("e_c1_{scenario}.json")))?;
+        e.certificate_c2.save(&out.join(format!("e_c2_{scenario}.json")))?;
+        results.push(e);
+    }
+    let json = serde_json::to_string_pretty(&results).map_err(|e| e.to_string())?;
+    std::fs::write(out.join("ellipsoid.json"), json)
+        .map_err(|e| format!("cannot write into {}: {e}", out.display()))?;
+    Ok(results)
 }

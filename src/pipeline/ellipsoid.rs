@@ -1,0 +1,209 @@
+//! Stage 2–3: the initial ellipsoid E_c1 (the seed's Appendix theorem, or the user's ν and
+//! c1) and its enlargement E_c2 by verifying (dVP) with bisection on c2 (§VI-C.2, §VI-C.4).
+
+use crate::lyapunov::ellipsoid::{theorem, Linearisation, MapData, Theorem};
+use crate::lyapunov::{lmi, quadratic_form};
+use crate::problem::{Initial, Problem};
+use crate::sim::{halton_points, Fraction};
+use crate::verify::certificate::{Certificate, ProvedClaim};
+use crate::verify::claims::{Claim, Function, ProblemView};
+use crate::verify::{largest_decrease, verify_claim, Band, Enclosure, Limits, Nu, Outcome, Subject};
+use serde::Serialize;
+use std::time::Instant;
+
+/// ε of (dVP), relative to c1: ν must drop by at least ε·c1 per step on the band.
+const DVP_EPSILON: f64 = 1e-6;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Ellipsoids {
+    pub scenario: String,
+    /// ν = xᵀPx (quadratic method) or the user's ν.
+    pub nu: Nu,
+    pub method: &'static str,
+    /// The LMI (quadratic method): vertices used, whether exact, margin, iterations.
+    pub lmi: Option<LmiReport>,
+    pub theorem: Option<Theorem>,
+    pub c1: f64,
+    /// Largest verified c2 (c1 if no band verified).
+    pub c2: f64,
+    pub c2_candidate: f64,
+    pub c2_attempts: Vec<crate::levels::Attempt>,
+    pub volume_fraction_c1: Fraction,
+    pub volume_fraction_c2: Fraction,
+    pub timings_s: EllipsoidTimings,
+    #[serde(skip)]
+    pub certificate_c1: Certificate,
+    #[serde(skip)]
+    pub certificate_c2: Certificate,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct LmiReport {
+    pub vertices: usize,
+    /// "exact" (f affine in w: images of W's corners) or "interval hull".
+    pub polytope: &'static str,
+    pub margin: f64,
+    pub lp_upper_bound: f64,
+    pub iterations: usize,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct EllipsoidTimings {
+    pub e_c1: f64,
+    pub e_c2: f64,
+}
+
+/// E_c1 and E_c2 for `problem` (already reduced to W's centre for Scenario 1).
+pub fn ellipsoids(
+    problem: &Problem,
+    scenario: &str,
+    limits: &Limits,
+    volume_points: usize,
+) -> Result<Ellipsoids, String> {
+    let view = ProblemView::of(problem);
+    let start = Instant::now();
+    let initial = initial_ellipsoid(problem, &view, limits)?;
+    let t_c1 = start.elapsed().as_secs_f64();
+
+    let start = Instant::now();
+    let subject = Subject::nu(initial.nu.clone());
+    let c1 = initial.c1;
+    let band = Band { view: &view, subject: &subject, function: Function::Nu, lo: c1, epsilon: DVP_EPSILON * c1 };
+    let found = largest_decrease(&band, Enclosure::Both, limits, &mut |hi, _, o| {
+        if std::env::var("ZUBOV_DEBUG").is_ok() {
+            eprintln!("  c2 attempt {hi:e}: {} {:?}", o.verdict(), o.stats());
+        }
+    })?;
+    let (c2, band_proof) = match (found.best, found.proved.and_then(|v| v.proved)) {
+        (Some(c2), Some(proof)) if c2 > c1 => (c2, Some(proof)),
+        _ => (c1, None),
+    };
+    let t_c2 = start.elapsed().as_secs_f64();
+
+    let points = halton_points(&problem.verify, volume_points);
+    let nu_value = nu_of(&initial.nu, problem)?;
+    let inside = |level: f64| points.iter().filter(|p| nu_value.eval_one::<f64>(p) <= level).count();
+    let certificate_c1 = Certificate::new(&view, &subject, vec![initial.proof.clone()]);
+    let mut chain = vec![initial.proof];
+    chain.extend(band_proof);
+    Ok(Ellipsoids {
+        scenario: scenario.to_string(),
+        nu: initial.nu,
+        method: initial.method,
+        lmi: initial.lmi,
+        theorem: initial.theorem,
+        c1,
+        c2,
+        c2_candidate: found.candidate,
+        c2_attempts: found.attempts,
+        volume_fraction_c1: Fraction::of(inside(c1), points.len()),
+        volume_fraction_c2: Fraction::of(inside(c2), points.len()),
+        timings_s: EllipsoidTimings { e_c1: t_c1, e_c2: t_c2 },
+        certificate_c1,
+        certificate_c2: Certificate::new(&view, &subject, chain),
+    })
+}
+
+fn nu_of(nu: &Nu, problem: &Problem) -> Result<crate::problem::expr::Tape, String> {
+    let e = match nu {
+        Nu::Quadratic { p } => quadratic_form(&nalgebra::DMatrix::from_fn(problem.n(), problem.n(), |i, j| p[i][j])),
+        Nu::Given { .. } => match &problem.initial {
+            Initial::Given { nu, .. } => nu.clone(),
+            Initial::Quadratic { .. } => return Err("inconsistent nu".into()),
+        },
+    };
+    Ok(crate::problem::expr::Tape::compile(&[e], problem.n()))
+}
+
+struct InitialRoa {
+    nu: Nu,
+    method: &'static str,
+    c1: f64,
+    lmi: Option<LmiReport>,
+    theorem: Option<Theorem>,
+    proof: ProvedClaim,
+}
+
+fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> Result<InitialRoa, String> {
+    let n = problem.n();
+    let given_box = match &problem.initial {
+        Initial::Given { nu, c1 } => {
+            let names: Vec<String> = problem.states.clone();
+            let text = nu.to_text(&|v| names[v].clone());
+            let proof = ProvedClaim { claim: Claim::InitialGiven { c1: *c1 }, conditions: vec![] };
+            return Ok(InitialRoa {
+                nu: Nu::Given { expr: text },
+                method: "given",
+                c1: *c1,
+                lmi: None,
+                theorem: None,
+                proof,
+            });
+        }
+        Initial::Quadratic { box_ } => box_.clone(),
+    };
+    let data = MapData { map: &problem.map, n, w_box: &problem.w_box };
+    let lin = data.linearisation()?;
+    let solution = lmi::solve(&lin.vertices)?;
+    let p = solution.p.clone();
+    let nu = Nu::Quadratic { p: (0..n).map(|i| (0..n).map(|j| p[(i, j)]).collect()).collect() };
+    let subject = Subject::nu(nu.clone());
+    let lmi = Some(lmi_report(&lin, &solution));
+    // The largest box symmetric about 0 inside X_v (or the file's), then scaled down: k2
+    // grows with the box and k1 shrinks, so several scales are tried, best c1 first.
+    let full: Vec<f64> = match &given_box {
+        Some(b) => b.iter().map(|[lo, hi]| (-lo).min(*hi)).collect(),
+        None => problem.verify.iter().map(|[lo, hi]| (-lo).min(*hi)).collect(),
+    };
+    let at_scale = |s: f64| -> Option<(f64, Vec<f64>, Theorem)> {
+        let r: Vec<f64> = full.iter().map(|r| r * s).collect();
+        theorem(&data, &lin, &p, &r).ok().filter(|t| t.c1 > 0.0).map(|t| (t.c1, r, t))
+    };
+    let best_scale = if given_box.is_some() { 1.0 } else { best_box_scale(&|s| at_scale(s).map_or(0.0, |c| c.0)) };
+    // The best scale first; if its box cannot be proved inside X, shrink it.
+    for k in 0..12 {
+        let Some((c1, r_b, th)) = at_scale(best_scale * 0.7f64.powi(k)) else { continue };
+        let claim = Claim::InitialEllipsoid { r_b, c1 };
+        let v = verify_claim(view, &subject, &claim, Enclosure::Both, limits)?;
+        if let (Some(proof), Some((_, Outcome::Proved { .. }))) = (v.proved, v.outcomes.last()) {
+            return Ok(InitialRoa { nu, method: "quadratic", c1, lmi, theorem: Some(th), proof });
+        }
+    }
+    Err("no box around the origin could be proved inside the safe set with a positive c1".into())
+}
+
+/// The box scale s ∈ (0, 1) maximising c1(s): k2 grows with the box and k1 shrinks (η_B
+/// grows), so c1 is unimodal in log s in practice; a golden-section search over
+/// log2 s ∈ [−12, 0] after a coarse scan (so that a flat start does not mislead it).
+fn best_box_scale(c1_at: &dyn Fn(f64) -> f64) -> f64 {
+    let f = |t: f64| c1_at(0.999 * t.exp2());
+    let coarse: Vec<f64> = (0..=12).map(|k| -(k as f64)).collect();
+    let (i, _) =
+        coarse
+            .iter()
+            .map(|&t| f(t))
+            .enumerate()
+            .fold((0, f64::NEG_INFINITY), |b, (i, v)| if v > b.1 { (i, v) } else { b });
+    let (mut a, mut b) = (coarse[i] - 1.0, (coarse[i] + 1.0).min(0.0));
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    for _ in 0..12 {
+        let (x1, x2) = (b - g * (b - a), a + g * (b - a));
+        if f(x1) >= f(x2) {
+            b = x2;
+        } else {
+            a = x1;
+        }
+    }
+    let t = if f(a) >= f(coarse[i]) { a } else { coarse[i] };
+    0.999 * t.exp2()
+}
+
+fn lmi_report(lin: &Linearisation, s: &lmi::LmiSolution) -> LmiReport {
+    LmiReport {
+        vertices: lin.vertices.len(),
+        polytope: if lin.exact { "exact" } else { "interval hull" },
+        margin: s.margin,
+        lp_upper_bound: s.upper_bound,
+        iterations: s.iterations,
+    }
+}

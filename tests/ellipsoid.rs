@@ -1,0 +1,120 @@
+//! The initial ellipsoid and its enlargement: the LMI's inequalities checked independently,
+//! the theorem's closed form for a linear map, trajectories from inside the certified sets,
+//! and the certificates.
+
+use nalgebra::DMatrix;
+use std::path::Path;
+use zubov::lyapunov::ellipsoid::{theorem, MapData};
+use zubov::lyapunov::lmi;
+use zubov::pipeline::ellipsoids;
+use zubov::problem::Problem;
+use zubov::sim::{doa_at, halton_points, padded, Kernel, Signals};
+use zubov::verify::certificate::check;
+use zubov::verify::claims::Claim;
+use zubov::verify::{Limits, Nu};
+
+fn example(name: &str) -> Problem {
+    let path = format!("{}/examples/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    Problem::from_file(Path::new(&path)).unwrap()
+}
+
+#[test]
+fn the_lmi_solution_satisfies_every_vertex_inequality() {
+    for name in ["two_machine", "rigid_rod", "rational"] {
+        let p = example(name);
+        let data = MapData { map: &p.map, n: p.n(), w_box: &p.w_box };
+        let lin = data.linearisation().unwrap();
+        let s = lmi::solve(&lin.vertices).unwrap();
+        let eig = s.p.clone().symmetric_eigenvalues();
+        assert!(eig.min() > 0.0 && eig.max() <= 1.0 + 1e-9, "{name}: P eigenvalues {eig:?}");
+        for a in &lin.vertices {
+            let q = &s.p - a.transpose() * &s.p * a;
+            let l = q.symmetric_eigenvalues().min();
+            assert!(l > 0.0 && l >= s.margin - 1e-12, "{name}: λ_min(Q) = {l}, margin {}", s.margin);
+        }
+        // Every linearisation D_x f(0, w) for sampled w lies where P decreases.
+        for k in 0..=20 {
+            let w: Vec<f64> = p.w_box.iter().map(|[lo, hi]| lo + (hi - lo) * k as f64 / 20.0).collect();
+            let a = zubov::lyapunov::jacobian_at_origin(&p, &w);
+            let q = &s.p - a.transpose() * &s.p * &a;
+            assert!(q.symmetric_eigenvalues().min() > 0.0, "{name}: w = {w:?}");
+        }
+    }
+}
+
+#[test]
+fn for_a_linear_map_c1_is_the_box_bound() {
+    let text = r#"name = "lin"
+[system]
+state = ["x1", "x2"]
+disturbance = { w = [0.1, 0.3] }
+map = ["0.9*x1 + w*x2", "-0.2*x1 + 0.7*x2"]
+[safe]
+g = ["x1^2 + x2^2"]
+[domain]
+learn = [[-1, 1], [-1, 1]]
+"#;
+    let p = Problem::from_str(text, "lin.toml").unwrap();
+    let data = MapData { map: &p.map, n: 2, w_box: &p.w_box };
+    let lin = data.linearisation().unwrap();
+    assert!(lin.exact, "entries affine in w: exact vertices");
+    assert_eq!(lin.vertices.len(), 2);
+    let s = lmi::solve(&lin.vertices).unwrap();
+    let th = theorem(&data, &lin, &s.p, &[0.5, 0.5]).unwrap();
+    assert_eq!(th.eta, vec![0.0, 0.0]);
+    assert!(th.k1.is_infinite());
+    let p_inv = s.p.clone().try_inverse().unwrap();
+    let k2 = (0..2).map(|i| 0.25 / p_inv[(i, i)]).fold(f64::INFINITY, f64::min);
+    assert!((th.c1 - k2).abs() <= 1e-8 * k2, "c1 {} vs k2 {k2}", th.c1);
+    assert!(th.c1 <= k2);
+}
+
+#[test]
+fn trajectories_from_the_certified_ellipsoids_stay_safe_and_converge() {
+    let problem = example("two_machine");
+    let e = ellipsoids(&problem, "robust", &Limits::default(), 20_000).unwrap();
+    assert!(e.c2 > e.c1 && e.c1 > 0.0);
+    let Nu::Quadratic { p } = &e.nu else { panic!() };
+    let pm = DMatrix::from_fn(2, 2, |i, j| p[i][j]);
+    let nu = |x: &[f64]| {
+        let v = nalgebra::DVector::from_column_slice(x);
+        (v.transpose() * &pm * &v)[(0, 0)]
+    };
+    let kernel = Kernel::new(&problem, None);
+    let signals = padded(Signals::mixed(&problem.w_box, 16, 3000, 5));
+    for level in [e.c1, e.c2] {
+        let inside: Vec<Vec<f64>> =
+            halton_points(&problem.verify, 20_000).into_iter().filter(|x| nu(x) <= level).take(150).collect();
+        assert!(inside.len() > 50);
+        for x in &inside {
+            let o = doa_at(&kernel, &signals, 3000, &problem.verify, 1e-4, x);
+            assert!(o.in_x_and_xv, "from {x:?} (nu = {}) at level {level}", nu(x));
+        }
+    }
+}
+
+#[test]
+fn ellipsoid_certificates_check_and_reject_an_inflated_c1() {
+    let problem = example("two_machine");
+    for (scenario, p) in [("nominal", problem.nominal()), ("robust", problem.clone())] {
+        let e = ellipsoids(&p, scenario, &Limits::default(), 10_000).unwrap();
+        let r1 = check(&e.certificate_c1).unwrap();
+        assert!(r1.established[0].contains("E_c1"));
+        let r2 = check(&e.certificate_c2).unwrap();
+        assert!(r2.established.iter().any(|s| s.contains("E_c2")), "{:?}", r2.established);
+        let mut bad = e.certificate_c1.clone();
+        if let Claim::InitialEllipsoid { c1, .. } = &mut bad.claims[0].claim {
+            *c1 *= 1.5;
+        }
+        assert!(check(&bad).unwrap_err().contains("exceeds the theorem"));
+    }
+}
+
+#[test]
+fn a_given_initial_roa_is_reported_as_an_assumption() {
+    let e = ellipsoids(&example("polynomial"), "robust", &Limits::default(), 10_000).unwrap();
+    assert_eq!((e.method, e.c1), ("given", 0.449));
+    let r = check(&e.certificate_c2).unwrap();
+    assert!(r.assumptions.iter().any(|a| a.contains("assumed")));
+    assert!(e.c2 > e.c1);
+}
