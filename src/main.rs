@@ -148,10 +148,13 @@ fn out_dir(out: Option<PathBuf>, problem: &Problem) -> PathBuf {
 fn run(path: Option<&Path>, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
     let problem = load(path, quick)?;
     eprintln!("zubov run: {} — {}", problem.name, problem.description);
-    eprintln!("stages built so far: value data, empirical DOA (training and the full certified chain come next)");
+    eprintln!("stages built so far: E_c1, E_c2, value data, empirical DOA (training and the neural ROAs come next)");
     let dir = out_dir(out, &problem);
-    let summary = pipeline::simulate(&problem, &dir, quick)?;
-    print_summary(&summary, &dir);
+    let output = pipeline::run(&problem, &dir, quick)?;
+    print_ellipsoids(&output.ellipsoids);
+    println!();
+    print_summary(&output.simulation, &dir);
+    println!("report: {}, {}", dir.join("report.json").display(), dir.join("report.md").display());
     Ok(())
 }
 

@@ -160,3 +160,89 @@ pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec
         .map_err(|e| format!("cannot write into {}: {e}", out.display()))?;
     Ok(results)
 }
+
+/// `zubov run` so far: E_c1 and E_c2 under both scenarios, the value data and the empirical
+/// DOA; writes `report.json` and `report.md` beside the stage outputs.
+pub struct RunOutput {
+    pub ellipsoids: Vec<Ellipsoids>,
+    pub simulation: SimulateSummary,
+    pub report: serde_json::Value,
+}
+
+pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, String> {
+    let start = Instant::now();
+    let ellipsoids = ellipsoid_stage(problem, out, quick)?;
+    let sim = simulate(problem, out, quick)?;
+    let scenario = |e: &Ellipsoids| {
+        serde_json::json!({
+            "ellipsoid": {
+                "certified": true,
+                "method": e.method,
+                "c1": e.c1,
+                "c2": e.c2,
+                "volume_fraction": e.volume_fraction_c2,
+                "volume_fraction_c1": e.volume_fraction_c1,
+                "certificate": format!("e_c2_{}.json", e.scenario),
+            },
+            "nominal_nn": {"certified": false, "note": "training is not built yet"},
+            "robust_nn": {"certified": false, "note": "training is not built yet"},
+        })
+    };
+    let verification: f64 = ellipsoids.iter().map(|e| e.timings_s.e_c1 + e.timings_s.e_c2).sum();
+    let report = serde_json::json!({
+        "problem": problem.name,
+        "scenarios": {
+            "nominal": scenario(&ellipsoids[0]),
+            "robust": scenario(&ellipsoids[1]),
+        },
+        "empirical_doa_fraction": sim.empirical_doa_fraction,
+        "empirical_doa_fraction_x_only": sim.empirical_doa_fraction_x_only,
+        "timings_s": {
+            "value_data": sim.timings_s.value_data,
+            "training": null,
+            "levels": null,
+            "verification": verification,
+            "total": start.elapsed().as_secs_f64(),
+        },
+    });
+    let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
+    std::fs::write(out.join("report.json"), serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?)
+        .map_err(io)?;
+    std::fs::write(out.join("report.md"), report_markdown(problem, &ellipsoids, &sim)).map_err(io)?;
+    Ok(RunOutput { ellipsoids, simulation: sim, report })
+}
+
+fn report_markdown(problem: &Problem, ellipsoids: &[Ellipsoids], sim: &SimulateSummary) -> String {
+    let f = |x: &Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
+    let mut md = format!("# {}\n\n{}\n\n", problem.name, problem.description);
+    md.push_str("| scenario | method | c1 | c2 | volume of E_c2 in X_v | certificate | t E_c1 (s) | t E_c2 (s) |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|\n");
+    for e in ellipsoids {
+        md.push_str(&format!(
+            "| {} | {} | {:.6e} | {:.6e} | {} | e_c2_{}.json | {:.3} | {:.3} |\n",
+            e.scenario,
+            e.method,
+            e.c1,
+            e.c2,
+            f(&e.volume_fraction_c2),
+            e.scenario,
+            e.timings_s.e_c1,
+            e.timings_s.e_c2
+        ));
+    }
+    md.push_str(&format!(
+        "\nEmpirical DOA: {} of X_v in X ∩ X_v ({} with X alone), {} points.\n\n",
+        f(&sim.empirical_doa_fraction),
+        f(&sim.empirical_doa_fraction_x_only),
+        sim.empirical_doa_fraction.samples
+    ));
+    md.push_str(&format!(
+        "Value data: {} points × {} trajectories × {} steps in {:.2} s (`value_data.csv`).\n",
+        sim.data_points, sim.trajectories, sim.horizon, sim.timings_s.value_data
+    ));
+    if problem.n() == 2 {
+        md.push_str("\n![value function](value.png)\n");
+    }
+    md.push_str("\nThe neural-network ROAs (training and their verification) are not built yet.\n");
+    md
+}
