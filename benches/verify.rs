@@ -1,0 +1,176 @@
+//! The verifier's benchmarks (`cargo bench --bench verify`; medians of `ZUBOV_BENCH_RUNS`,
+//! default 5):
+//! 1. head to head with α,β-CROWN on the peer's published network (tests/peer/): the
+//!    inclusion proof, the refutation at the published c2 and the proof at c2 = 0.4765625;
+//! 2. natural vs mean-value vs the default enclosure on that proof;
+//! 3. the decrease condition for a 2×20 tanh network fitted to the two-machine quadratic
+//!    Lyapunov function, W = [0.25, 0.75], and for a 2×30 network on the rigid rod;
+//! 4. `zubov check` on each certificate against the search that produced it.
+//!
+//! `ZUBOV_BENCH_ONLY=peer|two_machine|rigid_rod` runs one part.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+use zubov::lyapunov::ellipsoid::MapData;
+use zubov::lyapunov::{lmi, quadratic_form};
+use zubov::nn::fit::{fit, initial_network};
+use zubov::nn::Mlp;
+use zubov::problem::expr::Tape;
+use zubov::problem::Problem;
+use zubov::sim::halton_points;
+use zubov::verify::certificate::check;
+use zubov::verify::claims::{Claim, Function, ProblemView};
+use zubov::verify::{largest_decrease, verify_claim, Band, Enclosure, Limits, Outcome, Subject, Verified};
+
+fn runs() -> usize {
+    std::env::var("ZUBOV_BENCH_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(5)
+}
+
+/// `ZUBOV_BENCH_ONLY=peer|two_machine|rigid_rod` runs one part.
+fn selected(part: &str) -> bool {
+    std::env::var("ZUBOV_BENCH_ONLY").map_or(true, |only| only == part)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Median time of `runs()` verifications, with the last result.
+fn timed(view: &ProblemView, subject: &Subject, claim: &Claim, mode: Enclosure, limits: &Limits) -> (f64, Verified) {
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..runs() {
+        let t = Instant::now();
+        let v = verify_claim(view, subject, claim, mode, limits).expect("verification runs");
+        times.push(t.elapsed().as_secs_f64());
+        last = Some(v);
+    }
+    (median(times), last.expect("at least one run"))
+}
+
+fn report(label: &str, seconds: f64, v: &Verified) {
+    let (_, outcome) = v.outcomes.last().expect("a condition");
+    let s = outcome.stats();
+    println!(
+        "{label:<44} {:<8} median {seconds:.3} s, {} boxes, {:.0} boxes/s, depth {}",
+        outcome.verdict(),
+        s.boxes,
+        s.boxes_per_second(),
+        s.depth
+    );
+    if let Some(cert) = &v.certificate {
+        let mut times = Vec::new();
+        for _ in 0..runs() {
+            let r = check(cert).expect("the certificate checks");
+            times.push(r.seconds);
+        }
+        let c = median(times);
+        println!("{:<44} check median {c:.3} s: {:.1}× faster than the search", "", seconds / c);
+    }
+}
+
+fn main() {
+    if selected("peer") {
+        peer();
+    }
+    if selected("two_machine") {
+        fitted("two_machine", &[2, 20, 20, 1], 1.0, 0.01);
+    }
+    // The rod's certified ellipsoids are small (ν ≤ 1.5e-3 with λ_max(P) = 1): fit V = ν/3e-3
+    // on the bounding box of {ν ≤ 3e-3}, so that the network resolves them.
+    if selected("rigid_rod") {
+        fitted("rigid_rod", &[3, 30, 30, 1], 3e-3, 0.1);
+    }
+}
+
+fn peer() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peer");
+    let problem = Problem::from_file_for_conditions(&dir.join("problem.toml")).expect("peer problem");
+    let net = Mlp::from_file(&dir.join("network.json")).expect("peer network");
+    let (view, subject) = (ProblemView::of(&problem), Subject::network(&net));
+    let limits = Limits::default();
+    println!(
+        "peer network (α,β-CROWN on this CPU: 1.6 s BaB for the inclusion, 48–65 s to refute, 3.0–9.3 s BaB to prove)"
+    );
+    let inclusion = Claim::Inclusion {
+        level: 0.126953125,
+        into: "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2".into(),
+        bound: 0.8591392713297208,
+        strict: true,
+    };
+    let (t, v) = timed(&view, &subject, &inclusion, Enclosure::Both, &limits);
+    report("inclusion V <= 0.126953125", t, &v);
+    for hi in [0.478515625, 0.4765625] {
+        let claim = Claim::Decrease { function: Function::V, lo: 0.126953125, hi, epsilon: 0.0 };
+        let (t, v) = timed(&view, &subject, &claim, Enclosure::Both, &limits);
+        report(&format!("decrease band up to {hi}"), t, &v);
+    }
+    println!("enclosures on the proof at 0.4765625 (one run each; natural stopped at 30 s):");
+    let claim = Claim::Decrease { function: Function::V, lo: 0.126953125, hi: 0.4765625, epsilon: 0.0 };
+    for mode in [Enclosure::Natural, Enclosure::MeanValue, Enclosure::Both] {
+        let limits = Limits { time: Duration::from_secs(30), ..Limits::default() };
+        let t = Instant::now();
+        let v = verify_claim(&view, &subject, &claim, mode, &limits).expect("runs");
+        let (_, o) = v.outcomes.last().expect("a condition");
+        println!(
+            "  {mode:<10?} {:<8} {:.2} s, {} boxes, {:.0} boxes/s",
+            o.verdict(),
+            t.elapsed().as_secs_f64(),
+            o.stats().boxes,
+            o.stats().boxes_per_second()
+        );
+    }
+}
+
+/// A network fitted to the example's quadratic Lyapunov function (the LMI's P) scaled by
+/// 1/`level`, on the bounding box (within X_v) of {ν ≤ level}; then the decrease condition on
+/// the largest band above `lo` that verifies (found once, untimed), timed at 98 % of it.
+fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("examples/{name}.toml"));
+    let problem = Problem::from_file(&path).expect("example");
+    let data = MapData { map: &problem.map, n: problem.n(), w_box: &problem.w_box };
+    let p = lmi::solve(&data.linearisation().expect("linearisation").vertices).expect("LMI").p;
+    let nu = Tape::compile(&[quadratic_form(&p)], problem.n());
+    let p_inv = p.clone().try_inverse().expect("P invertible");
+    let fit_box: Vec<[f64; 2]> = problem
+        .verify
+        .iter()
+        .enumerate()
+        .map(|(i, [lo, hi])| {
+            let r = (level * p_inv[(i, i)]).sqrt();
+            [lo.max(-r), hi.min(r)]
+        })
+        .collect();
+    let xs = halton_points(&fit_box, 4000);
+    let ys: Vec<f64> = xs.iter().map(|x| nu.eval_one::<f64>(x) / level).collect();
+    let mut net = initial_network(widths, 7);
+    let t = Instant::now();
+    let mse = fit(&mut net, &xs, &ys, 3000, 3e-3);
+    println!(
+        "\n{name}: {:?} network fitted to x'Px in {:.1} s (MSE {mse:.2e}), W = {:?}",
+        widths,
+        t.elapsed().as_secs_f64(),
+        problem.w_box
+    );
+    let view = ProblemView::of(&problem);
+    let subject = Subject::network(&net);
+    let limits = Limits { time: Duration::from_secs(120), ..Limits::default() };
+    let band = Band { view: &view, subject: &subject, function: Function::V, lo, epsilon: 0.0 };
+    let found = largest_decrease(&band, Enclosure::Both, &limits, &mut |_, _, _| {}).expect("band search");
+    let Some(best) = found.best else {
+        println!("  no band above {lo} verified ({} attempts)", found.attempts.len());
+        return;
+    };
+    let hi = lo + 0.98 * (best - lo);
+    println!(
+        "  largest verified band [{lo}, {best:.6}] after {} attempts; timing [{lo}, {hi:.6}]",
+        found.attempts.len()
+    );
+    let claim = Claim::Decrease { function: Function::V, lo, hi, epsilon: 0.0 };
+    let (t, v) = timed(&view, &subject, &claim, Enclosure::Both, &limits);
+    report("  decrease (dW shape)", t, &v);
+    if let Some((_, Outcome::Refuted { .. } | Outcome::Unknown { .. })) = v.outcomes.last() {
+        println!("  (not proved at 98 % of the band)");
+    }
+}
