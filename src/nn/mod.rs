@@ -75,9 +75,10 @@ impl Mlp {
         Ok(())
     }
 
-    /// The network applied to `x`, over any scalar type.
-    pub fn forward<S: Scalar>(&self, x: &[S]) -> S {
-        let mut h: Vec<S> = x.to_vec();
+    /// The layer walk both evaluations share: `affine(row, bias, h)` forms a neuron's
+    /// pre-activation, `tanh` activates every layer but the last.
+    fn apply<T: Clone>(&self, inputs: &[T], affine: impl Fn(&[f64], f64, &[T]) -> T, tanh: impl Fn(T) -> T) -> T {
+        let mut h: Vec<T> = inputs.to_vec();
         for (i, l) in self.layers.iter().enumerate() {
             let last = i + 1 == self.layers.len();
             h = l
@@ -85,42 +86,32 @@ impl Mlp {
                 .iter()
                 .zip(&l.bias)
                 .map(|(row, &b)| {
-                    let z = row.iter().zip(&h).fold(S::from_f64(b), |acc, (&w, &hj)| acc + S::from_f64(w) * hj);
+                    let z = affine(row, b, &h);
                     if last {
                         z
                     } else {
-                        z.tanh()
-                    }
-                })
-                .collect();
-        }
-        h[0]
-    }
-
-    /// The network as an expression of `inputs` (weights are exact constants).
-    pub fn expr(&self, inputs: &[Expr]) -> Expr {
-        let mut h: Vec<Expr> = inputs.to_vec();
-        for (i, l) in self.layers.iter().enumerate() {
-            let last = i + 1 == self.layers.len();
-            h = l
-                .weight
-                .iter()
-                .zip(&l.bias)
-                .map(|(row, &b)| {
-                    let z = row
-                        .iter()
-                        .zip(&h)
-                        .map(|(&w, hj)| Expr::mul(Expr::num(w), hj.clone()))
-                        .fold(Expr::num(b), Expr::add);
-                    if last {
-                        z
-                    } else {
-                        Expr::call(Func::Tanh, z)
+                        tanh(z)
                     }
                 })
                 .collect();
         }
         h.swap_remove(0)
+    }
+
+    /// The network applied to `x`, over any scalar type.
+    pub fn forward<S: Scalar>(&self, x: &[S]) -> S {
+        let affine = |row: &[f64], b: f64, h: &[S]| {
+            row.iter().zip(h).fold(S::from_f64(b), |acc, (&w, &hj)| acc + S::from_f64(w) * hj)
+        };
+        self.apply(x, affine, S::tanh)
+    }
+
+    /// The network as an expression of `inputs` (weights are exact constants).
+    pub fn expr(&self, inputs: &[Expr]) -> Expr {
+        let affine = |row: &[f64], b: f64, h: &[Expr]| {
+            row.iter().zip(h).map(|(&w, hj)| Expr::mul(Expr::num(w), hj.clone())).fold(Expr::num(b), Expr::add)
+        };
+        self.apply(inputs, affine, |z| Expr::call(Func::Tanh, z))
     }
 }
 

@@ -148,6 +148,28 @@ fn value_with(ls: &mut Lockstep, kernel: &Kernel, signals: &Signals, horizon: us
     -f64::exp_m1(-sum)
 }
 
+/// `work` at every point in parallel, each worker with its own trajectory scratch;
+/// `progress` is called once per finished point.
+fn per_point<T: Send>(
+    kernel: &Kernel,
+    signals: &Signals,
+    points: &[Vec<f64>],
+    progress: &(dyn Fn() + Sync),
+    work: impl Fn(&mut Lockstep, &[f64]) -> T + Sync,
+) -> Vec<T> {
+    points
+        .par_iter()
+        .map_init(
+            || Lockstep::new(kernel, signals),
+            |ls, x0| {
+                let r = work(ls, x0);
+                progress();
+                r
+            },
+        )
+        .collect()
+}
+
 /// W̃_Ns at many points, in parallel; `progress` is called once per finished point.
 pub fn value_data(
     kernel: &Kernel,
@@ -156,17 +178,7 @@ pub fn value_data(
     points: &[Vec<f64>],
     progress: &(dyn Fn() + Sync),
 ) -> Vec<f64> {
-    points
-        .par_iter()
-        .map_init(
-            || Lockstep::new(kernel, signals),
-            |ls, x0| {
-                let v = value_with(ls, kernel, signals, horizon, x0);
-                progress();
-                v
-            },
-        )
-        .collect()
+    per_point(kernel, signals, points, progress, |ls, x0| value_with(ls, kernel, signals, horizon, x0))
 }
 
 /// What the empirical DOA found at one point.
@@ -250,17 +262,7 @@ pub fn empirical_doa(
     points: &[Vec<f64>],
     progress: &(dyn Fn() + Sync),
 ) -> Vec<DoaOutcome> {
-    points
-        .par_iter()
-        .map_init(
-            || Lockstep::new(kernel, signals),
-            |ls, x0| {
-                let o = doa_with(ls, kernel, signals, horizon, verify, ball, x0);
-                progress();
-                o
-            },
-        )
-        .collect()
+    per_point(kernel, signals, points, progress, |ls, x0| doa_with(ls, kernel, signals, horizon, verify, ball, x0))
 }
 
 /// A fraction with its 95 % half-width (normal approximation to the binomial).
