@@ -28,6 +28,9 @@ pub struct LmiSolution {
     pub iterations: usize,
 }
 
+/// Cuts added per round of the cutting-plane loop.
+const MAX_CUTS_PER_ROUND: usize = 8;
+
 /// Symmetric-matrix variables: the upper triangle, row by row.
 fn n_vars(n: usize) -> usize {
     n * (n + 1) / 2
@@ -130,7 +133,17 @@ pub fn solve(vertices: &[DMatrix<f64>]) -> Result<LmiSolution, String> {
         if upper <= 0.0 {
             break; // the LP proves no positive margin is possible
         }
+        // Only the most violated cuts: the LP stays small, and the others are usually implied.
+        let mut parts = parts;
+        parts.sort_by(|a, b| a.value.total_cmp(&b.value));
+        let mut added = 0;
         for part in parts {
+            if part.vertex != Some(usize::MAX) && part.value < t - 1e-12 {
+                if added == MAX_CUTS_PER_ROUND {
+                    continue;
+                }
+                added += 1;
+            }
             match part.vertex {
                 Some(usize::MAX) if part.value > 1.0 + 1e-12 => {
                     upper_cuts.push(cut_row(&part.vector, &DVector::zeros(n)))

@@ -177,7 +177,7 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
 /// log2 s ∈ [−12, 0] after a coarse scan (so that a flat start does not mislead it).
 fn best_box_scale(c1_at: &dyn Fn(f64) -> f64) -> f64 {
     let f = |t: f64| c1_at(0.999 * t.exp2());
-    let coarse: Vec<f64> = (0..=12).map(|k| -(k as f64)).collect();
+    let coarse: Vec<f64> = (0..=10).map(|k| -(k as f64)).collect();
     let (i, _) =
         coarse
             .iter()
@@ -186,7 +186,7 @@ fn best_box_scale(c1_at: &dyn Fn(f64) -> f64) -> f64 {
             .fold((0, f64::NEG_INFINITY), |b, (i, v)| if v > b.1 { (i, v) } else { b });
     let (mut a, mut b) = (coarse[i] - 1.0, (coarse[i] + 1.0).min(0.0));
     let g = 0.5 * (5f64.sqrt() - 1.0);
-    for _ in 0..12 {
+    for _ in 0..8 {
         let (x1, x2) = (b - g * (b - a), a + g * (b - a));
         if f(x1) >= f(x2) {
             b = x2;
