@@ -19,29 +19,6 @@ pub fn jacobian_at_origin(problem: &Problem, w: &[f64]) -> DMatrix<f64> {
     DMatrix::from_fn(n, n, |i, j| f[i].d[j])
 }
 
-/// The solution of the discrete Lyapunov equation AᵀPA − P = −I (by the Kronecker form), or
-/// `None` when A is not Schur stable.
-pub fn discrete_lyapunov(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
-    let n = a.nrows();
-    let at = a.transpose();
-    let kron = at.kronecker(&at);
-    let lhs = DMatrix::<f64>::identity(n * n, n * n) - kron;
-    let rhs = DMatrix::<f64>::identity(n, n);
-    let vec_rhs = nalgebra::DVector::from_column_slice(rhs.as_slice());
-    let sol = lhs.lu().solve(&vec_rhs)?;
-    let p = DMatrix::from_column_slice(n, n, sol.as_slice());
-    let p = (&p + p.transpose()) * 0.5;
-    let eig = p.clone().symmetric_eigenvalues();
-    eig.iter().all(|&e| e > 0.0).then_some(p)
-}
-
-/// P scaled so that its largest eigenvalue is 1 (so ν(x) ≤ |x|²; α = c·ν then has the
-/// scale of the states rather than of the solver's normalisation).
-pub fn normalised(p: DMatrix<f64>) -> DMatrix<f64> {
-    let top = p.clone().symmetric_eigenvalues().iter().copied().fold(0.0, f64::max);
-    p / top
-}
-
 /// xᵀPx as an expression over the states.
 pub fn quadratic_form(p: &DMatrix<f64>) -> Expr {
     let n = p.nrows();
@@ -66,19 +43,5 @@ pub fn initial_nu(problem: &Problem) -> Result<Expr, String> {
             let data = ellipsoid::MapData { map: &problem.map, n: problem.n(), w_box: &problem.w_box };
             Ok(quadratic_form(&lmi::solve(&data.linearisation()?.vertices)?.p))
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn lyapunov_equation_holds() {
-        let a = DMatrix::from_row_slice(2, 2, &[0.9, 0.2, -0.1, 0.8]);
-        let p = discrete_lyapunov(&a).unwrap();
-        let residual = a.transpose() * &p * &a - &p + DMatrix::identity(2, 2);
-        assert!(residual.abs().max() < 1e-12);
-        assert!(discrete_lyapunov(&DMatrix::from_row_slice(1, 1, &[1.1])).is_none());
     }
 }
