@@ -113,7 +113,17 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
     let mut nodes = vec![Node::Open];
     let mut frontier: Vec<(usize, Vec<Interval>)> = vec![(0, domain_box(cond))];
     let mut depth = 0;
+    // A spinner on a terminal (hidden otherwise): long proofs show they are moving.
+    let spinner = indicatif::ProgressBar::new_spinner();
+    spinner.set_prefix(cond.spec.name.clone());
+    let style = indicatif::ProgressStyle::with_template("{prefix:>14} {spinner} {msg} {elapsed_precise}");
+    spinner.set_style(style.unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()));
+    let finish = |stats: SearchStats| {
+        spinner.finish_and_clear();
+        finish(stats)
+    };
     while !frontier.is_empty() {
+        spinner.set_message(format!("depth {depth}: {} open boxes, {} judged", frontier.len(), stats.boxes));
         if depth > limits.max_depth {
             return unknown(format!("depth limit {} reached", limits.max_depth), finish(stats));
         }
