@@ -23,8 +23,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The whole pipeline (so far: value data and empirical DOA); with no file, the embedded
-    /// two-machine example.
+    /// The whole pipeline (so far: E_c1, E_c2, value data and empirical DOA, with reports);
+    /// with no file, the embedded two-machine example.
     Run {
         problem: Option<PathBuf>,
         /// Output folder (default: out/<name>/).
@@ -75,6 +75,7 @@ struct VerifyArgs {
     /// largest HI that verifies.
     #[arg(long, value_name = "LO:HI")]
     decrease: Option<String>,
+    /// The required decrease ε of --decrease (0: strict decrease).
     #[arg(long, default_value_t = 0.0)]
     epsilon: f64,
     /// V ≤ LEVEL ⇒ the --into inequality.
@@ -89,6 +90,7 @@ struct VerifyArgs {
     /// natural, mean-value or both.
     #[arg(long, default_value = "both")]
     enclosure: Enclosure,
+    /// Boxes judged before giving up with "unknown".
     #[arg(long, default_value_t = 4_000_000)]
     max_boxes: usize,
     /// Seconds per condition.
