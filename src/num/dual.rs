@@ -51,7 +51,7 @@ impl<S: Scalar, const N: usize> Dual<S, N> {
 
 impl<S: Scalar, const N: usize> Add for Dual<S, N> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn add(self, o: Self) -> Self {
         let mut d = self.d;
         for (di, oi) in d.iter_mut().zip(o.d.iter()) {
@@ -63,7 +63,7 @@ impl<S: Scalar, const N: usize> Add for Dual<S, N> {
 
 impl<S: Scalar, const N: usize> Sub for Dual<S, N> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn sub(self, o: Self) -> Self {
         let mut d = self.d;
         for (di, oi) in d.iter_mut().zip(o.d.iter()) {
@@ -106,7 +106,7 @@ impl<S: Scalar, const N: usize> Scalar for Dual<S, N> {
     fn constant(value: f64, exact: bool) -> Self {
         Dual { v: S::constant(value, exact), d: [S::from_f64(0.0); N] }
     }
-    #[inline]
+    #[inline(always)]
     fn scale(self, c: f64) -> Self {
         let mut d = self.d;
         for di in d.iter_mut() {

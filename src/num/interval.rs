@@ -162,6 +162,7 @@ fn may_contain_periodic(lo: f64, hi: f64, phase: f64, period: f64) -> bool {
 
 impl Add for Interval {
     type Output = Interval;
+    #[inline(always)]
     fn add(self, o: Interval) -> Interval {
         Interval::checked(down(self.lo + o.lo), up(self.hi + o.hi))
     }
@@ -169,6 +170,7 @@ impl Add for Interval {
 
 impl Sub for Interval {
     type Output = Interval;
+    #[inline(always)]
     fn sub(self, o: Interval) -> Interval {
         Interval::checked(down(self.lo - o.hi), up(self.hi - o.lo))
     }
@@ -235,7 +237,7 @@ impl Scalar for Interval {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn scale(self, c: f64) -> Self {
         let (a, b) = (bound_mul(self.lo, c), bound_mul(self.hi, c));
         let (lo, hi) = if c >= 0.0 { (a, b) } else { (b, a) };

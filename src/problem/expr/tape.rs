@@ -324,17 +324,11 @@ impl Tape {
                 Op::Scale(a, c) => r(a).scale(*c),
                 Op::Linear { start, len } => {
                     let terms = &self.terms[*start as usize..(*start + *len) as usize];
-                    let term = |&(j, c): &(u32, f64)| {
-                        let x = values[j as usize];
-                        if c == 1.0 {
-                            x
-                        } else if c == -1.0 {
-                            -x
-                        } else {
-                            x.scale(c)
-                        }
-                    };
-                    terms[1..].iter().fold(term(&terms[0]), |acc, t| acc + term(t))
+                    let mut acc = linear_term(values, terms[0]);
+                    for &t in &terms[1..] {
+                        acc = acc + linear_term(values, t);
+                    }
+                    acc
                 }
                 Op::Min(a, b) => r(a).min(r(b)),
                 Op::Max(a, b) => r(a).max(r(b)),
@@ -358,6 +352,19 @@ impl Tape {
         let mut out = vec![S::from_f64(0.0); self.outputs.len()];
         self.eval(inputs, &mut regs, &mut out);
         out
+    }
+}
+
+/// c · r for one term of a `Linear` operation (±1 without a multiplication).
+#[inline(always)]
+fn linear_term<S: Scalar>(values: &[S], (j, c): (u32, f64)) -> S {
+    let x = values[j as usize];
+    if c == 1.0 {
+        x
+    } else if c == -1.0 {
+        -x
+    } else {
+        x.scale(c)
     }
 }
 
