@@ -8,7 +8,7 @@ use zubov::lyapunov::ellipsoid::{theorem, MapData};
 use zubov::lyapunov::lmi;
 use zubov::pipeline::ellipsoids;
 use zubov::problem::Problem;
-use zubov::sim::{doa_at, halton_points, padded, Kernel, Signals};
+use zubov::sim::{doa_at, halton_points, padded, DoaCriterion, Kernel, Signals};
 use zubov::verify::certificate::check;
 use zubov::verify::claims::Claim;
 use zubov::verify::{Limits, Nu};
@@ -87,7 +87,8 @@ fn trajectories_from_the_certified_ellipsoids_stay_safe_and_converge() {
             halton_points(&problem.verify, 20_000).into_iter().filter(|x| nu(x) <= level).take(150).collect();
         assert!(inside.len() > 50);
         for x in &inside {
-            let o = doa_at(&kernel, &signals, 3000, &problem.verify, 1e-4, x);
+            let criterion = DoaCriterion { horizon: 3000, verify: &problem.verify, ball: 1e-4 };
+            let o = doa_at(&kernel, &signals, criterion, x);
             assert!(o.in_x_and_xv, "from {x:?} (nu = {}) at level {level}", nu(x));
         }
     }

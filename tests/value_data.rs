@@ -3,7 +3,7 @@
 
 use zubov::lyapunov::initial_nu;
 use zubov::problem::Problem;
-use zubov::sim::{doa_at, padded, uniform_points, value_at, value_data, Kernel, Signals};
+use zubov::sim::{doa_at, padded, uniform_points, value_at, value_data, DoaCriterion, Kernel, Signals};
 
 fn problem(text: &str) -> Problem {
     Problem::from_str(text, "test.toml").unwrap_or_else(|e| panic!("{e}"))
@@ -174,8 +174,9 @@ c1 = 1
     let p = problem(text);
     let kernel = Kernel::new(&p, None);
     let signals = padded(Signals::mixed(&p.w_box, 4, 400, 1));
-    let corner = doa_at(&kernel, &signals, 400, &p.verify, 1e-3, &[1.05, 1.05]);
+    let criterion = DoaCriterion { horizon: 400, verify: &p.verify, ball: 1e-3 };
+    let corner = doa_at(&kernel, &signals, criterion, &[1.05, 1.05]);
     assert!(corner.in_x && !corner.in_x_and_xv, "{corner:?}");
-    let near = doa_at(&kernel, &signals, 400, &p.verify, 1e-3, &[0.5, 0.5]);
+    let near = doa_at(&kernel, &signals, criterion, &[0.5, 0.5]);
     assert!(near.in_x && near.in_x_and_xv);
 }

@@ -112,7 +112,8 @@ pub fn empirical_doa_fractions(problem: &Problem) -> (Fraction, Fraction) {
     let signals = padded(Signals::mixed(&problem.w_box, d.signals, d.horizon, problem.value.seed ^ 0xd0a));
     let points = halton_points(&problem.verify, d.points);
     let outcomes = with_bar(points.len(), "empirical DOA", |tick| {
-        empirical_doa(&kernel, &signals, d.horizon, &problem.verify, d.ball, &points, tick)
+        let criterion = sim::DoaCriterion { horizon: d.horizon, verify: &problem.verify, ball: d.ball };
+        empirical_doa(&kernel, &signals, criterion, &points, tick)
     });
     let count = |f: fn(&sim::DoaOutcome) -> bool| outcomes.iter().filter(|o| f(o)).count();
     (Fraction::of(count(|o| o.in_x_and_xv), points.len()), Fraction::of(count(|o| o.in_x), points.len()))

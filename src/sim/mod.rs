@@ -190,28 +190,23 @@ pub struct DoaOutcome {
     pub in_x: bool,
 }
 
-/// Simulate every signal from `x0` for up to `horizon` steps (DESIGN §5).
-pub fn doa_at(
-    kernel: &Kernel,
-    signals: &Signals,
-    horizon: usize,
-    verify: &[[f64; 2]],
-    ball: f64,
-    x0: &[f64],
-) -> DoaOutcome {
-    let mut ls = Lockstep::new(kernel, signals);
-    doa_with(&mut ls, kernel, signals, horizon, verify, ball, x0)
+/// What counts as converging safely: reaching the ball |x| ≤ `ball` within `horizon` steps
+/// (and, for the stricter fraction, never leaving the box `verify`).
+#[derive(Clone, Copy, Debug)]
+pub struct DoaCriterion<'a> {
+    pub horizon: usize,
+    pub verify: &'a [[f64; 2]],
+    pub ball: f64,
 }
 
-fn doa_with(
-    ls: &mut Lockstep,
-    kernel: &Kernel,
-    signals: &Signals,
-    horizon: usize,
-    verify: &[[f64; 2]],
-    ball: f64,
-    x0: &[f64],
-) -> DoaOutcome {
+/// Simulate every signal from `x0` (DESIGN §5).
+pub fn doa_at(kernel: &Kernel, signals: &Signals, criterion: DoaCriterion, x0: &[f64]) -> DoaOutcome {
+    let mut ls = Lockstep::new(kernel, signals);
+    doa_with(&mut ls, kernel, signals, criterion, x0)
+}
+
+fn doa_with(ls: &mut Lockstep, kernel: &Kernel, signals: &Signals, criterion: DoaCriterion, x0: &[f64]) -> DoaOutcome {
+    let DoaCriterion { horizon, verify, ball } = criterion;
     let n = kernel.n;
     ls.start(x0);
     let mut converged = vec![false; ls.count];
@@ -256,13 +251,11 @@ fn doa_with(
 pub fn empirical_doa(
     kernel: &Kernel,
     signals: &Signals,
-    horizon: usize,
-    verify: &[[f64; 2]],
-    ball: f64,
+    criterion: DoaCriterion,
     points: &[Vec<f64>],
     progress: &(dyn Fn() + Sync),
 ) -> Vec<DoaOutcome> {
-    per_point(kernel, signals, points, progress, |ls, x0| doa_with(ls, kernel, signals, horizon, verify, ball, x0))
+    per_point(kernel, signals, points, progress, |ls, x0| doa_with(ls, kernel, signals, criterion, x0))
 }
 
 /// A fraction with its 95 % half-width (normal approximation to the binomial).
