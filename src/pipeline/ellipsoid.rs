@@ -2,7 +2,7 @@
 //! c1) and its enlargement E_c2 by verifying (dVP) with bisection on c2 (§VI-C.2, §VI-C.4).
 
 use crate::lyapunov::ellipsoid::{theorem, Linearisation, MapData, Theorem};
-use crate::lyapunov::{lmi, quadratic_form};
+use crate::lyapunov::lmi;
 use crate::problem::{Initial, Problem};
 use crate::sim::{halton_points, Fraction};
 use crate::verify::certificate::{Certificate, ProvedClaim};
@@ -81,7 +81,7 @@ pub fn ellipsoids(
     let t_c2 = start.elapsed().as_secs_f64();
 
     let points = halton_points(&problem.verify, volume_points);
-    let nu_value = nu_of(&initial.nu, problem)?;
+    let nu_value = crate::problem::expr::Tape::compile(&[initial.nu.expr(&problem.states)?], problem.n());
     let inside = |level: f64| points.iter().filter(|p| nu_value.eval_one::<f64>(p) <= level).count();
     let certificate_c1 = Certificate::new(&view, &subject, vec![initial.proof.clone()]);
     let mut chain = vec![initial.proof];
@@ -102,17 +102,6 @@ pub fn ellipsoids(
         certificate_c1,
         certificate_c2: Certificate::new(&view, &subject, chain),
     })
-}
-
-fn nu_of(nu: &Nu, problem: &Problem) -> Result<crate::problem::expr::Tape, String> {
-    let e = match nu {
-        Nu::Quadratic { p } => quadratic_form(&nalgebra::DMatrix::from_fn(problem.n(), problem.n(), |i, j| p[i][j])),
-        Nu::Given { .. } => match &problem.initial {
-            Initial::Given { nu, .. } => nu.clone(),
-            Initial::Quadratic { .. } => return Err("inconsistent nu".into()),
-        },
-    };
-    Ok(crate::problem::expr::Tape::compile(&[e], problem.n()))
 }
 
 struct InitialRoa {

@@ -59,10 +59,19 @@ fn heat_map_side(quick: bool) -> usize {
 /// `zubov simulate`: value data at N_d points of X_learn, a heat map for 2-D problems, and
 /// the empirical DOA fraction of X_v. Writes into `out`.
 pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSummary, String> {
+    simulate_with_nu(problem, &initial_nu(problem)?, out, quick)
+}
+
+/// `simulate` with ν (named by `alpha`) already known, e.g. from the ellipsoid stage.
+fn simulate_with_nu(
+    problem: &Problem,
+    nu: &crate::problem::expr::Expr,
+    out: &Path,
+    quick: bool,
+) -> Result<SimulateSummary, String> {
     let start = Instant::now();
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    let nu = initial_nu(problem)?;
-    let alpha = problem.alpha_expr(&nu);
+    let alpha = problem.alpha_expr(nu);
     let kernel = Kernel::new(problem, Some(&alpha));
     let v = &problem.value;
     let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
@@ -173,7 +182,8 @@ pub struct RunOutput {
 pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, String> {
     let start = Instant::now();
     let ellipsoids = ellipsoid_stage(problem, out, quick)?;
-    let sim = simulate(problem, out, quick)?;
+    // The robust ν of the ellipsoid stage is the ν that `alpha` names: no second LMI.
+    let sim = simulate_with_nu(problem, &ellipsoids[1].nu.expr(&problem.states)?, out, quick)?;
     let scenario = |e: &Ellipsoids| {
         serde_json::json!({
             "ellipsoid": {

@@ -71,6 +71,25 @@ pub enum Nu {
     Given { expr: String },
 }
 
+impl Nu {
+    /// ν as an expression over `states` (variables `0..n`).
+    pub fn expr(&self, states: &[String]) -> Result<Expr, String> {
+        let n = states.len();
+        match self {
+            Nu::Quadratic { p } => {
+                if p.len() != n || p.iter().any(|r| r.len() != n) {
+                    return Err(format!("nu: P must be {n} × {n}"));
+                }
+                Ok(crate::lyapunov::quadratic_form(&nalgebra::DMatrix::from_fn(n, n, |i, j| p[i][j])))
+            }
+            Nu::Given { expr } => {
+                let resolve = |name: &str| states.iter().position(|s| s == name).map(Expr::Var);
+                crate::problem::expr::parse(expr, &resolve).map_err(|e| format!("nu `{expr}`: {e}"))
+            }
+        }
+    }
+}
+
 /// What a claim is about: the network `V` and/or the Lyapunov function `nu`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Subject {
@@ -98,20 +117,7 @@ impl Subject {
             f.network = Some((net.inputs(), net.expr(&inputs)));
         }
         if let Some(nu) = &self.nu {
-            let n = states.len();
-            let body = match nu {
-                Nu::Quadratic { p } => {
-                    if p.len() != n || p.iter().any(|r| r.len() != n) {
-                        return Err(format!("nu: P must be {n} × {n}"));
-                    }
-                    crate::lyapunov::quadratic_form(&nalgebra::DMatrix::from_fn(n, n, |i, j| p[i][j]))
-                }
-                Nu::Given { expr } => {
-                    let resolve = |name: &str| states.iter().position(|s| s == name).map(Expr::Var);
-                    crate::problem::expr::parse(expr, &resolve).map_err(|e| format!("nu `{expr}`: {e}"))?
-                }
-            };
-            f.nu = Some((n, body));
+            f.nu = Some((states.len(), nu.expr(states)?));
         }
         Ok(f)
     }
