@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use zubov::lyapunov::ellipsoid::MapData;
 use zubov::lyapunov::{lmi, quadratic_form};
 use zubov::nn::fit::{fit, initial_network};
+use zubov::nn::train::Schedule;
 use zubov::nn::Mlp;
 use zubov::problem::expr::Tape;
 use zubov::problem::Problem;
@@ -146,7 +147,8 @@ fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
     let ys: Vec<f64> = xs.iter().map(|x| nu.eval_one::<f64>(x) / level).collect();
     let mut net = initial_network(widths, 7);
     let t = Instant::now();
-    let mse = fit(&mut net, &xs, &ys, 3000, 3e-3);
+    let schedule = Schedule { adam_epochs: 2000, lr: 3e-3, lbfgs_iterations: 3000, ..Schedule::default() };
+    let mse = fit(&mut net, &xs, &ys, &schedule).data;
     println!(
         "\n{name}: {:?} network fitted to x'Px in {:.1} s (MSE {mse:.2e}), W = {:?}",
         widths,

@@ -3,6 +3,7 @@
 // `!(a < b)` is written on purpose throughout: it is true when a value is NaN, and a NaN
 // must fail every check rather than pass it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+pub mod embed;
 pub mod levels;
 pub mod lyapunov;
 pub mod nn;

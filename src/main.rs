@@ -42,6 +42,19 @@ enum Command {
         #[arg(long)]
         quick: bool,
     },
+    /// Physics-informed training of the value function: network_<mode>.json (ω̃ on the
+    /// embedding), omega_<mode>.json (ω_nn on the states, for `verify`), the loss curve
+    /// (CSV, PNG), train_<mode>.json and, for 2-D problems, levels_<mode>.png.
+    Train {
+        problem: PathBuf,
+        /// robust (the seed's method, full W) or nominal (W at its centre, one trajectory).
+        #[arg(long, default_value = "robust")]
+        mode: pipeline::train::Mode,
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        quick: bool,
+    },
     /// The initial ellipsoid E_c1 and the enlarged E_c2, Scenario 1 and 2, with certificates.
     Ellipsoid {
         problem: PathBuf,
@@ -121,6 +134,7 @@ fn main() -> ExitCode {
         Some(Command::Run { problem, out, quick }) => run(problem.as_deref(), out, quick),
         Some(Command::Simulate { problem, out, quick }) => simulate(&problem, out, quick),
         Some(Command::Ellipsoid { problem, out, quick }) => ellipsoid(&problem, out, quick),
+        Some(Command::Train { problem, mode, out, quick }) => train(&problem, mode, out, quick),
         Some(Command::Verify(args)) => verify(&args),
         Some(Command::Check { certificate }) => check_file(&certificate),
         Some(Command::ExportSmt2 { certificate, out }) => export_smt2(&certificate, out),
@@ -165,6 +179,42 @@ fn simulate(path: &Path, out: Option<PathBuf>, quick: bool) -> Result<(), Failur
     let dir = out_dir(out, &problem);
     let summary = pipeline::simulate(&problem, &dir, quick)?;
     print_summary(&summary, &dir);
+    Ok(())
+}
+
+fn train(path: &Path, mode: pipeline::train::Mode, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
+    let problem = load(Some(path), quick)?;
+    let dir = out_dir(out, &problem);
+    let nu = mode.nu(&problem)?;
+    let t = pipeline::train::train_stage(&problem, mode, &nu, None, &dir, quick)?;
+    let s = &t.summary;
+    println!(
+        "{} ({}): {} embedding, L = {}, hidden {:?}",
+        s.problem,
+        s.mode.name(),
+        s.embedding.name(),
+        s.inputs,
+        s.hidden
+    );
+    println!(
+        "  N_d = {}, N_pi = {}, N_traj = {}; Adam {} epochs + L-BFGS {} iterations ({}), {:.2} ms per pass",
+        s.data_points,
+        s.collocation_points,
+        s.trajectories,
+        s.adam_epochs,
+        s.lbfgs_iterations,
+        s.stopped_by,
+        1e3 * s.seconds_per_evaluation
+    );
+    println!(
+        "  loss {:.3e} (L_d {:.3e}, L_pi {:.3e}); held-out RMSE {:.3e}, max |error| {:.3e} at {} points",
+        s.loss.total, s.loss.data, s.loss.physics, s.held_out.rmse, s.held_out.max_abs_error, s.held_out.points
+    );
+    println!(
+        "  times: value data {:.2} s, embedding {:.2} s, training {:.2} s, total {:.2} s",
+        s.timings_s.value_data, s.timings_s.embedding, s.timings_s.training, s.timings_s.total
+    );
+    println!("  wrote {}", dir.join(format!("network_{}.json", s.mode.name())).display());
     Ok(())
 }
 

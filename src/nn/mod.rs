@@ -3,6 +3,7 @@
 //! exportable as an expression for the tape.
 
 pub mod fit;
+pub mod train;
 
 use crate::num::Scalar;
 use crate::problem::expr::{Expr, Func};

@@ -3,6 +3,7 @@
 //! the lane pack `Pack<N>` used to run many trajectories in lockstep.
 
 mod dual;
+pub mod fast;
 mod interval;
 mod pack;
 

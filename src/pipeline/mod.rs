@@ -2,10 +2,12 @@
 //! empirical DOA (`zubov simulate`).
 
 mod ellipsoid;
+pub mod train;
 
 pub use ellipsoid::{ellipsoids, Ellipsoids};
 
 use crate::lyapunov::initial_nu;
+use crate::problem::expr::Expr;
 use crate::problem::Problem;
 use crate::report;
 use crate::sim::{self, empirical_doa, halton_points, padded, uniform_points, value_data, Fraction, Kernel, Signals};
@@ -63,34 +65,21 @@ pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSu
 }
 
 /// `simulate` with ν (named by `alpha`) already known, e.g. from the ellipsoid stage.
-fn simulate_with_nu(
-    problem: &Problem,
-    nu: &crate::problem::expr::Expr,
-    out: &Path,
-    quick: bool,
-) -> Result<SimulateSummary, String> {
+fn simulate_with_nu(problem: &Problem, nu: &Expr, out: &Path, quick: bool) -> Result<SimulateSummary, String> {
     let start = Instant::now();
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    let alpha = problem.alpha_expr(nu);
-    let kernel = Kernel::new(problem, Some(&alpha));
-    let v = &problem.value;
-    let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
     let mut timings = Timings::default();
-
     let points = uniform_points(&problem.learn, problem.train.data_points, problem.train.seed);
-    let t = Instant::now();
-    let values = with_bar(points.len(), "value data", |tick| value_data(&kernel, &signals, v.horizon, &points, tick));
-    timings.value_data = t.elapsed().as_secs_f64();
+    let data = value_data_for(problem, nu, points, "value data");
+    timings.value_data = data.seconds;
     let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
-    report::write_value_csv(&out.join("value_data.csv"), problem, &points, &values).map_err(io)?;
+    report::write_value_csv(&out.join("value_data.csv"), problem, &data.points, &data.values).map_err(io)?;
 
     if problem.n() == 2 {
         let t = Instant::now();
         let side = heat_map_side(quick);
-        let grid = grid_points(&problem.learn, side);
-        let grid_values =
-            with_bar(grid.len(), "heat map", |tick| value_data(&kernel, &signals, v.horizon, &grid, tick));
-        report::write_heat_map(&out.join("value.png"), problem, &problem.learn, side, &grid_values).map_err(io)?;
+        let grid = value_data_for(problem, nu, grid_points(&problem.learn, side), "heat map");
+        report::write_heat_map(&out.join("value.png"), problem, &problem.learn, side, &grid.values).map_err(io)?;
         timings.heat_map = t.elapsed().as_secs_f64();
     }
 
@@ -101,10 +90,10 @@ fn simulate_with_nu(
 
     let summary = SimulateSummary {
         problem: problem.name.clone(),
-        data_points: points.len(),
-        trajectories: v.trajectories,
-        horizon: v.horizon,
-        mean_value: values.iter().sum::<f64>() / values.len().max(1) as f64,
+        data_points: data.points.len(),
+        trajectories: problem.value.trajectories,
+        horizon: problem.value.horizon,
+        mean_value: data.values.iter().sum::<f64>() / data.values.len().max(1) as f64,
         empirical_doa_fraction: doa,
         empirical_doa_fraction_x_only: doa_x,
         timings_s: timings,
@@ -112,6 +101,24 @@ fn simulate_with_nu(
     let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
     std::fs::write(out.join("simulate.json"), json).map_err(io)?;
     Ok(summary)
+}
+
+/// W̃_Ns at `points` with its computing time.
+#[derive(Clone, Debug)]
+pub struct ValueData {
+    pub points: Vec<Vec<f64>>,
+    pub values: Vec<f64>,
+    pub seconds: f64,
+}
+
+/// W̃_Ns of `problem` (α naming `nu`) at `points`, with a progress bar labelled `label`.
+pub fn value_data_for(problem: &Problem, nu: &Expr, points: Vec<Vec<f64>>, label: &str) -> ValueData {
+    let t = Instant::now();
+    let kernel = Kernel::new(problem, Some(&problem.alpha_expr(nu)));
+    let v = &problem.value;
+    let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
+    let values = with_bar(points.len(), label, |tick| value_data(&kernel, &signals, v.horizon, &points, tick));
+    ValueData { points, values, seconds: t.elapsed().as_secs_f64() }
 }
 
 /// The empirical DOA (DESIGN §5) over Halton points of X_v: with X ∩ X_v, and with X alone.

@@ -448,6 +448,24 @@ fn positive(ctx: &Ctx, v: &Option<Spanned<i64>>, default: usize, what: &str) -> 
     }
 }
 
+/// A non-negative integer setting, or its default.
+fn non_negative(ctx: &Ctx, v: &Option<Spanned<i64>>, default: usize, what: &str) -> Result<usize> {
+    match v {
+        None => Ok(default),
+        Some(s) if *s.get_ref() >= 0 => Ok(*s.get_ref() as usize),
+        Some(s) => ctx.fail(s.span(), format!("`{what}` must be a non-negative integer")),
+    }
+}
+
+/// A positive finite real setting, or its default.
+fn positive_real(ctx: &Ctx, v: &Option<Spanned<f64>>, default: f64, what: &str) -> Result<f64> {
+    match v {
+        None => Ok(default),
+        Some(s) if s.get_ref().is_finite() && *s.get_ref() > 0.0 => Ok(*s.get_ref()),
+        Some(s) => ctx.fail(s.span(), format!("`{what}` must be a positive number")),
+    }
+}
+
 fn value_settings(
     ctx: &Ctx,
     spec: &FileSpec,
@@ -515,6 +533,10 @@ fn train_settings(ctx: &Ctx, spec: &FileSpec) -> Result<TrainSettings> {
         data_weight,
         physics_weight,
         seed: t.seed.as_ref().map(|s| *s.get_ref() as u64).unwrap_or(d.seed),
+        adam_epochs: non_negative(ctx, &t.adam_epochs, d.adam_epochs, "adam_epochs")?,
+        learning_rate: positive_real(ctx, &t.learning_rate, d.learning_rate, "learning_rate")?,
+        lbfgs_iterations: non_negative(ctx, &t.lbfgs_iterations, d.lbfgs_iterations, "lbfgs_iterations")?,
+        time_limit: positive_real(ctx, &t.time_limit, d.time_limit, "time_limit")?,
     })
 }
 

@@ -66,6 +66,11 @@ pub struct TrainSettings {
     pub data_weight: f64,
     pub physics_weight: f64,
     pub seed: u64,
+    /// Adam epochs, its initial learning rate, then L-BFGS iterations; wall-clock budget (s).
+    pub adam_epochs: usize,
+    pub learning_rate: f64,
+    pub lbfgs_iterations: usize,
+    pub time_limit: f64,
 }
 
 impl Default for TrainSettings {
@@ -77,6 +82,10 @@ impl Default for TrainSettings {
             data_weight: 0.1,
             physics_weight: 1.0,
             seed: 1,
+            adam_epochs: 1000,
+            learning_rate: 1e-2,
+            lbfgs_iterations: 20_000,
+            time_limit: 600.0,
         }
     }
 }
@@ -181,6 +190,8 @@ impl Problem {
         self.value.trajectories = (self.value.trajectories / 10).max(10);
         self.train.data_points = (self.train.data_points / 10).max(200);
         self.train.collocation_points = (self.train.collocation_points / 10).max(200);
+        self.train.adam_epochs = self.train.adam_epochs.min(300);
+        self.train.lbfgs_iterations = self.train.lbfgs_iterations.min(1500);
         self.doa.points = (self.doa.points / 10).max(1000);
         self.doa.signals = (self.doa.signals / 4).max(8);
         self

@@ -2,9 +2,10 @@
 
 pub mod raster;
 
+use crate::nn::train::CurvePoint;
 use crate::problem::expr::Tape;
 use crate::problem::Problem;
-use raster::{viridis, Raster};
+use raster::{viridis, Raster, Rgb};
 use std::io::Write;
 use std::path::Path;
 
@@ -19,6 +20,10 @@ pub fn write_value_csv(path: &Path, problem: &Problem, points: &[Vec<f64>], valu
     f.flush()
 }
 
+/// Heat-map panel size in pixels, and the colour bar's width.
+const PX: usize = 512;
+const BAR: usize = 24;
+
 /// A 2-D heat map of values on a `side × side` grid over `bx` (row 0 at the bottom), with
 /// the unsafe region greyed and the boundary of the safe set drawn in red. A colour bar
 /// (0 at the bottom, 1 at the top) runs down the right edge.
@@ -29,15 +34,48 @@ pub fn write_heat_map(
     side: usize,
     grid_values: &[f64],
 ) -> std::io::Result<()> {
-    const PX: usize = 512;
-    const BAR: usize = 24;
     let mut img = Raster::new(PX + BAR + 8, PX, [255, 255, 255]);
+    draw_panel(&mut img, 0, problem, bx, side, grid_values, &[]);
+    draw_colour_bar(&mut img, PX + 8);
+    img.save_png(path)
+}
+
+/// W̃_Ns (left) beside ω_nn (right) on the same grid of X_learn, each with the level sets
+/// 0.1, 0.2, …, 0.9 drawn in white, and the colour bar at the right.
+pub fn write_level_sets(
+    path: &Path,
+    problem: &Problem,
+    side: usize,
+    truth: &[f64],
+    network: &[f64],
+) -> std::io::Result<()> {
+    let levels: Vec<f64> = (1..10).map(|k| k as f64 / 10.0).collect();
+    let mut img = Raster::new(2 * PX + 16 + BAR, PX, [255, 255, 255]);
+    draw_panel(&mut img, 0, problem, &problem.learn, side, truth, &levels);
+    draw_panel(&mut img, PX + 8, problem, &problem.learn, side, network, &levels);
+    draw_colour_bar(&mut img, 2 * PX + 16);
+    img.save_png(path)
+}
+
+/// One heat-map panel at horizontal offset `x0`: the values bilinearly interpolated between
+/// cell centres, contours at `levels`, X's complement greyed and its boundary in red.
+fn draw_panel(
+    img: &mut Raster,
+    x0: usize,
+    problem: &Problem,
+    bx: &[[f64; 2]],
+    side: usize,
+    grid_values: &[f64],
+    levels: &[f64],
+) {
     let g = (!problem.safe.is_empty()).then(|| Tape::compile(&problem.safe, problem.n()));
     let mut unsafe_px = vec![false; PX * PX];
+    let mut band = vec![0usize; PX * PX];
     for py in 0..PX {
         for px in 0..PX {
-            let (gx, gy) = (px * side / PX, (PX - 1 - py) * side / PX);
-            img.set(px, py, viridis(grid_values[gy * side + gx]));
+            let v = interpolate(grid_values, side, px, PX - 1 - py);
+            band[py * PX + px] = levels.iter().filter(|&&l| v >= l).count();
+            img.set(x0 + px, py, viridis(v));
             if let Some(g) = &g {
                 let x = [
                     bx[0][0] + (bx[0][1] - bx[0][0]) * (px as f64 + 0.5) / PX as f64,
@@ -48,23 +86,88 @@ pub fn write_heat_map(
             }
         }
     }
+    let edge = |grid: &dyn Fn(usize) -> bool, px: usize, py: usize| {
+        let here = grid(py * PX + px);
+        (px + 1 < PX && grid(py * PX + px + 1) != here) || (py + 1 < PX && grid((py + 1) * PX + px) != here)
+    };
     for py in 0..PX {
         for px in 0..PX {
             let u = unsafe_px[py * PX + px];
             if u {
-                img.blend(px, py, [128, 128, 128], 0.6);
+                img.blend(x0 + px, py, [128, 128, 128], 0.6);
             }
-            let edge = (px + 1 < PX && unsafe_px[py * PX + px + 1] != u)
-                || (py + 1 < PX && unsafe_px[(py + 1) * PX + px] != u);
-            if edge {
-                img.set(px, py, [220, 30, 30]);
+            if edge(&|i| band[i] % 2 == 1, px, py) {
+                img.set(x0 + px, py, [255, 255, 255]);
+            }
+            if edge(&|i| unsafe_px[i], px, py) {
+                img.set(x0 + px, py, [220, 30, 30]);
             }
         }
     }
+}
+
+/// The grid value at pixel (px, py) (py upwards), bilinear between cell centres.
+fn interpolate(values: &[f64], side: usize, px: usize, py: usize) -> f64 {
+    let coord = |p: usize| ((p as f64 + 0.5) * side as f64 / PX as f64 - 0.5).clamp(0.0, (side - 1) as f64);
+    let (u, v) = (coord(px), coord(py));
+    let (i, j) = ((u.floor() as usize).min(side.saturating_sub(2)), (v.floor() as usize).min(side.saturating_sub(2)));
+    let (a, b) = (u - i as f64, v - j as f64);
+    let at = |i: usize, j: usize| values[j.min(side - 1) * side + i.min(side - 1)];
+    (1.0 - b) * ((1.0 - a) * at(i, j) + a * at(i + 1, j)) + b * ((1.0 - a) * at(i, j + 1) + a * at(i + 1, j + 1))
+}
+
+fn draw_colour_bar(img: &mut Raster, x0: usize) {
     for py in 0..PX {
         let c = viridis(1.0 - py as f64 / (PX - 1) as f64);
         for bxp in 0..BAR {
-            img.set(PX + 8 + bxp, py, c);
+            img.set(x0 + bxp, py, c);
+        }
+    }
+}
+
+/// `loss_<mode>.csv`: one row per iteration.
+pub fn write_loss_csv(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()> {
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(f, "iteration,optimiser,total,data,physics,seconds")?;
+    for c in curve {
+        let l = &c.loss;
+        writeln!(f, "{},{},{:e},{:e},{:e},{:.4}", c.iteration, c.optimiser, l.total, l.data, l.physics, c.seconds)?;
+    }
+    f.flush()
+}
+
+/// The loss curve on a log scale: total (black), data term (blue), physics term (orange),
+/// one grey line per decade, a dashed line where Adam hands over to L-BFGS.
+pub fn write_loss_plot(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()> {
+    const W: usize = 720;
+    const H: usize = 400;
+    const M: usize = 20;
+    let mut img = Raster::new(W, H, [255, 255, 255]);
+    type Series = (fn(&CurvePoint) -> f64, Rgb);
+    let series: [Series; 3] =
+        [(|c| c.loss.data, [40, 90, 200]), (|c| c.loss.physics, [230, 120, 20]), (|c| c.loss.total, [0, 0, 0])];
+    let logs = curve.iter().flat_map(|c| series.iter().map(move |(f, _)| f(c))).filter(|v| *v > 0.0).map(f64::log10);
+    let (lo, hi) = logs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if curve.is_empty() || !lo.is_finite() {
+        return img.save_png(path);
+    }
+    let (lo, hi) = (lo.floor(), hi.ceil().max(lo.floor() + 1.0));
+    let x_of = |k: usize| M + (W - 2 * M) * k / curve.len().max(2).saturating_sub(1);
+    let y_of = |v: f64| {
+        let t = ((v.max(1e-300).log10() - lo) / (hi - lo)).clamp(0.0, 1.0);
+        (H - M) as f64 - t * (H - 2 * M) as f64
+    };
+    for d in 0..=(hi - lo) as usize {
+        let y = y_of(10f64.powf(lo + d as f64)).round() as usize;
+        (M..W - M).for_each(|x| img.set(x, y, [210, 210, 210]));
+    }
+    if let Some(k) = curve.iter().position(|c| c.optimiser == "lbfgs") {
+        (M..H - M).filter(|y| y % 8 < 4).for_each(|y| img.set(x_of(k), y, [150, 150, 150]));
+    }
+    for (f, colour) in series {
+        for (k, pair) in curve.windows(2).enumerate() {
+            let (a, b) = ((x_of(k) as f64, y_of(f(&pair[0]))), (x_of(k + 1) as f64, y_of(f(&pair[1]))));
+            img.line(a, b, colour);
         }
     }
     img.save_png(path)

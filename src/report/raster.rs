@@ -38,6 +38,18 @@ impl Raster {
         }
     }
 
+    /// A straight segment between two points (pixel coordinates), one pixel wide.
+    pub fn line(&mut self, a: (f64, f64), b: (f64, f64), c: Rgb) {
+        let steps = (b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil().max(1.0) as usize;
+        for k in 0..=steps {
+            let t = k as f64 / steps as f64;
+            let (x, y) = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+            if x >= 0.0 && y >= 0.0 {
+                self.set(x.round() as usize, y.round() as usize, c);
+            }
+        }
+    }
+
     pub fn save_png(&self, path: &Path) -> std::io::Result<()> {
         let file = std::fs::File::create(path)?;
         let mut enc = png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);

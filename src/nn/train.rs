@@ -1,0 +1,746 @@
+//! Physics-informed training of ω̃ (seed §VI-B, eq. (lossV)): the loss
+//! `λ_d·L_d + λ_pi·L_pi` on fixed samples, its exact gradient by batched backpropagation, and
+//! Adam followed by L-BFGS.
+//!
+//! Samples are processed in blocks of `BLOCK`, feature-major so that the inner loops run
+//! over the samples of a block (they vectorise). Blocks are independent jobs run in
+//! parallel; their sums are added in block order, so the loss, the gradient and hence the
+//! whole optimisation are bit-identical for any thread count.
+
+use super::{Layer, Mlp};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Samples per block.
+const BLOCK: usize = 64;
+
+/// The widths of an MLP (inputs, hidden…, 1) and its flat parameter layout: layer by
+/// layer, the weights row-major (out × in), then the biases.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shape {
+    pub widths: Vec<usize>,
+}
+
+impl Shape {
+    pub fn of(net: &Mlp) -> Shape {
+        let mut widths = vec![net.inputs()];
+        widths.extend(net.layers.iter().map(|l| l.bias.len()));
+        Shape { widths }
+    }
+
+    fn layers(&self) -> usize {
+        self.widths.len() - 1
+    }
+
+    pub fn n_params(&self) -> usize {
+        self.widths.windows(2).map(|w| w[0] * w[1] + w[1]).sum()
+    }
+
+    /// (weights, biases) of layer `l` within θ.
+    fn layer<'a>(&self, theta: &'a [f64], l: usize) -> (&'a [f64], &'a [f64]) {
+        let start = self.layer_offset(l);
+        let (fin, fout) = (self.widths[l], self.widths[l + 1]);
+        let w = &theta[start..start + fin * fout];
+        (w, &theta[start + fin * fout..start + fin * fout + fout])
+    }
+
+    /// Where layer `l`'s parameters start in θ.
+    fn layer_offset(&self, l: usize) -> usize {
+        self.widths[..=l].windows(2).map(|w| w[0] * w[1] + w[1]).sum()
+    }
+
+    pub fn to_mlp(&self, theta: &[f64]) -> Mlp {
+        let layers = (0..self.layers())
+            .map(|l| {
+                let (w, b) = self.layer(theta, l);
+                Layer { weight: w.chunks(self.widths[l]).map(|r| r.to_vec()).collect(), bias: b.to_vec() }
+            })
+            .collect();
+        Mlp { activation: "tanh".into(), layers }
+    }
+}
+
+/// θ of a network, in `Shape`'s layout.
+pub fn parameters(net: &Mlp) -> Vec<f64> {
+    net.layers.iter().flat_map(|l| l.weight.iter().flatten().chain(&l.bias).copied()).collect()
+}
+
+/// One block's activations, feature-major: unit `u` of layer `l` for sample `s` at
+/// `acts[l][u·BLOCK + s]` (layer 0 is the input); plus backpropagation scratch.
+struct Scratch {
+    acts: Vec<Vec<f64>>,
+    delta: Vec<f64>,
+    delta_prev: Vec<f64>,
+}
+
+impl Scratch {
+    fn new(shape: &Shape) -> Scratch {
+        let widest = *shape.widths.iter().max().expect("widths");
+        Scratch {
+            acts: shape.widths.iter().map(|w| vec![0.0; w * BLOCK]).collect(),
+            delta: vec![0.0; widest * BLOCK],
+            delta_prev: vec![0.0; widest * BLOCK],
+        }
+    }
+
+    /// The network on up to `BLOCK` input rows (row-major); missing rows are zeros.
+    /// Returns the outputs (`BLOCK` of them).
+    #[inline(always)]
+    fn forward(&mut self, shape: &Shape, theta: &[f64], rows: &[f64]) -> &[f64] {
+        let fin0 = shape.widths[0];
+        let input = &mut self.acts[0];
+        input.fill(0.0);
+        for (s, row) in rows.chunks(fin0).enumerate() {
+            for (i, &v) in row.iter().enumerate() {
+                input[i * BLOCK + s] = v;
+            }
+        }
+        for l in 0..shape.layers() {
+            let (w, b) = shape.layer(theta, l);
+            let fin = shape.widths[l];
+            let (before, after) = self.acts.split_at_mut(l + 1);
+            let (prev, next) = (&before[l], &mut after[0]);
+            let hidden = l + 1 < shape.layers();
+            for (o, z) in next.chunks_exact_mut(BLOCK).enumerate() {
+                z.fill(b[o]);
+                for (i, a) in prev.chunks_exact(BLOCK).enumerate() {
+                    let wi = w[o * fin + i];
+                    z.iter_mut().zip(a).for_each(|(z, a)| *z += wi * a);
+                }
+                if hidden {
+                    z.iter_mut().for_each(|z| *z = crate::num::fast::tanh(*z));
+                }
+            }
+        }
+        self.acts.last().expect("output layer")
+    }
+
+    /// Add Σ_s seeds[s]·∂y_s/∂θ to `grad`, for the block last passed to `forward`.
+    #[inline(always)]
+    fn backward(&mut self, shape: &Shape, theta: &[f64], seeds: &[f64], grad: &mut [f64]) {
+        self.delta[..BLOCK].copy_from_slice(seeds);
+        for l in (0..shape.layers()).rev() {
+            let (w, _) = shape.layer(theta, l);
+            let (fin, fout) = (shape.widths[l], shape.widths[l + 1]);
+            let off = shape.layer_offset(l);
+            let a = &self.acts[l];
+            for o in 0..fout {
+                let d = &self.delta[o * BLOCK..(o + 1) * BLOCK];
+                for i in 0..fin {
+                    grad[off + o * fin + i] += dot(d, &a[i * BLOCK..(i + 1) * BLOCK]);
+                }
+                grad[off + fin * fout + o] += sum(d);
+            }
+            if l == 0 {
+                break;
+            }
+            let prev = &mut self.delta_prev[..fin * BLOCK];
+            prev.fill(0.0);
+            for o in 0..fout {
+                let d = &self.delta[o * BLOCK..(o + 1) * BLOCK];
+                for (i, p) in prev.chunks_exact_mut(BLOCK).enumerate() {
+                    let wi = w[o * fin + i];
+                    p.iter_mut().zip(d).for_each(|(p, d)| *p += wi * d);
+                }
+            }
+            prev.iter_mut().zip(a.iter()).for_each(|(p, a)| *p *= 1.0 - a * a);
+            std::mem::swap(&mut self.delta, &mut self.delta_prev);
+        }
+    }
+}
+
+/// Σ a·b with eight independent accumulators (vectorises; fixed order, so deterministic).
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 8];
+    for (ca, cb) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
+        for k in 0..8 {
+            acc[k] += ca[k] * cb[k];
+        }
+    }
+    acc.iter().sum()
+}
+
+#[inline(always)]
+fn sum(a: &[f64]) -> f64 {
+    let mut acc = [0.0; 8];
+    for c in a.chunks_exact(8) {
+        for k in 0..8 {
+            acc[k] += c[k];
+        }
+    }
+    acc.iter().sum()
+}
+
+/// The Zubov residual of seed §VI-B: ω̃(T{x}) − ω̃(T F{x}) − ξ(x)·(1 − ω̃(T F{x})); zero for
+/// the exact W by eq. (ZubovEqn1).
+pub fn zubov_residual(at_x: f64, at_image: f64, xi: f64) -> f64 {
+    at_x - at_image - xi * (1.0 - at_image)
+}
+
+/// The samples of eq. (lossV), embedded: rows of length `dim`, row-major.
+#[derive(Clone, Debug, Default)]
+pub struct Samples {
+    pub dim: usize,
+    /// T({z_d}) and W̃_Ns(z_d).
+    pub data: Vec<f64>,
+    pub targets: Vec<f64>,
+    /// T({z_pi}), T(F({z_pi})) and ξ(z_pi).
+    pub singletons: Vec<f64>,
+    pub images: Vec<f64>,
+    pub xi: Vec<f64>,
+}
+
+/// An affine change of the inputs, u = (t − centre)/scale per feature, that puts every
+/// feature on a unit scale for training (the radii of a box embedding are a hundred times
+/// smaller than the states); `fold` moves it into the first layer afterwards.
+#[derive(Clone, Debug)]
+pub struct Normalisation {
+    pub centre: Vec<f64>,
+    pub scale: Vec<f64>,
+}
+
+impl Normalisation {
+    /// Centre and half-range of each feature over every row of `samples`.
+    pub fn of(samples: &Samples) -> Normalisation {
+        let dim = samples.dim;
+        let mut lo = vec![f64::INFINITY; dim];
+        let mut hi = vec![f64::NEG_INFINITY; dim];
+        for row in samples.data.chunks(dim).chain(samples.singletons.chunks(dim)).chain(samples.images.chunks(dim)) {
+            for (i, &v) in row.iter().enumerate() {
+                lo[i] = lo[i].min(v);
+                hi[i] = hi[i].max(v);
+            }
+        }
+        let centre = lo.iter().zip(&hi).map(|(a, b)| if a.is_finite() { 0.5 * (a + b) } else { 0.0 }).collect();
+        let scale = lo.iter().zip(&hi).map(|(a, b)| if b > a { 0.5 * (b - a) } else { 1.0 }).collect();
+        Normalisation { centre, scale }
+    }
+
+    pub fn apply(&self, samples: &Samples) -> Samples {
+        let map = |rows: &[f64]| -> Vec<f64> {
+            rows.chunks(samples.dim)
+                .flat_map(|r| r.iter().enumerate().map(|(i, v)| (v - self.centre[i]) / self.scale[i]))
+                .collect()
+        };
+        Samples {
+            data: map(&samples.data),
+            singletons: map(&samples.singletons),
+            images: map(&samples.images),
+            ..samples.clone()
+        }
+    }
+
+    /// The network on raw inputs that equals `net` on normalised ones (up to rounding):
+    /// W' = W / scale (per column), b' = b − W'·centre.
+    pub fn fold(&self, net: &Mlp) -> Mlp {
+        let mut out = net.clone();
+        let first = &mut out.layers[0];
+        for (row, b) in first.weight.iter_mut().zip(first.bias.iter_mut()) {
+            for (i, w) in row.iter_mut().enumerate() {
+                *w /= self.scale[i];
+                *b -= *w * self.centre[i];
+            }
+        }
+        out
+    }
+}
+
+/// λ_d and λ_pi.
+#[derive(Clone, Copy, Debug)]
+pub struct Weights {
+    pub data: f64,
+    pub physics: f64,
+}
+
+/// The loss and its two terms (each a mean of squares, before weighting).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Loss {
+    pub total: f64,
+    pub data: f64,
+    pub physics: f64,
+}
+
+/// One block of work: data rows, or physics rows (a singleton and its image each).
+#[derive(Clone, Copy)]
+enum Job {
+    Data(usize),
+    Physics(usize),
+}
+
+/// The loss (lossV) on fixed samples.
+pub struct Objective<'a> {
+    pub shape: &'a Shape,
+    pub samples: &'a Samples,
+    pub weights: Weights,
+}
+
+impl Objective<'_> {
+    /// The loss at θ and its gradient (into `grad`).
+    pub fn evaluate(&self, theta: &[f64], grad: &mut [f64]) -> Loss {
+        let s = self.samples;
+        let (n_d, n_pi) = (s.targets.len(), s.xi.len());
+        let jobs: Vec<Job> =
+            (0..n_d.div_ceil(BLOCK)).map(Job::Data).chain((0..n_pi.div_ceil(BLOCK)).map(Job::Physics)).collect();
+        let parts: Vec<(f64, f64, Vec<f64>)> = jobs
+            .par_iter()
+            .map_init(
+                || [Scratch::new(self.shape), Scratch::new(self.shape)],
+                |scratch, &job| self.dispatch(scratch, theta, job),
+            )
+            .collect();
+        grad.fill(0.0);
+        let (mut sum_d, mut sum_pi) = (0.0, 0.0);
+        for (d, p, g) in parts {
+            sum_d += d;
+            sum_pi += p;
+            grad.iter_mut().zip(&g).for_each(|(a, b)| *a += b);
+        }
+        let data = if n_d > 0 { sum_d / n_d as f64 } else { 0.0 };
+        let physics = if n_pi > 0 { sum_pi / n_pi as f64 } else { 0.0 };
+        Loss { total: self.weights.data * data + self.weights.physics * physics, data, physics }
+    }
+
+    /// `job`, compiled for the widest vectors the processor has (AVX-512, else AVX2): the
+    /// same operations in the same order (no fused multiply-add), so bit-identical results.
+    fn dispatch(&self, scratch: &mut [Scratch; 2], theta: &[f64], job: Job) -> (f64, f64, Vec<f64>) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the processor supports AVX-512F, just checked.
+                return unsafe { self.job_avx512(scratch, theta, job) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor supports AVX2, just checked.
+                return unsafe { self.job_avx2(scratch, theta, job) };
+            }
+        }
+        self.job(scratch, theta, job)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn job_avx512(&self, scratch: &mut [Scratch; 2], theta: &[f64], job: Job) -> (f64, f64, Vec<f64>) {
+        self.job(scratch, theta, job)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn job_avx2(&self, scratch: &mut [Scratch; 2], theta: &[f64], job: Job) -> (f64, f64, Vec<f64>) {
+        self.job(scratch, theta, job)
+    }
+
+    /// (Σ data residual², Σ physics residual², the block's gradient contribution); a physics
+    /// block keeps the singletons' activations in `scratch[0]`, the images' in `scratch[1]`.
+    #[inline(always)]
+    fn job(&self, scratch: &mut [Scratch; 2], theta: &[f64], job: Job) -> (f64, f64, Vec<f64>) {
+        let s = self.samples;
+        let dim = s.dim;
+        let mut grad = vec![0.0; self.shape.n_params()];
+        let mut seeds = [0.0; BLOCK];
+        let [first, second] = scratch;
+        match job {
+            Job::Data(k) => {
+                let len = BLOCK.min(s.targets.len() - k * BLOCK);
+                let y = first.forward(self.shape, theta, block_rows(&s.data, dim, k, len));
+                let scale = 2.0 * self.weights.data / s.targets.len() as f64;
+                let mut total = 0.0;
+                for (j, &t) in s.targets[k * BLOCK..k * BLOCK + len].iter().enumerate() {
+                    let r = y[j] - t;
+                    total += r * r;
+                    seeds[j] = scale * r;
+                }
+                first.backward(self.shape, theta, &seeds, &mut grad);
+                (total, 0.0, grad)
+            }
+            Job::Physics(k) => {
+                let len = BLOCK.min(s.xi.len() - k * BLOCK);
+                let at_x = first.forward(self.shape, theta, block_rows(&s.singletons, dim, k, len));
+                let at_image = second.forward(self.shape, theta, block_rows(&s.images, dim, k, len));
+                let scale = 2.0 * self.weights.physics / s.xi.len() as f64;
+                let mut image_seeds = [0.0; BLOCK];
+                let mut total = 0.0;
+                for (j, &xi) in s.xi[k * BLOCK..k * BLOCK + len].iter().enumerate() {
+                    let r = zubov_residual(at_x[j], at_image[j], xi);
+                    total += r * r;
+                    seeds[j] = scale * r;
+                    image_seeds[j] = -scale * r * (1.0 - xi);
+                }
+                first.backward(self.shape, theta, &seeds, &mut grad);
+                second.backward(self.shape, theta, &image_seeds, &mut grad);
+                (0.0, total, grad)
+            }
+        }
+    }
+}
+
+/// Rows `k·BLOCK .. k·BLOCK + len` of a row-major table with `dim` columns.
+fn block_rows(table: &[f64], dim: usize, k: usize, len: usize) -> &[f64] {
+    &table[k * BLOCK * dim..(k * BLOCK + len) * dim]
+}
+
+/// How long and how hard to optimise.
+#[derive(Clone, Debug)]
+pub struct Schedule {
+    /// Adam epochs (full batch), learning rate decaying geometrically from `lr` to `lr/100`.
+    pub adam_epochs: usize,
+    pub lr: f64,
+    /// L-BFGS iterations after Adam, with `memory` correction pairs.
+    pub lbfgs_iterations: usize,
+    pub memory: usize,
+    /// Early stop: a phase ends when its best loss improved by less than `plateau_ratio`
+    /// (relative) over the last `plateau_window` iterations.
+    pub plateau_window: usize,
+    pub plateau_ratio: f64,
+    /// Wall-clock budget for both phases, seconds.
+    pub time_limit: f64,
+}
+
+impl Default for Schedule {
+    fn default() -> Self {
+        Schedule {
+            adam_epochs: 1000,
+            lr: 1e-2,
+            lbfgs_iterations: 20_000,
+            memory: std::env::var("ZM").ok().and_then(|v| v.parse().ok()).unwrap_or(20),
+            plateau_window: 500,
+            plateau_ratio: 1e-3,
+            time_limit: 600.0,
+        }
+    }
+}
+
+/// One point of the loss curve.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct CurvePoint {
+    pub iteration: usize,
+    pub optimiser: &'static str,
+    pub loss: Loss,
+    pub seconds: f64,
+}
+
+/// What an optimisation did.
+#[derive(Clone, Debug)]
+pub struct Optimised {
+    pub theta: Vec<f64>,
+    pub loss: Loss,
+    pub curve: Vec<CurvePoint>,
+    pub adam_epochs: usize,
+    pub lbfgs_iterations: usize,
+    /// Loss and gradient evaluations (the unit of work: one pass over all samples).
+    pub evaluations: usize,
+    pub seconds: f64,
+    pub stopped_by: &'static str,
+}
+
+/// Tracks the best loss of a phase and says when it has stopped improving.
+struct Plateau {
+    history: Vec<f64>,
+    window: usize,
+    ratio: f64,
+}
+
+impl Plateau {
+    fn new(schedule: &Schedule) -> Plateau {
+        Plateau { history: Vec::new(), window: schedule.plateau_window, ratio: schedule.plateau_ratio }
+    }
+
+    /// Record this iteration's loss; true when the phase should stop.
+    fn reached(&mut self, loss: f64) -> bool {
+        let best = self.history.last().map_or(loss, |&b| b.min(loss));
+        self.history.push(best);
+        let k = self.history.len();
+        k > self.window && best > (1.0 - self.ratio) * self.history[k - 1 - self.window]
+    }
+}
+
+/// Adam, then L-BFGS, from θ; `on_step` sees every curve point (for progress).
+pub fn optimise(
+    objective: &Objective,
+    theta: Vec<f64>,
+    schedule: &Schedule,
+    on_step: &mut dyn FnMut(&CurvePoint),
+) -> Optimised {
+    let start = Instant::now();
+    let mut run = Run { objective, start, curve: Vec::new(), evaluations: 0, on_step };
+    let mut theta = theta;
+    let mut grad = vec![0.0; theta.len()];
+    let adam_epochs = run.adam(&mut theta, &mut grad, schedule);
+    let (lbfgs_iterations, stopped_by) =
+        if run.out_of_time(schedule) { (0, "time limit") } else { run.lbfgs(&mut theta, &mut grad, schedule) };
+    let loss = objective.evaluate(&theta, &mut grad);
+    Optimised {
+        theta,
+        loss,
+        curve: run.curve,
+        adam_epochs,
+        lbfgs_iterations,
+        evaluations: run.evaluations + 1,
+        seconds: start.elapsed().as_secs_f64(),
+        stopped_by,
+    }
+}
+
+struct Run<'a, 'b> {
+    objective: &'a Objective<'a>,
+    start: Instant,
+    curve: Vec<CurvePoint>,
+    evaluations: usize,
+    on_step: &'b mut dyn FnMut(&CurvePoint),
+}
+
+impl Run<'_, '_> {
+    fn evaluate(&mut self, theta: &[f64], grad: &mut [f64]) -> Loss {
+        self.evaluations += 1;
+        self.objective.evaluate(theta, grad)
+    }
+
+    fn record(&mut self, iteration: usize, optimiser: &'static str, loss: Loss) {
+        let p = CurvePoint { iteration, optimiser, loss, seconds: self.start.elapsed().as_secs_f64() };
+        (self.on_step)(&p);
+        self.curve.push(p);
+    }
+
+    fn out_of_time(&self, schedule: &Schedule) -> bool {
+        self.start.elapsed().as_secs_f64() >= schedule.time_limit
+    }
+
+    /// Full-batch Adam; returns the epochs run.
+    fn adam(&mut self, theta: &mut [f64], grad: &mut [f64], schedule: &Schedule) -> usize {
+        let (b1, b2, eps) = (0.9f64, 0.999f64, 1e-8);
+        let (mut m, mut v) = (vec![0.0; theta.len()], vec![0.0; theta.len()]);
+        let mut plateau = Plateau::new(schedule);
+        let epochs = schedule.adam_epochs;
+        for t in 1..=epochs {
+            let loss = self.evaluate(theta, grad);
+            self.record(t - 1, "adam", loss);
+            if plateau.reached(loss.total) || self.out_of_time(schedule) {
+                return t - 1;
+            }
+            let lr = schedule.lr * 0.01f64.powf((t - 1) as f64 / epochs as f64);
+            let (c1, c2) = (1.0 - b1.powi(t as i32), 1.0 - b2.powi(t as i32));
+            for k in 0..theta.len() {
+                m[k] = b1 * m[k] + (1.0 - b1) * grad[k];
+                v[k] = b2 * v[k] + (1.0 - b2) * grad[k] * grad[k];
+                theta[k] -= lr * (m[k] / c1) / ((v[k] / c2).sqrt() + eps);
+            }
+        }
+        epochs
+    }
+
+    /// L-BFGS with a weak-Wolfe bisection line search; returns (iterations, why it stopped).
+    fn lbfgs(&mut self, theta: &mut Vec<f64>, grad: &mut Vec<f64>, schedule: &Schedule) -> (usize, &'static str) {
+        let base = self.curve.len();
+        let mut memory = Memory::new(schedule.memory);
+        let mut loss = self.evaluate(theta, grad);
+        let mut plateau = Plateau::new(schedule);
+        let mut failures = 0;
+        for it in 0..schedule.lbfgs_iterations {
+            self.record(base + it, "lbfgs", loss);
+            if plateau.reached(loss.total) {
+                return (it, "plateau");
+            }
+            if self.out_of_time(schedule) {
+                return (it, "time limit");
+            }
+            let direction = memory.direction(grad);
+            match self.line_search(theta, grad, loss.total, &direction) {
+                Some((next, next_grad, next_loss, step)) => {
+                    failures = 0;
+                    let s: Vec<f64> = direction.iter().map(|d| step * d).collect();
+                    let y: Vec<f64> = next_grad.iter().zip(grad.iter()).map(|(a, b)| a - b).collect();
+                    memory.push(s, y);
+                    *theta = next;
+                    *grad = next_grad;
+                    loss = next_loss;
+                }
+                None if failures == 0 && !memory.is_empty() => {
+                    failures += 1;
+                    memory.clear(); // retry along the steepest descent
+                }
+                None => return (it, "line search failed"),
+            }
+        }
+        (schedule.lbfgs_iterations, "iteration limit")
+    }
+
+    /// A step t along `d` with sufficient decrease (c1 = 1e-4) and curvature (c2 = 0.9).
+    fn line_search(
+        &mut self,
+        theta: &[f64],
+        grad: &[f64],
+        f0: f64,
+        d: &[f64],
+    ) -> Option<(Vec<f64>, Vec<f64>, Loss, f64)> {
+        let slope0: f64 = grad.iter().zip(d).map(|(g, d)| g * d).sum();
+        if !(slope0 < 0.0) {
+            return None;
+        }
+        let (c1, c2) = (1e-4, 0.9);
+        let (mut lo, mut hi, mut t) = (0.0, f64::INFINITY, 1.0);
+        let mut g = vec![0.0; theta.len()];
+        for _ in 0..30 {
+            let x: Vec<f64> = theta.iter().zip(d).map(|(a, d)| a + t * d).collect();
+            let loss = self.evaluate(&x, &mut g);
+            let slope: f64 = g.iter().zip(d).map(|(g, d)| g * d).sum();
+            if !(loss.total <= f0 + c1 * t * slope0) {
+                hi = t;
+            } else if slope < c2 * slope0 {
+                lo = t;
+            } else {
+                return Some((x, g, loss, t));
+            }
+            t = if hi.is_finite() { 0.5 * (lo + hi) } else { 2.0 * lo };
+        }
+        None
+    }
+}
+
+/// The L-BFGS correction pairs (s, y) and the two-loop recursion.
+struct Memory {
+    pairs: std::collections::VecDeque<(Vec<f64>, Vec<f64>, f64)>,
+    capacity: usize,
+}
+
+impl Memory {
+    fn new(capacity: usize) -> Memory {
+        Memory { pairs: Default::default(), capacity: capacity.max(1) }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.pairs.is_empty()
+    }
+
+    fn clear(&mut self) {
+        self.pairs.clear();
+    }
+
+    /// Keep the pair when it has positive curvature (sᵀy > 0), as the update requires.
+    fn push(&mut self, s: Vec<f64>, y: Vec<f64>) {
+        let sy: f64 = s.iter().zip(&y).map(|(a, b)| a * b).sum();
+        if sy > 0.0 {
+            if self.pairs.len() == self.capacity {
+                self.pairs.pop_front();
+            }
+            self.pairs.push_back((s, y, 1.0 / sy));
+        }
+    }
+
+    /// −H·g for the current inverse-Hessian approximation H.
+    fn direction(&self, g: &[f64]) -> Vec<f64> {
+        let mut q = g.to_vec();
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let mut alphas = Vec::with_capacity(self.pairs.len());
+        for (s, y, rho) in self.pairs.iter().rev() {
+            let a = rho * dot(s, &q);
+            q.iter_mut().zip(y).for_each(|(q, y)| *q -= a * y);
+            alphas.push(a);
+        }
+        if let Some((s, y, _)) = self.pairs.back() {
+            let gamma = dot(s, y) / dot(y, y);
+            q.iter_mut().for_each(|q| *q *= gamma);
+        } else {
+            // No curvature yet: a small steepest-descent step, scaled to the gradient.
+            let norm = dot(g, g).sqrt().max(1e-300);
+            q.iter_mut().for_each(|q| *q *= 1e-3 / norm);
+        }
+        for ((s, y, rho), a) in self.pairs.iter().zip(alphas.iter().rev()) {
+            let b = rho * dot(y, &q);
+            q.iter_mut().zip(s).for_each(|(q, s)| *q += (a - b) * s);
+        }
+        q.iter_mut().for_each(|q| *q = -*q);
+        q
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::fit::initial_network;
+
+    fn samples(dim: usize, n: usize) -> Samples {
+        let row = |k: usize, shift: f64| -> Vec<f64> {
+            (0..dim).map(|i| ((k * 7 + i * 3) as f64 * 0.37 + shift).sin()).collect()
+        };
+        Samples {
+            dim,
+            data: (0..n).flat_map(|k| row(k, 0.0)).collect(),
+            targets: (0..n).map(|k| (k as f64 * 0.11).cos() * 0.5).collect(),
+            singletons: (0..n + 3).flat_map(|k| row(k, 1.0)).collect(),
+            images: (0..n + 3).flat_map(|k| row(k, 2.0)).collect(),
+            xi: (0..n + 3).map(|k| 0.5 + 0.4 * (k as f64).sin()).collect(),
+        }
+    }
+
+    #[test]
+    fn batched_forward_matches_the_generic_network() {
+        let net = initial_network(&[3, 7, 5, 1], 2);
+        let shape = Shape::of(&net);
+        let theta = parameters(&net);
+        assert_eq!(shape.to_mlp(&theta), net);
+        let s = samples(3, 70);
+        let mut scratch = Scratch::new(&shape);
+        for k in 0..2 {
+            let len = BLOCK.min(70 - k * BLOCK);
+            let y = scratch.forward(&shape, &theta, &s.data[k * BLOCK * 3..(k * BLOCK + len) * 3]).to_vec();
+            for (j, row) in s.data[k * BLOCK * 3..].chunks(3).take(len).enumerate() {
+                assert!((y[j] - net.forward(row)).abs() < 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences() {
+        let net = initial_network(&[3, 6, 4, 1], 9);
+        let shape = Shape::of(&net);
+        let s = samples(3, 90); // two data blocks and two physics blocks, partial ones too
+        let objective = Objective { shape: &shape, samples: &s, weights: Weights { data: 0.1, physics: 1.0 } };
+        let theta = parameters(&net);
+        let mut grad = vec![0.0; theta.len()];
+        objective.evaluate(&theta, &mut grad);
+        let mut scratch = vec![0.0; theta.len()];
+        for k in 0..theta.len() {
+            let h = 1e-6;
+            let mut t = theta.clone();
+            t[k] += h;
+            let plus = objective.evaluate(&t, &mut scratch).total;
+            t[k] -= 2.0 * h;
+            let minus = objective.evaluate(&t, &mut scratch).total;
+            let fd = (plus - minus) / (2.0 * h);
+            assert!((fd - grad[k]).abs() < 1e-8 * (1.0 + fd.abs()), "parameter {k}: {fd} vs {}", grad[k]);
+        }
+    }
+
+    #[test]
+    fn the_loss_is_the_same_for_any_thread_count() {
+        let net = initial_network(&[3, 8, 8, 1], 4);
+        let shape = Shape::of(&net);
+        let s = samples(3, 500);
+        let objective = Objective { shape: &shape, samples: &s, weights: Weights { data: 0.1, physics: 1.0 } };
+        let schedule = Schedule { adam_epochs: 20, lbfgs_iterations: 20, ..Schedule::default() };
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| optimise(&objective, parameters(&net), &schedule, &mut |_| {}))
+        };
+        let (one, two) = (run(1), run(2));
+        assert_eq!(one.theta, two.theta);
+        assert!(one.loss.total < one.curve[0].loss.total);
+    }
+
+    #[test]
+    fn lbfgs_minimises_a_quadratic_exactly() {
+        // Data only, a linear network (no hidden layer): least squares, whose minimum is 0.
+        let net = initial_network(&[2, 1], 1);
+        let shape = Shape::of(&net);
+        let data: Vec<f64> = (0..40).flat_map(|k| [(k as f64).sin(), (k as f64 * 0.7).cos()]).collect();
+        let targets: Vec<f64> = data.chunks(2).map(|r| 0.3 * r[0] - 1.2 * r[1] + 0.25).collect();
+        let s = Samples { dim: 2, data, targets, ..Samples::default() };
+        let objective = Objective { shape: &shape, samples: &s, weights: Weights { data: 1.0, physics: 1.0 } };
+        let schedule = Schedule { adam_epochs: 0, lbfgs_iterations: 200, ..Schedule::default() };
+        let o = optimise(&objective, parameters(&net), &schedule, &mut |_| {});
+        assert!(o.loss.total < 1e-20, "{:?}", o.loss);
+        for (got, want) in o.theta.iter().zip([0.3, -1.2, 0.25]) {
+            assert!((got - want).abs() < 1e-9);
+        }
+    }
+}

@@ -1,0 +1,286 @@
+//! The training stage (`zubov train`): value data → embedded samples → Adam + L-BFGS on the
+//! loss (lossV) → the network ω̃, the state-space function ω_nn = ω̃ ∘ T({·}), and their
+//! reports. Two modes (seed §VII-A): `robust` (the seed's method, full W) and `nominal` (W
+//! reduced to its centre, one trajectory, point embedding: the framework of serry2025safe).
+
+use super::{grid_points, progress_bar, ValueData};
+use crate::embed::{EmbedKind, Embedder, Xi};
+use crate::nn::fit::initial_network;
+use crate::nn::train::{
+    optimise, parameters, CurvePoint, Loss, Normalisation, Objective, Samples, Schedule, Shape, Weights,
+};
+use crate::nn::Mlp;
+use crate::problem::expr::Expr;
+use crate::problem::{Embedding, Problem};
+use crate::report;
+use crate::sim::uniform_points;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    Robust,
+    Nominal,
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Mode, String> {
+        match s {
+            "robust" => Ok(Mode::Robust),
+            "nominal" => Ok(Mode::Nominal),
+            other => Err(format!("the mode is robust or nominal, not \"{other}\"")),
+        }
+    }
+}
+
+impl Mode {
+    /// ν for `alpha`: the LMI (or given) ν of this mode's problem.
+    pub fn nu(self, problem: &Problem) -> Result<Expr, String> {
+        crate::lyapunov::initial_nu(&self.problem(problem))
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Robust => "robust",
+            Mode::Nominal => "nominal",
+        }
+    }
+
+    /// The problem this mode trains on: the nominal mode has W = {w_c} and one trajectory.
+    pub fn problem(self, problem: &Problem) -> Problem {
+        match self {
+            Mode::Robust => problem.clone(),
+            Mode::Nominal => {
+                let mut p = problem.nominal();
+                p.value.trajectories = 1;
+                p
+            }
+        }
+    }
+
+    fn embedding(self, problem: &Problem) -> Embedding {
+        match self {
+            Mode::Robust => problem.value.embedding,
+            Mode::Nominal => Embedding::Point,
+        }
+    }
+}
+
+/// Errors of ω_nn against W̃_Ns at points not used for training.
+#[derive(Clone, Debug, Serialize)]
+pub struct HeldOut {
+    pub points: usize,
+    pub rmse: f64,
+    pub max_abs_error: f64,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct TrainTimings {
+    pub value_data: f64,
+    pub embedding: f64,
+    pub training: f64,
+    pub total: f64,
+}
+
+/// What `train_<mode>.json` holds.
+#[derive(Clone, Debug, Serialize)]
+pub struct TrainSummary {
+    pub problem: String,
+    pub mode: Mode,
+    pub embedding: EmbedKind,
+    pub hull: &'static str,
+    pub inputs: usize,
+    pub hidden: Vec<usize>,
+    pub data_points: usize,
+    pub collocation_points: usize,
+    pub trajectories: usize,
+    pub weights: [f64; 2],
+    pub adam_epochs: usize,
+    pub lbfgs_iterations: usize,
+    /// Passes over all samples (loss + gradient), and their median cost.
+    pub evaluations: usize,
+    pub seconds_per_evaluation: f64,
+    pub stopped_by: &'static str,
+    pub loss: Loss,
+    pub held_out: HeldOut,
+    pub timings_s: TrainTimings,
+}
+
+pub struct Trained {
+    /// ω̃ on R^L.
+    pub network: Mlp,
+    /// ω_nn on the states: ω̃ with the embedding's zero inputs of a singleton removed.
+    pub omega: Mlp,
+    pub summary: TrainSummary,
+    pub curve: Vec<CurvePoint>,
+}
+
+/// ω_nn(x) = ω̃(T({x})) as a network on the states: a singleton embeds as [x; 0 …], so the
+/// columns of the first layer beyond the states multiply exact zeros and are dropped (the
+/// function is the same, bit for bit).
+pub fn state_network(network: &Mlp, n: usize) -> Mlp {
+    let mut omega = network.clone();
+    for row in &mut omega.layers[0].weight {
+        row.truncate(n);
+    }
+    omega
+}
+
+/// Value data of `problem` (this mode's) at points of X_learn.
+fn value_data_at(problem: &Problem, nu: &Expr, points: Vec<Vec<f64>>, label: &str) -> ValueData {
+    super::value_data_for(problem, nu, points, label)
+}
+
+/// Train in `mode`, from value data at N_d points (computed when `data` is `None`).
+pub fn train(problem: &Problem, mode: Mode, nu: &Expr, data: Option<ValueData>) -> Result<Trained, String> {
+    let start = Instant::now();
+    let p = mode.problem(problem);
+    let settings = &p.train;
+    let embedder = Embedder::new(&p, mode.embedding(&p))?;
+    let mut timings = TrainTimings::default();
+
+    let data = data.unwrap_or_else(|| {
+        value_data_at(&p, nu, uniform_points(&p.learn, settings.data_points, settings.seed), "value data")
+    });
+    let held_points = (settings.data_points / 5).max(100);
+    let held = value_data_at(&p, nu, uniform_points(&p.learn, held_points, settings.seed ^ 0x4e1d), "held-out data");
+    timings.value_data = data.seconds + held.seconds;
+
+    let t = Instant::now();
+    let samples = embedded_samples(&p, &embedder, nu, &data, settings.collocation_points);
+    timings.embedding = t.elapsed().as_secs_f64();
+
+    let mut widths = vec![embedder.dim()];
+    widths.extend(&settings.hidden);
+    widths.push(1);
+    let shape = Shape { widths: widths.clone() };
+    let weights = Weights { data: settings.data_weight, physics: settings.physics_weight };
+    let normalisation = Normalisation::of(&samples);
+    let normalised = normalisation.apply(&samples);
+    let objective = Objective { shape: &shape, samples: &normalised, weights };
+    let schedule = Schedule {
+        adam_epochs: settings.adam_epochs,
+        lr: settings.learning_rate,
+        lbfgs_iterations: settings.lbfgs_iterations,
+        time_limit: settings.time_limit,
+        ..Schedule::default()
+    };
+    let bar = progress_bar(settings.adam_epochs + settings.lbfgs_iterations, &format!("train {}", mode.name()));
+    let t = Instant::now();
+    let done = optimise(&objective, parameters(&initial_network(&widths, settings.seed)), &schedule, &mut |c| {
+        bar.set_position((c.iteration + 1) as u64);
+        bar.set_message(format!("loss {:.3e}", c.loss.total));
+    });
+    bar.finish_and_clear();
+    timings.training = t.elapsed().as_secs_f64();
+
+    let network = normalisation.fold(&shape.to_mlp(&done.theta));
+    // The loss of the network as written (folding rounds), on the raw samples.
+    let raw = Objective { shape: &shape, samples: &samples, weights };
+    let loss = raw.evaluate(&parameters(&network), &mut vec![0.0; shape.n_params()]);
+    let omega = state_network(&network, p.n());
+    let held_out = held_out_error(&omega, &held);
+    timings.total = start.elapsed().as_secs_f64();
+    let summary = TrainSummary {
+        problem: p.name.clone(),
+        mode,
+        embedding: embedder.kind,
+        hull: embedder.hull_method(),
+        inputs: embedder.dim(),
+        hidden: settings.hidden.clone(),
+        data_points: data.points.len(),
+        collocation_points: samples.xi.len(),
+        trajectories: p.value.trajectories,
+        weights: [weights.data, weights.physics],
+        adam_epochs: done.adam_epochs,
+        lbfgs_iterations: done.lbfgs_iterations,
+        evaluations: done.evaluations,
+        seconds_per_evaluation: done.seconds / done.evaluations.max(1) as f64,
+        stopped_by: done.stopped_by,
+        loss,
+        held_out,
+        timings_s: timings,
+    };
+    Ok(Trained { network, omega, summary, curve: done.curve })
+}
+
+/// The data rows T({z_d}) with W̃_Ns(z_d), and at N_pi fresh points T({z}), T(F({z})), ξ(z).
+fn embedded_samples(p: &Problem, embedder: &Embedder, nu: &Expr, data: &ValueData, n_pi: usize) -> Samples {
+    let xi = Xi::new(p, &p.alpha_expr(nu));
+    let collocation = uniform_points(&p.learn, n_pi, p.train.seed ^ 0x9e37_79b9);
+    let images: Vec<Vec<f64>> = collocation.par_iter().map(|z| embedder.image(z)).collect();
+    Samples {
+        dim: embedder.dim(),
+        data: data.points.iter().flat_map(|z| embedder.singleton(z)).collect(),
+        targets: data.values.clone(),
+        singletons: collocation.iter().flat_map(|z| embedder.singleton(z)).collect(),
+        images: images.concat(),
+        xi: collocation.iter().map(|z| xi.at(z)).collect(),
+    }
+}
+
+fn held_out_error(omega: &Mlp, held: &ValueData) -> HeldOut {
+    let errors: Vec<f64> = held.points.iter().zip(&held.values).map(|(x, w)| omega.forward(x) - w).collect();
+    let n = errors.len().max(1) as f64;
+    HeldOut {
+        points: errors.len(),
+        rmse: (errors.iter().map(|e| e * e).sum::<f64>() / n).sqrt(),
+        max_abs_error: errors.iter().fold(0.0, |a, e| a.max(e.abs())),
+    }
+}
+
+/// A network file with how its inputs are formed, so that other tools can use ω̃ as trained.
+#[derive(Serialize)]
+struct NetworkFile<'a> {
+    #[serde(flatten)]
+    network: &'a Mlp,
+    embedding: EmbedKind,
+    states: &'a [String],
+    note: &'static str,
+}
+
+/// `zubov train`: train and write `network_<mode>.json` (ω̃), `omega_<mode>.json` (ω_nn, for
+/// `zubov verify`), `loss_<mode>.csv`, `loss_<mode>.png`, `train_<mode>.json` and, for 2-D
+/// problems, `levels_<mode>.png` (W̃_Ns beside ω_nn, level sets 0.1 … 0.9 drawn on both).
+pub fn train_stage(
+    problem: &Problem,
+    mode: Mode,
+    nu: &Expr,
+    data: Option<ValueData>,
+    out: &Path,
+    quick: bool,
+) -> Result<Trained, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let trained = train(problem, mode, nu, data)?;
+    let m = mode.name();
+    let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
+    let file = NetworkFile {
+        network: &trained.network,
+        embedding: trained.summary.embedding,
+        states: &problem.states,
+        note: "inputs are T(X): point [x], box [centre; radius], zonotope [centre; generators]; omega_nn(x) = net([x; 0...])",
+    };
+    std::fs::write(out.join(format!("network_{m}.json")), pretty(&file)).map_err(io)?;
+    std::fs::write(out.join(format!("omega_{m}.json")), trained.omega.to_json()).map_err(io)?;
+    std::fs::write(out.join(format!("train_{m}.json")), pretty(&trained.summary)).map_err(io)?;
+    report::write_loss_csv(&out.join(format!("loss_{m}.csv")), &trained.curve).map_err(io)?;
+    report::write_loss_plot(&out.join(format!("loss_{m}.png")), &trained.curve).map_err(io)?;
+    if problem.n() == 2 {
+        let p = mode.problem(problem);
+        let side = super::heat_map_side(quick);
+        let grid = grid_points(&p.learn, side);
+        let truth = value_data_at(&p, nu, grid.clone(), "level sets");
+        let net: Vec<f64> = grid.iter().map(|x| trained.omega.forward(x)).collect();
+        report::write_level_sets(&out.join(format!("levels_{m}.png")), &p, side, &truth.values, &net).map_err(io)?;
+    }
+    Ok(trained)
+}
+
+/// Pretty JSON (these types always serialise).
+fn pretty<T: Serialize>(value: &T) -> String {
+    serde_json::to_string_pretty(value).expect("serialisable")
+}

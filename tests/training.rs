@@ -1,0 +1,164 @@
+//! Training (seed §VI-B): the Zubov residual vanishes on the exact value function of
+//! closed-form cases, training recovers that function, and `zubov train` writes its files.
+
+use std::process::Command;
+use zubov::embed::{Embedder, Xi};
+use zubov::nn::train::zubov_residual;
+use zubov::nn::Mlp;
+use zubov::pipeline::train::{train, Mode};
+use zubov::problem::{Embedding, Problem};
+
+fn problem(text: &str) -> Problem {
+    Problem::from_str(text, "test.toml").unwrap()
+}
+
+/// x⁺ = a·x, α = x², X = R: V(x) = x²/(1 − a²), W = 1 − exp(−V).
+const LINEAR: &str = r#"
+    name = "linear"
+    [system]
+    state = ["x"]
+    map = ["0.5*x"]
+    [domain]
+    learn = [[-1, 1]]
+    verify = [[-1, 1]]
+    [value]
+    alpha = "x^2"
+    horizon = 200
+    trajectories = 1
+    [train]
+    hidden = [12, 12]
+    data_points = 300
+    collocation_points = 300
+    adam_epochs = 100
+    lbfgs_iterations = 3000
+"#;
+
+/// x⁺ = w·x, w ∈ [0.3, 0.7]: the worst case is w = 0.7 throughout, so on the set
+/// F({x}) = [0.3x, 0.7x] (box centre c = 0.5x, radius r = 0.2|x|) the value function is
+/// W = 1 − exp(−(|c| + r)²/(1 − 0.7²)), and on {x} the same with r = 0.
+const PARAMETRIC: &str = r#"
+    name = "parametric"
+    [system]
+    state = ["x"]
+    disturbance = { w = [0.3, 0.7] }
+    map = ["w*x"]
+    [domain]
+    learn = [[-1, 1]]
+    verify = [[-1, 1]]
+    [value]
+    alpha = "x^2"
+    horizon = 200
+    trajectories = 64
+    signals = "vertex"
+    embedding = "box"
+    [train]
+    hidden = [12, 12]
+    data_points = 300
+    collocation_points = 300
+    adam_epochs = 100
+    lbfgs_iterations = 3000
+"#;
+
+fn linear_exact(x: f64) -> f64 {
+    -f64::exp_m1(-x * x / (1.0 - 0.25))
+}
+
+fn parametric_exact(t: &[f64]) -> f64 {
+    let sup = t[0].abs() + t[1];
+    -f64::exp_m1(-sup * sup / (1.0 - 0.49))
+}
+
+fn grid() -> impl Iterator<Item = f64> {
+    (0..=400).map(|k| -1.0 + k as f64 / 200.0)
+}
+
+fn xi_of(p: &Problem) -> Xi {
+    Xi::new(p, &p.alpha_expr(&zubov::problem::expr::Expr::zero()))
+}
+
+#[test]
+fn the_residual_of_the_exact_value_function_vanishes() {
+    let p = problem(LINEAR);
+    let e = Embedder::new(&p, Embedding::Auto).unwrap();
+    let xi = xi_of(&p);
+    for x in grid() {
+        let r = zubov_residual(linear_exact(e.singleton(&[x])[0]), linear_exact(e.image(&[x])[0]), xi.at(&[x]));
+        assert!(r.abs() < 1e-15, "x = {x}: residual {r}");
+    }
+    let p = problem(PARAMETRIC);
+    let e = Embedder::new(&p, Embedding::Box).unwrap();
+    let xi = xi_of(&p);
+    for x in grid() {
+        let image = e.image(&[x]);
+        assert!((image[0] - 0.5 * x).abs() < 1e-16 && (image[1] - 0.2 * x.abs()).abs() < 1e-16);
+        let r = zubov_residual(parametric_exact(&e.singleton(&[x])), parametric_exact(&image), xi.at(&[x]));
+        assert!(r.abs() < 1e-15, "x = {x}: residual {r}");
+        // A wrong worst case (w = 0.6 in the denominator) leaves a residual: the test can fail.
+        let wrong_w = |t: &[f64]| -f64::exp_m1(-(t[0].abs() + t[1]).powi(2) / (1.0 - 0.36));
+        let wrong = zubov_residual(wrong_w(&e.singleton(&[x])), wrong_w(&image), xi.at(&[x]));
+        assert!(x.abs() < 0.2 || wrong.abs() > 1e-3, "x = {x}: {wrong}");
+    }
+}
+
+fn max_error(net: &Mlp, exact: impl Fn(f64) -> f64) -> f64 {
+    grid().map(|x| (net.forward(&[x]) - exact(x)).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn training_recovers_the_closed_form_value_functions() {
+    let p = problem(LINEAR);
+    let t = train(&p, Mode::Robust, &Mode::Robust.nu(&p).unwrap(), None).unwrap();
+    let err = max_error(&t.omega, linear_exact);
+    assert!(err <= 1e-3, "linear: max error {err}, loss {:?}", t.summary.loss);
+
+    let p = problem(PARAMETRIC);
+    let t = train(&p, Mode::Robust, &Mode::Robust.nu(&p).unwrap(), None).unwrap();
+    assert_eq!(t.network.inputs(), 2);
+    let err = max_error(&t.omega, |x| parametric_exact(&[x, 0.0]));
+    assert!(err <= 1e-3, "parametric: max error {err}, loss {:?}", t.summary.loss);
+    // ω̃ on the images, too: the set-valued function, not only its restriction to points.
+    let on_sets = grid()
+        .map(|x| (t.network.forward(&[0.5 * x, 0.2 * x.abs()]) - parametric_exact(&[0.5 * x, 0.2 * x.abs()])).abs());
+    let err = on_sets.fold(0.0, f64::max);
+    assert!(err <= 1e-3, "parametric on F({{x}}): max error {err}");
+}
+
+#[test]
+fn the_nominal_mode_trains_on_the_centre_of_w() {
+    let p = problem(PARAMETRIC);
+    let t = train(&p, Mode::Nominal, &Mode::Nominal.nu(&p).unwrap(), None).unwrap();
+    assert_eq!((t.summary.trajectories, t.network.inputs()), (1, 1));
+    // Nominal W: w = 0.5 always, V = x²/(1 − 0.25); the robust one would be larger.
+    let err = max_error(&t.omega, linear_exact);
+    assert!(err <= 2e-3, "nominal: max error {err}");
+}
+
+fn zubov() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_zubov"))
+}
+
+#[test]
+fn train_writes_the_networks_the_curve_and_the_plots() {
+    let dir = std::env::temp_dir().join(format!("zubov-train-{}", std::process::id()));
+    let problem = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/two_machine.toml");
+    let out = zubov().args(["train", problem, "--quick", "--mode", "nominal", "--out"]).arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let omega = Mlp::from_file(&dir.join("omega_nominal.json")).unwrap();
+    assert_eq!(omega.inputs(), 2);
+    let full: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("network_nominal.json")).unwrap()).unwrap();
+    assert_eq!(full["embedding"], "point");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("train_nominal.json")).unwrap()).unwrap();
+    assert!(summary["loss"]["total"].as_f64().unwrap() < 1e-2, "{summary}");
+    assert!(summary["held_out"]["rmse"].as_f64().unwrap() < 0.1, "{summary}");
+    let csv = std::fs::read_to_string(dir.join("loss_nominal.csv")).unwrap();
+    assert!(csv.starts_with("iteration,optimiser,total,data,physics,seconds\n") && csv.lines().count() > 100);
+    for png in ["loss_nominal.png", "levels_nominal.png"] {
+        assert_eq!(&std::fs::read(dir.join(png)).unwrap()[1..4], b"PNG");
+    }
+    let bad = zubov().args(["train", problem, "--mode", "sideways"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("robust or nominal"));
+    std::fs::remove_dir_all(&dir).ok();
+}
