@@ -399,10 +399,10 @@ pub struct Schedule {
 impl Default for Schedule {
     fn default() -> Self {
         Schedule {
-            adam_epochs: 1000,
+            adam_epochs: 100,
             lr: 1e-2,
             lbfgs_iterations: 20_000,
-            memory: std::env::var("ZM").ok().and_then(|v| v.parse().ok()).unwrap_or(20),
+            memory: 50,
             plateau_window: 500,
             plateau_ratio: 1e-3,
             time_limit: 600.0,

@@ -82,7 +82,7 @@ impl Default for TrainSettings {
             data_weight: 0.1,
             physics_weight: 1.0,
             seed: 1,
-            adam_epochs: 1000,
+            adam_epochs: 100,
             learning_rate: 1e-2,
             lbfgs_iterations: 20_000,
             time_limit: 600.0,

@@ -1,0 +1,54 @@
+//! Training at the seed's sizes (`cargo bench --bench train`): for each of the four examples,
+//! the robust network trained as its problem file says (100 Adam epochs, then L-BFGS up to
+//! the file's budget), against the seed's Table I: the time to reach the seed's total loss
+//! (read off the loss curve), the final losses, the iterations and the cost per pass.
+//! One run each (a run is 30–90 s); the value data is computed first and not timed here.
+//!
+//! `ZUBOV_BENCH_ONLY=two_machine|polynomial|rigid_rod|rational` runs one example.
+
+use std::path::Path;
+use zubov::pipeline::train::{train, Mode};
+use zubov::pipeline::value_data_for;
+use zubov::problem::Problem;
+use zubov::sim::uniform_points;
+
+/// (example, the seed's total loss and training time in seconds, our target time).
+const SEED: [(&str, f64, f64, f64); 4] = [
+    ("two_machine", 4.0e-6, 218.7, 30.0),
+    ("polynomial", 7.8e-5, 211.0, 30.0),
+    ("rigid_rod", 1.0e-4, 622.2, 90.0),
+    ("rational", 2.0e-6, 613.3, 30.0),
+];
+
+fn main() {
+    let only = std::env::var("ZUBOV_BENCH_ONLY").ok();
+    println!("| example | N_d/N_pi | value data (s) | time to the seed's loss (s) | target (s) | final loss | L_d | L_pi | Adam + L-BFGS | ms/pass | training (s) | seed: loss, t_t (s) |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for (name, seed_loss, seed_time, target) in SEED {
+        if only.as_deref().is_some_and(|o| o != name) {
+            continue;
+        }
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("examples/{name}.toml"));
+        let problem = Problem::from_file(&path).expect("example");
+        let nu = Mode::Robust.nu(&problem).expect("ν");
+        let s = &problem.train;
+        let data = value_data_for(&problem, &nu, uniform_points(&problem.learn, s.data_points, s.seed), "value data");
+        let data_seconds = data.seconds;
+        let t = train(&problem, Mode::Robust, &nu, Some(data)).expect("training");
+        let reached = t.curve.iter().find(|c| c.loss.total <= seed_loss).map(|c| c.seconds);
+        let m = &t.summary;
+        println!(
+            "| {name} | {}/{} | {data_seconds:.1} | {} | {target:.0} | {:.2e} | {:.2e} | {:.2e} | {} + {} | {:.2} | {:.1} | {seed_loss:.1e}, {seed_time} |",
+            m.data_points,
+            m.collocation_points,
+            reached.map_or("not reached".to_string(), |r| format!("{r:.1}")),
+            m.loss.total,
+            m.loss.data,
+            m.loss.physics,
+            m.adam_epochs,
+            m.lbfgs_iterations,
+            1e3 * m.seconds_per_evaluation,
+            m.timings_s.training,
+        );
+    }
+}
