@@ -23,8 +23,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The whole pipeline (so far: E_c1, E_c2, value data and empirical DOA, with reports);
-    /// with no file, the embedded two-machine example.
+    /// The whole pipeline: E_c1 → E_c2 → value data → nominal and robust training → levels →
+    /// verification → report, for Scenario 1 and 2; with no file, the embedded two-machine
+    /// example.
     Run {
         problem: Option<PathBuf>,
         /// Output folder (default: out/<name>/).
@@ -58,6 +59,14 @@ enum Command {
     /// The initial ellipsoid E_c1 and the enlarged E_c2, Scenario 1 and 2, with certificates.
     Ellipsoid {
         problem: PathBuf,
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        quick: bool,
+    },
+    /// The seed's four examples end to end: Table I beside the seed's and Figs. 1–4, written
+    /// to out/paper/ (or --out).
+    Paper {
         #[arg(long)]
         out: Option<PathBuf>,
         #[arg(long)]
@@ -135,6 +144,7 @@ fn main() -> ExitCode {
         Some(Command::Simulate { problem, out, quick }) => simulate(&problem, out, quick),
         Some(Command::Ellipsoid { problem, out, quick }) => ellipsoid(&problem, out, quick),
         Some(Command::Train { problem, mode, out, quick }) => train(&problem, mode, out, quick),
+        Some(Command::Paper { out, quick }) => paper(out, quick),
         Some(Command::Verify(args)) => verify(&args),
         Some(Command::Check { certificate }) => check_file(&certificate),
         Some(Command::ExportSmt2 { certificate, out }) => export_smt2(&certificate, out),
@@ -164,14 +174,52 @@ fn out_dir(out: Option<PathBuf>, problem: &Problem) -> PathBuf {
 fn run(path: Option<&Path>, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
     let problem = load(path, quick)?;
     eprintln!("zubov run: {} — {}", problem.name, problem.description);
-    eprintln!("stages built so far: E_c1, E_c2, value data, empirical DOA (training and the neural ROAs come next)");
     let dir = out_dir(out, &problem);
     let output = pipeline::run(&problem, &dir, quick)?;
-    print_ellipsoids(&output.ellipsoids);
-    println!();
-    print_summary(&output.simulation, &dir);
+    print_run(&output);
     println!("report: {}, {}", dir.join("report.json").display(), dir.join("report.md").display());
     Ok(())
+}
+
+fn paper(out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
+    let dir = out.unwrap_or_else(|| Path::new("out").join("paper"));
+    let outputs = pipeline::paper::paper(&dir, quick)?;
+    for o in &outputs {
+        println!("\n{}", o.report["problem"].as_str().unwrap_or(""));
+        print_run(o);
+    }
+    println!("\nTable I: {}", dir.join("table1.md").display());
+    Ok(())
+}
+
+/// The final table of `run`: every scenario × method, then the stage times.
+fn print_run(o: &pipeline::RunOutput) {
+    let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
+    println!("scenario  method      certified  levels                              volume of X_v");
+    for (k, e) in o.ellipsoids.iter().enumerate() {
+        let levels = format!("c1 = {:.4e}, c2 = {:.4e}", e.c1, e.c2);
+        println!("{:<9} {:<11} {:<10} {:<35} {}", e.scenario, "ellipsoid", "yes", levels, f(&e.volume_fraction_c2));
+        for r in &o.neural[2 * k..2 * k + 2] {
+            let (certified, levels, volume) = match r.omega2 {
+                Some(w2) if r.certified => {
+                    ("yes", format!("ω1 = {:.4e}, ω2 = {w2:.4e}", r.omega1), f(&r.volume_fraction))
+                }
+                _ => ("no", format!("ω1 = {:.4e}", r.omega1), "—".into()),
+            };
+            println!("{:<9} {:<11} {:<10} {:<35} {}", r.scenario, r.method, certified, levels, volume);
+        }
+    }
+    println!("empirical DOA: {} of X_v", f(&o.simulation.empirical_doa_fraction));
+    let t = &o.report["timings_s"];
+    let secs = |k: &str| t[k].as_f64().unwrap_or(0.0);
+    println!(
+        "times (s): value data {:.1}, training {:.1}, levels {:.1}, verification {:.1}, total {:.1}",
+        secs("value_data"),
+        secs("training"),
+        secs("levels"),
+        secs("verification"),
+        secs("total")
+    );
 }
 
 fn simulate(path: &Path, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {

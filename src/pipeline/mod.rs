@@ -2,6 +2,9 @@
 //! empirical DOA (`zubov simulate`).
 
 mod ellipsoid;
+pub mod neural;
+pub mod paper;
+mod plot;
 pub mod train;
 
 pub use ellipsoid::{ellipsoids, Ellipsoids};
@@ -61,11 +64,17 @@ fn heat_map_side(quick: bool) -> usize {
 /// `zubov simulate`: value data at N_d points of X_learn, a heat map for 2-D problems, and
 /// the empirical DOA fraction of X_v. Writes into `out`.
 pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSummary, String> {
-    simulate_with_nu(problem, &initial_nu(problem)?, out, quick)
+    Ok(simulate_with_nu(problem, &initial_nu(problem)?, out, quick)?.0)
 }
 
 /// `simulate` with ν (named by `alpha`) already known, e.g. from the ellipsoid stage.
-fn simulate_with_nu(problem: &Problem, nu: &Expr, out: &Path, quick: bool) -> Result<SimulateSummary, String> {
+/// Also returns the value data, which robust training reuses.
+fn simulate_with_nu(
+    problem: &Problem,
+    nu: &Expr,
+    out: &Path,
+    quick: bool,
+) -> Result<(SimulateSummary, ValueData), String> {
     let start = Instant::now();
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let mut timings = Timings::default();
@@ -100,7 +109,7 @@ fn simulate_with_nu(problem: &Problem, nu: &Expr, out: &Path, quick: bool) -> Re
     };
     let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
     std::fs::write(out.join("simulate.json"), json).map_err(io)?;
-    Ok(summary)
+    Ok((summary, data))
 }
 
 /// W̃_Ns at `points` with its computing time.
@@ -178,20 +187,80 @@ pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec
     Ok(results)
 }
 
-/// `zubov run` so far: E_c1 and E_c2 under both scenarios, the value data and the empirical
-/// DOA; writes `report.json` and `report.md` beside the stage outputs.
+/// What `zubov run` produced.
 pub struct RunOutput {
     pub ellipsoids: Vec<Ellipsoids>,
     pub simulation: SimulateSummary,
+    pub trainings: Vec<train::TrainSummary>,
+    /// Scenario 1 (nominal, robust NN), then Scenario 2 (nominal, robust NN).
+    pub neural: Vec<neural::NeuralRoa>,
     pub report: serde_json::Value,
+    pub total_seconds: f64,
 }
 
+/// `zubov run`: E_c1 and E_c2 (both scenarios), the value data and the empirical DOA, the
+/// nominal and the robust network, their levels and verification under both scenarios;
+/// writes the certificates, `report.json`, `report.md` and the ROA plots into `out`.
 pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, String> {
     let start = Instant::now();
     let ellipsoids = ellipsoid_stage(problem, out, quick)?;
+    let nu_of = |e: &Ellipsoids| e.nu.expr(&problem.states);
     // The robust ν of the ellipsoid stage is the ν that `alpha` names: no second LMI.
-    let sim = simulate_with_nu(problem, &ellipsoids[1].nu.expr(&problem.states)?, out, quick)?;
-    let scenario = |e: &Ellipsoids| {
+    let (sim, data) = simulate_with_nu(problem, &nu_of(&ellipsoids[1])?, out, quick)?;
+    let robust = train::train_stage(problem, train::Mode::Robust, &nu_of(&ellipsoids[1])?, Some(data), out, quick)?;
+    let nominal = train::train_stage(problem, train::Mode::Nominal, &nu_of(&ellipsoids[0])?, None, out, quick)?;
+
+    let settings = neural::NeuralSettings::new(quick);
+    let mut roas = Vec::new();
+    for (scenario_problem, e) in [(problem.nominal(), &ellipsoids[0]), (problem.clone(), &ellipsoids[1])] {
+        for (method, net) in [("nominal_nn", &nominal.omega), ("robust_nn", &robust.omega)] {
+            let bar = progress_bar(1, &format!("{method} {}", e.scenario));
+            let roa = neural::neural_roa(&scenario_problem, method, net, e, &settings)?;
+            bar.finish_and_clear();
+            if let Some(c) = &roa.certificate {
+                c.save(&out.join(format!("{method}_{}.json", e.scenario)))?;
+            }
+            roas.push(roa);
+        }
+    }
+    let nets = [&nominal.omega, &robust.omega];
+    for (k, e) in ellipsoids.iter().enumerate() {
+        let sets = plot::RoaSets { problem, ellipsoid: e, neural: &roas[2 * k..2 * k + 2], networks: &nets };
+        plot::write_roa_plots(out, &sets, quick)?;
+    }
+    let trainings = vec![nominal.summary, robust.summary];
+    let total_seconds = start.elapsed().as_secs_f64();
+    let report = report_json(problem, &ellipsoids, &sim, &trainings, &roas, total_seconds);
+    let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
+    std::fs::write(out.join("report.json"), serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?)
+        .map_err(io)?;
+    std::fs::write(out.join("report.md"), report_markdown(problem, &report)).map_err(io)?;
+    Ok(RunOutput { ellipsoids, simulation: sim, trainings, neural: roas, report, total_seconds })
+}
+
+fn report_json(
+    problem: &Problem,
+    ellipsoids: &[Ellipsoids],
+    sim: &SimulateSummary,
+    trainings: &[train::TrainSummary],
+    roas: &[neural::NeuralRoa],
+    total: f64,
+) -> serde_json::Value {
+    let neural_entry = |r: &neural::NeuralRoa| {
+        serde_json::json!({
+            "certified": r.certified,
+            "omega1": r.omega1,
+            "omega2": r.omega2,
+            "epsilon": r.epsilon,
+            "volume_fraction": r.volume_fraction,
+            "certificate": r.certified.then(|| format!("{}_{}.json", r.method, r.scenario)),
+            "candidates": r.candidates,
+            "attempts": r.attempts,
+            "timings_s": r.timings_s,
+        })
+    };
+    let scenario = |k: usize| {
+        let e = &ellipsoids[k];
         serde_json::json!({
             "ellipsoid": {
                 "certified": true,
@@ -202,65 +271,89 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
                 "volume_fraction_c1": e.volume_fraction_c1,
                 "certificate": format!("e_c2_{}.json", e.scenario),
             },
-            "nominal_nn": {"certified": false, "note": "training is not built yet"},
-            "robust_nn": {"certified": false, "note": "training is not built yet"},
+            "nominal_nn": neural_entry(&roas[2 * k]),
+            "robust_nn": neural_entry(&roas[2 * k + 1]),
         })
     };
-    let verification: f64 = ellipsoids.iter().map(|e| e.timings_s.e_c1 + e.timings_s.e_c2).sum();
-    let report = serde_json::json!({
+    let ellipsoid_time: f64 = ellipsoids.iter().map(|e| e.timings_s.e_c1 + e.timings_s.e_c2).sum();
+    let levels: f64 = roas.iter().map(|r| r.timings_s.levels).sum();
+    let verification: f64 = roas.iter().map(|r| r.timings_s.verification).sum::<f64>() + ellipsoid_time;
+    serde_json::json!({
         "problem": problem.name,
-        "scenarios": {
-            "nominal": scenario(&ellipsoids[0]),
-            "robust": scenario(&ellipsoids[1]),
-        },
+        "scenarios": {"nominal": scenario(0), "robust": scenario(1)},
         "empirical_doa_fraction": sim.empirical_doa_fraction,
         "empirical_doa_fraction_x_only": sim.empirical_doa_fraction_x_only,
+        "training": trainings,
         "timings_s": {
-            "value_data": sim.timings_s.value_data,
-            "training": null,
-            "levels": null,
+            "value_data": sim.timings_s.value_data + trainings.iter().map(|t| t.timings_s.value_data).sum::<f64>(),
+            "training": trainings.iter().map(|t| t.timings_s.training).sum::<f64>(),
+            "levels": levels,
             "verification": verification,
-            "total": start.elapsed().as_secs_f64(),
+            "total": total,
         },
-    });
-    let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
-    std::fs::write(out.join("report.json"), serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?)
-        .map_err(io)?;
-    std::fs::write(out.join("report.md"), report_markdown(problem, &ellipsoids, &sim)).map_err(io)?;
-    Ok(RunOutput { ellipsoids, simulation: sim, report })
+    })
 }
 
-fn report_markdown(problem: &Problem, ellipsoids: &[Ellipsoids], sim: &SimulateSummary) -> String {
-    let f = |x: &Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
+fn report_markdown(problem: &Problem, report: &serde_json::Value) -> String {
+    let frac = |v: &serde_json::Value| match (v["value"].as_f64(), v["plus_minus"].as_f64()) {
+        (Some(x), Some(pm)) => format!("{x:.4} ± {pm:.4}"),
+        _ => "—".into(),
+    };
+    let num = |v: &serde_json::Value| v.as_f64().map_or("—".to_string(), |x| format!("{x:.4e}"));
     let mut md = format!("# {}\n\n{}\n\n", problem.name, problem.description);
-    md.push_str("| scenario | method | c1 | c2 | volume of E_c2 in X_v | certificate | t E_c1 (s) | t E_c2 (s) |\n");
-    md.push_str("|---|---|---|---|---|---|---|---|\n");
-    for e in ellipsoids {
+    md.push_str(&format!(
+        "Empirical DOA: {} of X_v (X ∩ X_v), {} with X alone.\n\n",
+        frac(&report["empirical_doa_fraction"]),
+        frac(&report["empirical_doa_fraction_x_only"])
+    ));
+    md.push_str("| scenario | method | certified | levels | volume fraction of X_v | certificate |\n|---|---|---|---|---|---|\n");
+    for scenario in ["nominal", "robust"] {
+        let s = &report["scenarios"][scenario];
+        let e = &s["ellipsoid"];
         md.push_str(&format!(
-            "| {} | {} | {:.6e} | {:.6e} | {} | e_c2_{}.json | {:.3} | {:.3} |\n",
-            e.scenario,
-            e.method,
-            e.c1,
-            e.c2,
-            f(&e.volume_fraction_c2),
-            e.scenario,
-            e.timings_s.e_c1,
-            e.timings_s.e_c2
+            "| {scenario} | ellipsoid | yes | c1 = {}, c2 = {} | {} | {} |\n",
+            num(&e["c1"]),
+            num(&e["c2"]),
+            frac(&e["volume_fraction"]),
+            e["certificate"].as_str().unwrap_or("—")
+        ));
+        for method in ["nominal_nn", "robust_nn"] {
+            let m = &s[method];
+            let certified = m["certified"].as_bool() == Some(true);
+            md.push_str(&format!(
+                "| {scenario} | {method} | {} | ω1 = {}, ω2 = {} | {} | {} |\n",
+                if certified { "yes" } else { "no" },
+                num(&m["omega1"]),
+                num(&m["omega2"]),
+                if certified { frac(&m["volume_fraction"]) } else { "—".into() },
+                m["certificate"].as_str().unwrap_or("—")
+            ));
+        }
+    }
+    let t = &report["timings_s"];
+    md.push_str(&format!(
+        "\nTimes (s): value data {:.1}, training {:.1}, levels {:.1}, verification {:.1}, total {:.1}.\n",
+        t["value_data"].as_f64().unwrap_or(0.0),
+        t["training"].as_f64().unwrap_or(0.0),
+        t["levels"].as_f64().unwrap_or(0.0),
+        t["verification"].as_f64().unwrap_or(0.0),
+        t["total"].as_f64().unwrap_or(0.0)
+    ));
+    md.push_str(
+        "\n| mode | embedding | loss | L_d | L_pi | held-out RMSE | training (s) |\n|---|---|---|---|---|---|---|\n",
+    );
+    for tr in report["training"].as_array().into_iter().flatten() {
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {:.1} |\n",
+            tr["mode"].as_str().unwrap_or(""),
+            tr["embedding"].as_str().unwrap_or(""),
+            num(&tr["loss"]["total"]),
+            num(&tr["loss"]["data"]),
+            num(&tr["loss"]["physics"]),
+            num(&tr["held_out"]["rmse"]),
+            tr["timings_s"]["training"].as_f64().unwrap_or(0.0)
         ));
     }
-    md.push_str(&format!(
-        "\nEmpirical DOA: {} of X_v in X ∩ X_v ({} with X alone), {} points.\n\n",
-        f(&sim.empirical_doa_fraction),
-        f(&sim.empirical_doa_fraction_x_only),
-        sim.empirical_doa_fraction.samples
-    ));
-    md.push_str(&format!(
-        "Value data: {} points × {} trajectories × {} steps in {:.2} s (`value_data.csv`).\n",
-        sim.data_points, sim.trajectories, sim.horizon, sim.timings_s.value_data
-    ));
-    if problem.n() == 2 {
-        md.push_str("\n![value function](value.png)\n");
-    }
-    md.push_str("\nThe neural-network ROAs (training and their verification) are not built yet.\n");
+    md.push_str("\n![Scenario 1](roa_nominal.png)\n\n![Scenario 2](roa_robust.png)\n");
     md
 }

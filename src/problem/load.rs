@@ -491,11 +491,12 @@ fn value_settings(
         }
     };
     let signals = match v.signals.as_ref().map(|t| (t.get_ref().as_str(), t.span())) {
-        None | Some(("uniform", _)) => SignalKind::Uniform,
+        Some(("uniform", _)) => SignalKind::Uniform,
         Some(("vertex", _)) => SignalKind::Vertex,
         Some(("bangbang", _)) => SignalKind::BangBang,
+        None | Some(("mixed", _)) => SignalKind::Mixed,
         Some((other, span)) => {
-            return ctx.fail(span, format!("`signals` is uniform, vertex or bangbang, not \"{other}\""))
+            return ctx.fail(span, format!("`signals` is uniform, vertex, bangbang or mixed, not \"{other}\""))
         }
     };
     Ok(ValueSettings {

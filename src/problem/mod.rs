@@ -38,6 +38,9 @@ pub enum SignalKind {
     Vertex,
     /// Each component at lo or hi, switching at random times.
     BangBang,
+    /// Every vertex held constant (up to a quarter of the signals), then half uniform and
+    /// half bang-bang: the empirical DOA's mix, a closer approximation of the sup over W.
+    Mixed,
 }
 
 #[derive(Clone, Debug)]
@@ -129,6 +132,14 @@ pub struct Problem {
 
 /// The two-machine example, embedded so that `zubov` runs with no file.
 pub const TWO_MACHINE: &str = include_str!("../../examples/two_machine.toml");
+
+/// The seed's four examples (§VII-B..E), embedded for `zubov paper`: (file name, text).
+pub const SEED_EXAMPLES: [(&str, &str); 4] = [
+    ("examples/two_machine.toml", TWO_MACHINE),
+    ("examples/polynomial.toml", include_str!("../../examples/polynomial.toml")),
+    ("examples/rigid_rod.toml", include_str!("../../examples/rigid_rod.toml")),
+    ("examples/rational.toml", include_str!("../../examples/rational.toml")),
+];
 
 impl Problem {
     pub fn n(&self) -> usize {

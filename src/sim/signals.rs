@@ -38,6 +38,7 @@ impl Signals {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let m = w_box.len();
         match kind {
+            SignalKind::Mixed => Signals::mixed(w_box, count, horizon, seed),
             SignalKind::Uniform => Signals::from_fn(count, horizon, m, |_, _, c| uniform(&mut rng, w_box[c])),
             SignalKind::Vertex => Signals::from_fn(count, horizon, m, |j, _, c| vertex(w_box, j, c)),
             SignalKind::BangBang => {

@@ -91,7 +91,7 @@ pub fn check(cert: &Certificate) -> Result<CheckReport, String> {
     }
     let functions = cert.functions()?;
     let mut report = CheckReport::default();
-    let mut initial: Option<f64> = None;
+    let mut chain = Chain::default();
     for pc in &cert.claims {
         let expected = pc.claim.conditions(&cert.problem);
         if expected.len() != pc.conditions.len() {
@@ -108,20 +108,24 @@ pub fn check(cert: &Certificate) -> Result<CheckReport, String> {
             let cond = Condition::compile(want, &functions)?;
             report.leaves += check_condition(&cond, &got.proof.tree)?;
         }
-        check_chain(cert, &pc.claim, &mut initial, &mut report)?;
+        check_chain(cert, &pc.claim, &mut chain, &mut report)?;
     }
     report.seconds = start.elapsed().as_secs_f64();
     Ok(report)
 }
 
-/// The part of a claim that is not a condition: the theorem behind E_c1, and the link from
-/// E_c1 to a decrease band of ν.
-fn check_chain(
-    cert: &Certificate,
-    claim: &Claim,
-    initial: &mut Option<f64>,
-    report: &mut CheckReport,
-) -> Result<(), String> {
+/// The links established so far, in claim order: E_c1's level, E_c2's, and a level
+/// inclusion (ω1, ω2) resting on E_c2.
+#[derive(Default)]
+struct Chain {
+    c1: Option<f64>,
+    c2: Option<f64>,
+    inclusion: Option<(f64, f64)>,
+}
+
+/// The part of a claim that is not a condition: the theorem behind E_c1, the link from E_c1
+/// to a decrease band of ν (E_c2), and from E_c2 through (c2w2_inclusion) and (dW) to W_ω2.
+fn check_chain(cert: &Certificate, claim: &Claim, chain: &mut Chain, report: &mut CheckReport) -> Result<(), String> {
     let view = &cert.problem;
     match claim {
         Claim::InitialEllipsoid { r_b, c1 } => {
@@ -141,18 +145,31 @@ fn check_chain(
                 return Err(format!("c1 = {c1} exceeds the theorem's c1 = {} recomputed from P and B", th.c1));
             }
             report.established.push(claim.describe());
-            *initial = Some(*c1);
+            chain.c1 = Some(*c1);
         }
         Claim::InitialGiven { c1 } => {
             if !matches!(cert.subject.nu, Some(Nu::Given { .. })) {
                 return Err("a given initial ROA needs a given nu".into());
             }
             report.assumptions.push(claim.describe());
-            *initial = Some(*c1);
+            chain.c1 = Some(*c1);
         }
-        Claim::Decrease { function: Function::Nu, lo, hi, .. } if initial.is_some_and(|c1| *lo <= c1) => {
+        Claim::Decrease { function: Function::Nu, lo, hi, .. } if chain.c1.is_some_and(|c1| *lo <= c1) => {
             report.established.push(format!(
                 "E_c2 = {{x in X_v : nu(x) <= {hi}}} is a safe robust ROA within X ∩ X_v (Lemma enlarge_quad)"
+            ));
+            chain.c2 = Some(chain.c2.map_or(*hi, |c| c.max(*hi)));
+        }
+        Claim::LevelInclusion { omega1, c2, omega2 } if chain.c2.is_some_and(|c| *c2 <= c) => {
+            report.established.push(claim.describe());
+            chain.inclusion = Some((*omega1, *omega2));
+        }
+        Claim::Decrease { function: Function::V, lo, hi, epsilon }
+            if chain.inclusion == Some((*lo, *hi)) && *epsilon > 0.0 && lo < hi =>
+        {
+            report.established.push(claim.describe());
+            report.established.push(format!(
+                "W = {{x in X_v : V(x) <= {hi}}} is a safe robust ROA within X ∩ X_v (seed §VI-C.3, from E_c2)"
             ));
         }
         other => report.established.push(other.describe()),

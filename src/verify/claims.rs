@@ -114,6 +114,9 @@ pub enum Claim {
     InitialEllipsoid { r_b: Vec<f64>, c1: f64 },
     /// E_c1 = {ν ≤ c1} for the user's ν: an assumption, never a proved fact.
     InitialGiven { c1: f64 },
+    /// The seed's (c2w2_inclusion): for x ∈ X_v, w ∈ W with V(x) ≤ ω1: ν(x) ≤ c2 and
+    /// V(f(x, w)) ≤ ω2.
+    LevelInclusion { omega1: f64, c2: f64, omega2: f64 },
 }
 
 impl Claim {
@@ -131,6 +134,9 @@ impl Claim {
                 format!("E_c1 = {{x : nu(x) <= {c1}}} is a safe robust ROA (seed Appendix theorem)")
             }
             Claim::InitialGiven { c1 } => format!("E_c1 = {{x : nu(x) <= {c1}}} is a safe robust ROA (assumed)"),
+            Claim::LevelInclusion { omega1, c2, omega2 } => {
+                format!("V(x) <= {omega1}  =>  nu(x) <= {c2}, V(f(x,w)) <= {omega2}")
+            }
         }
     }
 
@@ -153,6 +159,16 @@ impl Claim {
                 conclusion: view.safe.iter().map(|g| Atom::at_most(g.clone(), 1.0, true)).collect(),
             }],
             Claim::InitialGiven { .. } => vec![],
+            Claim::LevelInclusion { omega1, c2, omega2 } => vec![ConditionSpec {
+                name: "level_inclusion".into(),
+                variables: view.variables(),
+                domain: view.domain(),
+                premise: vec![Atom::at_most(view.v_at_x(), *omega1, false)],
+                conclusion: vec![
+                    Atom::at_most(view.at_x(Function::Nu), *c2, false),
+                    Atom::at_most(view.v_at_f(), *omega2, false),
+                ],
+            }],
         }
     }
 }

@@ -1,0 +1,219 @@
+//! Certified neural ROAs (seed §VI-C.3–4): candidate levels ω1 < ω2 for ω_nn from dense
+//! sampling of X_v × W, then the verifier on (c2w2_inclusion) and (dW), with bisection to the
+//! largest verified ω2. A certified W_ω2 = {x ∈ X_v : ω_nn(x) ≤ ω2} gets one certificate
+//! holding the whole chain E_c1 → E_c2 → W_ω2, so that `zubov check` proves all of it.
+
+use super::Ellipsoids;
+use crate::nn::Mlp;
+use crate::problem::Problem;
+use crate::sim::{halton_points, Fraction};
+use crate::verify::certificate::Certificate;
+use crate::verify::claims::{decrease, Claim, Function, ProblemView};
+use crate::verify::{largest_decrease, verify_claim, Atom, Band, Condition, ConditionSpec, Enclosure, Limits, Subject};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
+
+/// ε of (dW): ω_nn must drop by at least this per step on the band (ω_nn is about 0…1).
+pub const DW_EPSILON: f64 = 1e-7;
+
+/// How far above ω̲1 the candidate ω1 sits, as a fraction of ω̄1 − ω̲1 (the seed's δ).
+const OMEGA1_DELTA: f64 = 0.05;
+
+/// How hard the level search works.
+#[derive(Clone, Debug)]
+pub struct NeuralSettings {
+    /// Points of X_v × W sampled for the candidates.
+    pub samples: usize,
+    /// Halton points of X_v for the volume fraction.
+    pub volume_points: usize,
+    /// Rounds of moving ω1 when a verification fails because of it.
+    pub rounds: usize,
+    /// Limits of each condition's search.
+    pub limits: Limits,
+}
+
+impl NeuralSettings {
+    pub fn new(quick: bool) -> NeuralSettings {
+        let seconds = if quick { 10 } else { 60 };
+        NeuralSettings {
+            samples: if quick { 50_000 } else { 200_000 },
+            volume_points: if quick { 100_000 } else { 1_000_000 },
+            rounds: if quick { 2 } else { 4 },
+            limits: Limits { time: std::time::Duration::from_secs(seconds), ..Limits::default() },
+        }
+    }
+}
+
+/// The sampled candidates of §VI-C.4.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Candidates {
+    /// inf ω_nn over sampled x with ν(x) > c2.
+    pub omega1_bar: f64,
+    /// sup ω_nn ≤ ω̄1 over sampled (x, w) where ω_nn fails to decrease by ε.
+    pub omega1_underline: f64,
+    pub omega1: f64,
+    /// inf ω_nn ≥ ω1 over sampled (x, w) violating a conclusion of (dW).
+    pub omega2_bar: f64,
+    pub samples: usize,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct NeuralTimings {
+    pub levels: f64,
+    pub verification: f64,
+}
+
+/// One network under one scenario.
+#[derive(Clone, Debug, Serialize)]
+pub struct NeuralRoa {
+    pub scenario: String,
+    pub method: String,
+    pub certified: bool,
+    pub omega1: f64,
+    pub omega2: Option<f64>,
+    pub epsilon: f64,
+    pub candidates: Candidates,
+    /// Every verification attempt: which condition, at which levels, and its verdict.
+    pub attempts: Vec<String>,
+    pub volume_fraction: Fraction,
+    pub timings_s: NeuralTimings,
+    #[serde(skip)]
+    pub certificate: Option<Certificate>,
+}
+
+/// Sample `[ω_nn(x), ν(x), ω_nn(f) − ω_nn(x), then every (dW) conclusion]` over X_v × W.
+fn sampled_rows(view: &ProblemView, subject: &Subject, samples: usize) -> Result<(Condition, Vec<Vec<f64>>), String> {
+    let functions = subject.functions(&view.states)?;
+    let band = decrease(view, Function::V, 0.0, f64::INFINITY, DW_EPSILON);
+    let mut conclusion = vec![Atom::at_most(view.at_x(Function::Nu), 0.0, false)];
+    conclusion.extend(band.conclusion.clone());
+    let spec = ConditionSpec { name: "candidates".into(), conclusion, ..band };
+    let cond = Condition::compile(spec, &functions)?;
+    let points = halton_points(&cond.spec.domain, samples);
+    let rows = points.par_iter().map(|p| cond.values_at(p)).collect();
+    Ok((cond, rows))
+}
+
+/// ω̄1, ω̲1, ω1 and ω̄2 from samples (§VI-C.4).
+fn candidates(cond: &Condition, rows: &[Vec<f64>], c2: f64) -> Result<Candidates, String> {
+    // Row layout: [V(x) (premise), ν(x), V(f) − V(x), g_i…, f_i…] (atoms 0, 1, 2, 3…).
+    let violates_dw = |r: &[f64]| (2..r.len()).any(|j| !cond.atom_holds(j, r[j]));
+    let decrease_fails = |r: &[f64]| !cond.atom_holds(2, r[2]);
+    let min_of = |it: &mut dyn Iterator<Item = f64>| it.fold(f64::INFINITY, f64::min);
+    let max_v = rows.iter().map(|r| r[0]).fold(f64::NEG_INFINITY, f64::max);
+    if !max_v.is_finite() {
+        return Err("ω_nn is not finite on the sampled points".into());
+    }
+    let bar1 = min_of(&mut rows.iter().filter(|r| !(r[1] <= c2)).map(|r| r[0]));
+    let omega1_bar = if bar1.is_finite() { bar1 } else { max_v };
+    let under = rows.iter().filter(|r| r[0] <= omega1_bar && decrease_fails(r)).map(|r| r[0]);
+    let omega1_underline = under.fold(0.0, f64::max);
+    if !(omega1_underline < omega1_bar) {
+        return Err(format!(
+            "no candidate ω1: ω_nn fails to decrease up to {omega1_underline:e}, which is not below ω̄1 = {omega1_bar:e}"
+        ));
+    }
+    let omega1 = omega1_underline + OMEGA1_DELTA * (omega1_bar - omega1_underline);
+    let bar2 = min_of(&mut rows.iter().filter(|r| r[0] >= omega1 && violates_dw(r)).map(|r| r[0]));
+    let omega2_bar = if bar2.is_finite() { bar2 } else { max_v };
+    Ok(Candidates { omega1_bar, omega1_underline, omega1, omega2_bar, samples: rows.len() })
+}
+
+/// Levels and verification for `omega` under `scenario` (the problem as that scenario sees
+/// it, and its E_c2).
+pub fn neural_roa(
+    problem: &Problem,
+    method: &str,
+    omega: &Mlp,
+    e: &Ellipsoids,
+    settings: &NeuralSettings,
+) -> Result<NeuralRoa, String> {
+    let (samples, volume_points, limits) = (settings.samples, settings.volume_points, &settings.limits);
+    let view = ProblemView::of(problem);
+    let subject = Subject { network: Some(omega.clone()), nu: Some(e.nu.clone()) };
+    let t = Instant::now();
+    let (cond, rows) = sampled_rows(&view, &subject, samples)?;
+    let found = candidates(&cond, &rows, e.c2);
+    let levels = t.elapsed().as_secs_f64();
+    let mut roa = NeuralRoa {
+        scenario: e.scenario.clone(),
+        method: method.to_string(),
+        certified: false,
+        omega1: found.as_ref().map_or(f64::NAN, |c| c.omega1),
+        omega2: None,
+        epsilon: DW_EPSILON,
+        candidates: found.clone().unwrap_or_default(),
+        attempts: Vec::new(),
+        volume_fraction: Fraction::of(0, volume_points.max(1)),
+        timings_s: NeuralTimings { levels, verification: 0.0 },
+        certificate: None,
+    };
+    let Ok(c) = found else {
+        roa.attempts.push(found.err().unwrap_or_default());
+        return Ok(roa);
+    };
+    let t = Instant::now();
+    let (mut lo, mut hi) = (c.omega1_underline, c.omega1_bar);
+    let mut omega1 = c.omega1;
+    for _ in 0..settings.rounds {
+        match certify_at(&view, &subject, e, omega1, limits, &mut roa.attempts)? {
+            Attempt::Certified(omega2, certificate) => {
+                roa.certified = true;
+                roa.omega1 = omega1;
+                roa.omega2 = Some(omega2);
+                roa.certificate = Some(*certificate);
+                break;
+            }
+            // The band fails at its bottom: ω1 must rise; the inclusion fails: ω1 must fall.
+            Attempt::BandFailed => lo = omega1,
+            Attempt::InclusionFailed => hi = omega1,
+        }
+        omega1 = 0.5 * (lo + hi);
+    }
+    roa.timings_s.verification = t.elapsed().as_secs_f64();
+    if let Some(omega2) = roa.omega2 {
+        let points = halton_points(&problem.verify, volume_points);
+        let inside = points.par_iter().filter(|x| omega.forward(x) <= omega2).count();
+        roa.volume_fraction = Fraction::of(inside, points.len());
+    }
+    Ok(roa)
+}
+
+enum Attempt {
+    Certified(f64, Box<Certificate>),
+    BandFailed,
+    InclusionFailed,
+}
+
+/// (dW) on [ω1, ω2] for the largest ω2 that verifies, then (c2w2_inclusion) at (ω1, c2, ω2).
+fn certify_at(
+    view: &ProblemView,
+    subject: &Subject,
+    e: &Ellipsoids,
+    omega1: f64,
+    limits: &Limits,
+    log: &mut Vec<String>,
+) -> Result<Attempt, String> {
+    let band = Band { view, subject, function: Function::V, lo: omega1, epsilon: DW_EPSILON };
+    let found = largest_decrease(&band, Enclosure::Both, limits, &mut |hi, _, o| {
+        log.push(format!("(dW) on [{omega1:e}, {hi:e}]: {}", o.verdict()));
+    })?;
+    let (Some(omega2), Some(band_proof)) = (found.best, found.proved.and_then(|v| v.proved)) else {
+        return Ok(Attempt::BandFailed);
+    };
+    if !(omega2 > omega1) {
+        return Ok(Attempt::BandFailed);
+    }
+    let inclusion = Claim::LevelInclusion { omega1, c2: e.c2, omega2 };
+    let v = verify_claim(view, subject, &inclusion, Enclosure::Both, limits)?;
+    let verdict = v.verdict();
+    log.push(format!("(c2w2_inclusion) at ω1 = {omega1:e}, c2 = {:e}, ω2 = {omega2:e}: {verdict}", e.c2));
+    let Some(inclusion_proof) = v.proved else {
+        return Ok(Attempt::InclusionFailed);
+    };
+    let mut claims = e.certificate_c2.claims.clone();
+    claims.push(inclusion_proof);
+    claims.push(band_proof);
+    Ok(Attempt::Certified(omega2, Box::new(Certificate::new(view, subject, claims))))
+}

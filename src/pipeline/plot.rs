@@ -1,0 +1,182 @@
+//! `roa_<scenario>.png` and `.svg`: the certified sets of one scenario over X_v, on the
+//! empirical DOA as a shaded background. 2-D problems get one panel; larger ones a panel per
+//! pair of axes (i, j), a slice through 0 in the other coordinates.
+
+use super::neural::NeuralRoa;
+use super::Ellipsoids;
+use crate::nn::Mlp;
+use crate::problem::expr::Tape;
+use crate::problem::Problem;
+use crate::report::raster::{Raster, Rgb};
+use crate::sim::{self, padded, Kernel, Signals};
+use rayon::prelude::*;
+use std::path::Path;
+
+const PX: usize = 400;
+const GAP: usize = 12;
+const LEGEND: usize = 28;
+
+/// What one scenario's plot shows.
+pub struct RoaSets<'a> {
+    pub problem: &'a Problem,
+    pub ellipsoid: &'a Ellipsoids,
+    /// The nominal and the robust network's results under this scenario.
+    pub neural: &'a [NeuralRoa],
+    pub networks: &'a [&'a Mlp; 2],
+}
+
+/// (label, colour) of each boundary, in legend order.
+const ENTRIES: [(&str, Rgb); 6] = [
+    ("empirical DOA", [200, 235, 200]),
+    ("safe set X", [220, 30, 30]),
+    ("E_c1", [240, 150, 20]),
+    ("E_c2", [0, 0, 0]),
+    ("nominal NN W_omega2", [30, 90, 220]),
+    ("robust NN W_omega2", [200, 0, 200]),
+];
+
+pub fn write_roa_plots(out: &Path, sets: &RoaSets, quick: bool) -> Result<(), String> {
+    let p = sets.problem;
+    let pairs: Vec<(usize, usize)> = (0..p.n()).flat_map(|i| (i + 1..p.n()).map(move |j| (i, j))).collect();
+    let width = pairs.len() * (PX + GAP) + GAP;
+    let mut img = Raster::new(width, PX + 2 * GAP + LEGEND, [255, 255, 255]);
+    for (k, &axes) in pairs.iter().enumerate() {
+        draw_panel(&mut img, GAP + k * (PX + GAP), GAP, sets, axes, quick)?;
+    }
+    for (k, (_, colour)) in ENTRIES.iter().enumerate() {
+        let x0 = GAP + k * 40;
+        for y in PX + 2 * GAP..PX + 2 * GAP + 12 {
+            (x0..x0 + 28).for_each(|x| img.set(x, y, *colour));
+        }
+    }
+    let name = format!("roa_{}", sets.ellipsoid.scenario);
+    let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
+    let png = out.join(format!("{name}.png"));
+    img.save_png(&png).map_err(io)?;
+    let bytes = std::fs::read(&png).map_err(io)?;
+    std::fs::write(out.join(format!("{name}.svg")), svg(sets, &pairs, img.width, img.height, &bytes)).map_err(io)?;
+    Ok(())
+}
+
+/// The raster embedded, with axis labels and a text legend.
+fn svg(sets: &RoaSets, pairs: &[(usize, usize)], w: usize, h: usize, png: &[u8]) -> String {
+    let p = sets.problem;
+    let legend_h = 20 * ENTRIES.len() + 10;
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{}\" font-family=\"sans-serif\" font-size=\"13\">\n",
+        h + legend_h
+    );
+    s.push_str(&format!(
+        "<image x=\"0\" y=\"0\" width=\"{w}\" height=\"{h}\" href=\"data:image/png;base64,{}\"/>\n",
+        crate::report::base64(png)
+    ));
+    for (k, (i, j)) in pairs.iter().enumerate() {
+        let x0 = GAP + k * (PX + GAP);
+        let [a, b] = p.verify[*i];
+        let [c, d] = p.verify[*j];
+        s.push_str(&format!(
+            "<text x=\"{}\" y=\"{}\">{} ∈ [{a:.3}, {b:.3}] →, {} ∈ [{c:.3}, {d:.3}] ↑</text>\n",
+            x0,
+            GAP + PX + GAP - 2,
+            p.states[*i],
+            p.states[*j]
+        ));
+    }
+    let (e, n) = (sets.ellipsoid, sets.neural);
+    let level = |r: &NeuralRoa| match r.omega2 {
+        Some(w) if r.certified => format!("ω2 = {w:.4e}, {:.4} of X_v", r.volume_fraction.value),
+        _ => "not certified".into(),
+    };
+    let notes = [
+        "simulation, not proof".to_string(),
+        "g(x) < 1".into(),
+        format!("c1 = {:.4e}", e.c1),
+        format!("c2 = {:.4e}, {:.4} of X_v", e.c2, e.volume_fraction_c2.value),
+        level(&n[0]),
+        level(&n[1]),
+    ];
+    for (k, ((label, [r, g, b]), note)) in ENTRIES.iter().zip(&notes).enumerate() {
+        let y = h + 10 + 20 * k;
+        s.push_str(&format!("<rect x=\"{GAP}\" y=\"{y}\" width=\"28\" height=\"12\" fill=\"rgb({r},{g},{b})\"/>\n"));
+        s.push_str(&format!("<text x=\"{}\" y=\"{}\">{label}: {note}</text>\n", GAP + 36, y + 11));
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// One panel at (x0, y0): axes (i, j) of X_v, the other coordinates 0.
+fn draw_panel(
+    img: &mut Raster,
+    x0: usize,
+    y0: usize,
+    sets: &RoaSets,
+    axes: (usize, usize),
+    quick: bool,
+) -> Result<(), String> {
+    let p = sets.problem;
+    let scenario = if sets.ellipsoid.scenario == "nominal" { p.nominal() } else { p.clone() };
+    let (n, xv) = (p.n(), p.verify.clone());
+    let point = |u: f64, v: f64| {
+        let mut x = vec![0.0; n];
+        x[axes.0] = xv[axes.0][0] + (xv[axes.0][1] - xv[axes.0][0]) * u;
+        x[axes.1] = xv[axes.1][0] + (xv[axes.1][1] - xv[axes.1][0]) * v;
+        x
+    };
+    // Background: the empirical DOA on a coarse grid of the slice.
+    let side = if quick { 40 } else { 100 };
+    let grid: Vec<Vec<f64>> = (0..side * side)
+        .map(|k| point(((k % side) as f64 + 0.5) / side as f64, ((k / side) as f64 + 0.5) / side as f64))
+        .collect();
+    let d = &p.doa;
+    let kernel = Kernel::new(&scenario, None);
+    let signals = padded(Signals::mixed(&scenario.w_box, d.signals, d.horizon, p.value.seed ^ 0xd0a));
+    let criterion = sim::DoaCriterion { horizon: d.horizon, verify: &p.verify, ball: d.ball };
+    let doa: Vec<bool> =
+        sim::empirical_doa(&kernel, &signals, criterion, &grid, &|| {}).iter().map(|o| o.in_x_and_xv).collect();
+
+    let nu = Tape::compile(&[sets.ellipsoid.nu.expr(&p.states)?], p.n());
+    let safe = (!p.safe.is_empty()).then(|| Tape::compile(&p.safe, p.n()));
+    let e = sets.ellipsoid;
+    let levels: Vec<Option<f64>> = sets.neural.iter().map(|r| r.omega2.filter(|_| r.certified)).collect();
+    let (c1, c2, networks) = (e.c1, e.c2, sets.networks);
+    // Per pixel: [unsafe, E_c1, E_c2, W nominal, W robust].
+    let masks: Vec<[bool; 5]> = (0..PX * PX)
+        .into_par_iter()
+        .map(|k| {
+            let (px, py) = (k % PX, PX - 1 - k / PX);
+            let x = point((px as f64 + 0.5) / PX as f64, (py as f64 + 0.5) / PX as f64);
+            let v: f64 = nu.eval_one(&x);
+            let unsafe_ = safe.as_ref().is_some_and(|g| !g.eval_vec::<f64>(&x).iter().all(|&g| g < 1.0));
+            let inside = |k: usize| levels[k].is_some_and(|w| networks[k].forward(&x) <= w);
+            [unsafe_, v <= c1, v <= c2, inside(0), inside(1)]
+        })
+        .collect();
+    for (k, mask) in masks.iter().enumerate() {
+        let (px, py) = (k % PX, k / PX);
+        let (gx, gy) = (px * side / PX, (PX - 1 - py) * side / PX);
+        if doa[gy * side + gx] {
+            img.set(x0 + px, y0 + py, ENTRIES[0].1);
+        }
+        if mask[0] {
+            img.blend(x0 + px, y0 + py, [128, 128, 128], 0.5);
+        }
+    }
+    for (m, entry) in (0..5).zip(1..) {
+        for k in 0..PX * PX {
+            let (px, py) = (k % PX, k / PX);
+            let here = masks[k][m];
+            let edge = (px + 1 < PX && masks[k + 1][m] != here) || (py + 1 < PX && masks[k + PX][m] != here);
+            if edge {
+                for (dx, dy) in [(0, 0), (1, 0), (0, 1)] {
+                    img.set(x0 + px + dx, y0 + py + dy, ENTRIES[entry].1);
+                }
+            }
+        }
+    }
+    for t in 0..PX {
+        for (a, b) in [(t, 0), (t, PX - 1), (0, t), (PX - 1, t)] {
+            img.set(x0 + a, y0 + b, [90, 90, 90]);
+        }
+    }
+    Ok(())
+}

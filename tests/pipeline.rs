@@ -1,0 +1,92 @@
+//! The whole pipeline at `--quick` sizes (issue: end to end): the report has every field of
+//! DESIGN §3, every certificate it names passes `zubov check` and proves what it says, and a
+//! tampered certificate does not.
+
+use serde_json::Value;
+use std::path::Path;
+use zubov::pipeline::run;
+use zubov::problem::Problem;
+use zubov::verify::certificate::{check, Certificate};
+
+fn fraction_ok(v: &Value) -> bool {
+    let (x, pm) = (v["value"].as_f64(), v["plus_minus"].as_f64());
+    matches!((x, pm), (Some(x), Some(pm)) if (0.0..=1.0).contains(&x) && (0.0..0.05).contains(&pm))
+}
+
+fn run_example(name: &str) -> (Value, std::path::PathBuf) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("examples/{name}.toml"));
+    let problem = Problem::from_file(&path).unwrap().quick();
+    let dir = std::env::temp_dir().join(format!("zubov-pipeline-{name}-{}", std::process::id()));
+    let out = run(&problem, &dir, true).unwrap();
+    let text = std::fs::read_to_string(dir.join("report.json")).unwrap();
+    let report: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(report, out.report);
+    (report, dir)
+}
+
+/// Every method of every scenario: the fields, and a certificate that checks for each set
+/// reported certified. Returns how many neural sets were certified.
+fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
+    let mut neural = 0;
+    for scenario in ["nominal", "robust"] {
+        for method in ["ellipsoid", "nominal_nn", "robust_nn"] {
+            let m = &report["scenarios"][scenario][method];
+            let certified = m["certified"].as_bool().unwrap_or_else(|| panic!("{scenario}/{method}: {m}"));
+            if !certified {
+                assert!(m["certificate"].is_null(), "{scenario}/{method}: a certificate without a set");
+                continue;
+            }
+            assert!(fraction_ok(&m["volume_fraction"]), "{scenario}/{method}: {m}");
+            let levels = if method == "ellipsoid" { ["c1", "c2"] } else { ["omega1", "omega2"] };
+            let (lo, hi) = (m[levels[0]].as_f64().unwrap(), m[levels[1]].as_f64().unwrap());
+            assert!(lo > 0.0 && lo <= hi, "{scenario}/{method}: {lo} {hi}");
+            let cert = Certificate::load(&dir.join(m["certificate"].as_str().unwrap())).unwrap();
+            let checked = check(&cert).unwrap_or_else(|e| panic!("{scenario}/{method}: {e}"));
+            let proves = |s: &str| checked.established.iter().any(|e| e.contains(s));
+            assert!(proves("E_c2 = {x in X_v : nu(x) <= "), "{scenario}/{method}: {:?}", checked.established);
+            if method != "ellipsoid" {
+                neural += 1;
+                assert!(proves(&format!("W = {{x in X_v : V(x) <= {hi}}}")), "{:?}", checked.established);
+                tampered_fails(&cert, lo, hi);
+            }
+        }
+    }
+    for key in ["value_data", "training", "levels", "verification", "total"] {
+        assert!(report["timings_s"][key].as_f64().is_some_and(|t| t >= 0.0), "timings_s.{key}");
+    }
+    assert!(fraction_ok(&report["empirical_doa_fraction"]));
+    for file in ["report.md", "roa_nominal.png", "roa_robust.svg", "network_robust.json", "omega_nominal.json"] {
+        assert!(dir.join(file).exists(), "{file}");
+    }
+    neural
+}
+
+/// V' = ω1 + ω2 − V maps the band [ω1, ω2] onto itself and turns every proved decrease into
+/// an increase: the stored proof must fail.
+fn tampered_fails(cert: &Certificate, omega1: f64, omega2: f64) {
+    let mut bad = cert.clone();
+    let last = bad.subject.network.as_mut().unwrap().layers.last_mut().unwrap();
+    last.weight[0].iter_mut().for_each(|w| *w = -*w);
+    last.bias[0] = omega1 + omega2 - last.bias[0];
+    assert!(check(&bad).is_err(), "a tampered network still checks");
+}
+
+#[test]
+fn two_machine_end_to_end() {
+    let (report, dir) = run_example("two_machine");
+    let neural = assert_report_and_certificates(&report, &dir);
+    // Scenario 1: the nominal network certifies (seed §VII: its home ground).
+    assert_eq!(report["scenarios"]["nominal"]["nominal_nn"]["certified"], true);
+    assert!(neural >= 1);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn polynomial_end_to_end() {
+    let (report, dir) = run_example("polynomial");
+    assert_report_and_certificates(&report, &dir);
+    // A given ν and c1: the ellipsoid chain rests on an assumption, never a proof.
+    let cert = Certificate::load(&dir.join("e_c2_robust.json")).unwrap();
+    assert!(!check(&cert).unwrap().assumptions.is_empty());
+    std::fs::remove_dir_all(&dir).ok();
+}
