@@ -209,7 +209,8 @@ fn print_run(o: &pipeline::RunOutput) {
             println!("{:<9} {:<11} {:<10} {:<35} {}", r.scenario, r.method, certified, levels, volume);
         }
     }
-    println!("empirical DOA: {} of X_v", f(&o.simulation.empirical_doa_fraction));
+    let doa = |s: &str| o.report["scenarios"][s]["empirical_doa_fraction"]["value"].as_f64().unwrap_or(f64::NAN);
+    println!("empirical DOA: {:.4} of X_v under Scenario 1, {:.4} under Scenario 2", doa("nominal"), doa("robust"));
     let t = &o.report["timings_s"];
     let secs = |k: &str| t[k].as_f64().unwrap_or(0.0);
     println!(

@@ -14,6 +14,9 @@ use std::time::Instant;
 /// ε of (dVP), relative to c1: ν must drop by at least ε·c1 per step on the band.
 const DVP_EPSILON: f64 = 1e-6;
 
+/// Wall-clock budget of the E_c2 bisection (all its searches together).
+const E_C2_BUDGET: std::time::Duration = std::time::Duration::from_secs(120);
+
 #[derive(Clone, Debug, Serialize)]
 pub struct Ellipsoids {
     pub scenario: String,
@@ -69,7 +72,7 @@ pub fn ellipsoids(
     let subject = Subject::nu(initial.nu.clone());
     let c1 = initial.c1;
     let band = Band { view: &view, subject: &subject, function: Function::Nu, lo: c1, epsilon: DVP_EPSILON * c1 };
-    let found = largest_decrease(&band, Enclosure::Both, limits, &mut |hi, _, o| {
+    let found = largest_decrease(&band, Enclosure::Both, &limits.within(E_C2_BUDGET), &mut |hi, _, o| {
         if std::env::var("ZUBOV_DEBUG").is_ok() {
             eprintln!("  c2 attempt {hi:e}: {} {:?}", o.verdict(), o.stats());
         }

@@ -229,8 +229,10 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
         plot::write_roa_plots(out, &sets, quick)?;
     }
     let trainings = vec![nominal.summary, robust.summary];
+    // Scenario 1's own yardstick: the empirical DOA with W reduced to its centre.
+    let doa = [empirical_doa_fractions(&problem.nominal()).0, sim.empirical_doa_fraction];
     let total_seconds = start.elapsed().as_secs_f64();
-    let report = report_json(problem, &ellipsoids, &sim, &trainings, &roas, total_seconds);
+    let report = report_json(problem, &ellipsoids, &sim, &doa, &trainings, &roas, total_seconds);
     let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
     std::fs::write(out.join("report.json"), serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?)
         .map_err(io)?;
@@ -242,6 +244,7 @@ fn report_json(
     problem: &Problem,
     ellipsoids: &[Ellipsoids],
     sim: &SimulateSummary,
+    doa: &[Fraction; 2],
     trainings: &[train::TrainSummary],
     roas: &[neural::NeuralRoa],
     total: f64,
@@ -273,6 +276,7 @@ fn report_json(
             },
             "nominal_nn": neural_entry(&roas[2 * k]),
             "robust_nn": neural_entry(&roas[2 * k + 1]),
+            "empirical_doa_fraction": doa[k],
         })
     };
     let ellipsoid_time: f64 = ellipsoids.iter().map(|e| e.timings_s.e_c1 + e.timings_s.e_c2).sum();
@@ -302,7 +306,8 @@ fn report_markdown(problem: &Problem, report: &serde_json::Value) -> String {
     let num = |v: &serde_json::Value| v.as_f64().map_or("—".to_string(), |x| format!("{x:.4e}"));
     let mut md = format!("# {}\n\n{}\n\n", problem.name, problem.description);
     md.push_str(&format!(
-        "Empirical DOA: {} of X_v (X ∩ X_v), {} with X alone.\n\n",
+        "Empirical DOA (X ∩ X_v): {} of X_v under Scenario 1, {} under Scenario 2 ({} with X alone).\n\n",
+        frac(&report["scenarios"]["nominal"]["empirical_doa_fraction"]),
         frac(&report["empirical_doa_fraction"]),
         frac(&report["empirical_doa_fraction_x_only"])
     ));

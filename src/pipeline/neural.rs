@@ -31,6 +31,8 @@ pub struct NeuralSettings {
     pub rounds: usize,
     /// Limits of each condition's search.
     pub limits: Limits,
+    /// Wall-clock budget of the whole verification of one network under one scenario.
+    pub budget: std::time::Duration,
 }
 
 impl NeuralSettings {
@@ -41,6 +43,7 @@ impl NeuralSettings {
             volume_points: if quick { 100_000 } else { 1_000_000 },
             rounds: if quick { 2 } else { 4 },
             limits: Limits { time: std::time::Duration::from_secs(seconds), ..Limits::default() },
+            budget: std::time::Duration::from_secs(if quick { 30 } else { 150 }),
         }
     }
 }
@@ -129,7 +132,7 @@ pub fn neural_roa(
     e: &Ellipsoids,
     settings: &NeuralSettings,
 ) -> Result<NeuralRoa, String> {
-    let (samples, volume_points, limits) = (settings.samples, settings.volume_points, &settings.limits);
+    let (samples, volume_points) = (settings.samples, settings.volume_points);
     let view = ProblemView::of(problem);
     let subject = Subject { network: Some(omega.clone()), nu: Some(e.nu.clone()) };
     let t = Instant::now();
@@ -154,9 +157,14 @@ pub fn neural_roa(
         return Ok(roa);
     };
     let t = Instant::now();
+    let limits = &settings.limits.within(settings.budget);
     let (mut lo, mut hi) = (c.omega1_underline, c.omega1_bar);
     let mut omega1 = c.omega1;
     for _ in 0..settings.rounds {
+        if t.elapsed() >= settings.budget {
+            roa.attempts.push("the verification budget is spent".into());
+            break;
+        }
         match certify_at(&view, &subject, e, omega1, limits, &mut roa.attempts)? {
             Attempt::Certified(omega2, certificate) => {
                 roa.certified = true;

@@ -102,7 +102,7 @@ fn table_markdown(outputs: &[RunOutput], total: f64) -> String {
         }
     }
     md.push_str(
-        "\n| example | E_c2 S1/S2 | nominal NN S1/S2 | robust NN S1/S2 | empirical DOA (S2) |\n|---|---|---|---|---|\n",
+        "\n| example | E_c2 S1/S2 | nominal NN S1/S2 | robust NN S1/S2 | empirical DOA S1/S2 | robust NN / DOA (S2) |\n|---|---|---|---|---|---|\n",
     );
     for o in outputs {
         let r = &o.report;
@@ -113,9 +113,15 @@ fn table_markdown(outputs: &[RunOutput], total: f64) -> String {
                 _ => "—".into(),
             }
         };
+        let doa = |s: &str| r["scenarios"][s]["empirical_doa_fraction"]["value"].as_f64().unwrap_or(f64::NAN);
+        let robust = &r["scenarios"]["robust"]["robust_nn"];
+        let ratio = match robust["volume_fraction"]["value"].as_f64() {
+            Some(v) if robust["certified"].as_bool() == Some(true) => format!("{:.0} %", 100.0 * v / doa("robust")),
+            _ => "—".into(),
+        };
         let _ = writeln!(
             md,
-            "| {} | {}/{} | {}/{} | {}/{} | {:.3} |",
+            "| {} | {}/{} | {}/{} | {}/{} | {:.3}/{:.3} | {ratio} |",
             r["problem"].as_str().unwrap_or(""),
             v("nominal", "ellipsoid"),
             v("robust", "ellipsoid"),
@@ -123,7 +129,8 @@ fn table_markdown(outputs: &[RunOutput], total: f64) -> String {
             v("robust", "nominal_nn"),
             v("nominal", "robust_nn"),
             v("robust", "robust_nn"),
-            r["empirical_doa_fraction"]["value"].as_f64().unwrap_or(0.0),
+            doa("nominal"),
+            doa("robust"),
         );
     }
     let _ = writeln!(md, "\nTotal: {total:.0} s.\n");

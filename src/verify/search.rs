@@ -17,11 +17,25 @@ pub struct Limits {
     pub time: Duration,
     /// Points sampled for a counterexample before the search.
     pub samples: usize,
+    /// An instant after which a search ends in unknown: a budget shared by many searches.
+    pub deadline: Option<Instant>,
 }
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits { max_boxes: 4_000_000, max_depth: 80, time: Duration::from_secs(600), samples: 20_000 }
+        Limits { max_boxes: 4_000_000, max_depth: 80, time: Duration::from_secs(600), samples: 20_000, deadline: None }
+    }
+}
+
+impl Limits {
+    /// These limits, and no search past `budget` from now.
+    pub fn within(&self, budget: Duration) -> Limits {
+        let deadline = Instant::now() + budget;
+        Limits { deadline: Some(self.deadline.map_or(deadline, |d| d.min(deadline))), ..self.clone() }
+    }
+
+    fn past_deadline(&self) -> bool {
+        self.deadline.is_some_and(|d| Instant::now() >= d)
     }
 }
 
@@ -132,6 +146,9 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         }
         if start.elapsed() > limits.time {
             return unknown(format!("time limit {:.0} s reached", limits.time.as_secs_f64()), finish(stats));
+        }
+        if limits.past_deadline() {
+            return unknown("the stage's time budget is spent".into(), finish(stats));
         }
         let statuses: Vec<BoxStatus> = frontier
             .par_iter()
