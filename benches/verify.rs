@@ -158,7 +158,7 @@ fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
     let view = ProblemView::of(&problem);
     let subject = Subject::network(&net);
     let limits = Limits { time: Duration::from_secs(120), ..Limits::default() };
-    let band = Band { view: &view, subject: &subject, function: Function::V, lo, epsilon: 0.0 };
+    let band = Band { view: &view, subject: &subject, function: Function::V, lo, epsilon: 0.0, tolerance: 1e-3 };
     let found = largest_decrease(&band, Enclosure::Both, &limits, &mut |_, _, _| {}).expect("band search");
     let Some(best) = found.best else {
         println!("  no band above {lo} verified ({} attempts)", found.attempts.len());

@@ -403,7 +403,7 @@ fn largest_band(
         println!("  hi = {hi:<22} {:<8} {}", outcome.verdict(), stats_line(outcome));
     };
     let subject = Subject::network(network);
-    let band = Band { view, subject: &subject, function: Function::V, lo, epsilon };
+    let band = Band { view, subject: &subject, function: Function::V, lo, epsilon, tolerance: 1e-3 };
     let band = largest_decrease(&band, mode, limits, &mut each)?;
     println!("candidate top level from sampling: {}", band.candidate);
     let best = band.best.map_or("none".into(), |b| b.to_string());

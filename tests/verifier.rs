@@ -196,7 +196,14 @@ fn peer_head_to_head_verdicts() {
 fn peer_largest_band_lies_between_the_two_published_levels() {
     let (view, net) = peer();
     let subject = Subject::network(&net);
-    let band = zubov::verify::Band { view: &view, subject: &subject, function: Function::V, lo: PEER_C1, epsilon: 0.0 };
+    let band = zubov::verify::Band {
+        view: &view,
+        subject: &subject,
+        function: Function::V,
+        lo: PEER_C1,
+        epsilon: 0.0,
+        tolerance: 1e-3,
+    };
     let band = zubov::verify::largest_decrease(&band, Enclosure::Both, &Limits::default(), &mut |_, _, _| {}).unwrap();
     let best = band.best.unwrap();
     assert!((0.4765625..0.478515625).contains(&best), "{best}");

@@ -71,7 +71,14 @@ pub fn ellipsoids(
     let start = Instant::now();
     let subject = Subject::nu(initial.nu.clone());
     let c1 = initial.c1;
-    let band = Band { view: &view, subject: &subject, function: Function::Nu, lo: c1, epsilon: DVP_EPSILON * c1 };
+    let band = Band {
+        view: &view,
+        subject: &subject,
+        function: Function::Nu,
+        lo: c1,
+        epsilon: DVP_EPSILON * c1,
+        tolerance: 1e-3,
+    };
     let found = largest_decrease(&band, Enclosure::Both, &limits.within(E_C2_BUDGET), &mut |hi, _, o| {
         if std::env::var("ZUBOV_DEBUG").is_ok() {
             eprintln!("  c2 attempt {hi:e}: {} {:?}", o.verdict(), o.stats());

@@ -17,6 +17,10 @@ use std::time::Instant;
 /// ε of (dW): ω_nn must drop by at least this per step on the band (ω_nn is about 0…1).
 pub const DW_EPSILON: f64 = 1e-7;
 
+/// The bisection on ω2 stops within this fraction of the band [ω1, ω̄2]: a 1 % coarser ω2
+/// than the CLI's 1e-3 costs little volume and halves the attempts.
+const BAND_TOLERANCE: f64 = 1e-2;
+
 /// How far above ω̲1 the candidate ω1 sits, as a fraction of ω̄1 − ω̲1 (the seed's δ).
 const OMEGA1_DELTA: f64 = 0.05;
 
@@ -203,7 +207,8 @@ fn certify_at(
     limits: &Limits,
     log: &mut Vec<String>,
 ) -> Result<Attempt, String> {
-    let band = Band { view, subject, function: Function::V, lo: omega1, epsilon: DW_EPSILON };
+    let band =
+        Band { view, subject, function: Function::V, lo: omega1, epsilon: DW_EPSILON, tolerance: BAND_TOLERANCE };
     let found = largest_decrease(&band, Enclosure::Both, limits, &mut |hi, _, o| {
         log.push(format!("(dW) on [{omega1:e}, {hi:e}]: {}", o.verdict()));
     })?;

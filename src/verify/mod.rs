@@ -336,6 +336,8 @@ pub struct Band<'a> {
     pub function: claims::Function,
     pub lo: f64,
     pub epsilon: f64,
+    /// The bisection stops when the bracket is within this fraction of the band's width.
+    pub tolerance: f64,
 }
 
 /// `--decrease LO:max`: the sampled candidate for the top of the band, then bisection to the
@@ -346,12 +348,12 @@ pub fn largest_decrease(
     limits: &Limits,
     each: &mut dyn FnMut(f64, &Condition, &Outcome),
 ) -> Result<LargestBand, String> {
-    let Band { view, subject, function, lo, epsilon } = *band;
+    let Band { view, subject, function, lo, epsilon, tolerance } = *band;
     use crate::levels::{largest_level, LevelVerdict};
     let candidate = decrease_candidate(view, &subject.functions(&view.states)?, function, lo, epsilon, 200_000)?;
     let mut proved = None;
     let mut error = None;
-    let (best, attempts) = largest_level(lo, candidate, 1e-3, |hi| {
+    let (best, attempts) = largest_level(lo, candidate, tolerance, |hi| {
         let claim = claims::Claim::Decrease { function, lo, hi, epsilon };
         let v = match verify_claim(view, subject, &claim, mode, limits) {
             Ok(v) => v,
