@@ -14,7 +14,9 @@ use std::time::Instant;
 /// ε of (dVP), relative to c1: ν must drop by at least ε·c1 per step on the band.
 const DVP_EPSILON: f64 = 1e-6;
 
-/// Wall-clock budget of the E_c2 bisection (all its searches together).
+/// Wall-clock budgets of the E_c1 box proofs and of the E_c2 bisection (all the searches of
+/// each together): a spent budget ends a search in unknown, never in a proof.
+const E_C1_BUDGET: std::time::Duration = std::time::Duration::from_secs(120);
 const E_C2_BUDGET: std::time::Duration = std::time::Duration::from_secs(120);
 
 #[derive(Clone, Debug, Serialize)]
@@ -160,6 +162,7 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
     };
     let best_scale = if given_box.is_some() { 1.0 } else { best_box_scale(&|s| at_scale(s).map_or(0.0, |c| c.0)) };
     // The best scale first; if its box cannot be proved inside X, shrink it.
+    let limits = &limits.within(E_C1_BUDGET);
     for k in 0..12 {
         let Some((c1, r_b, th)) = at_scale(best_scale * 0.7f64.powi(k)) else { continue };
         let claim = Claim::InitialEllipsoid { r_b, c1 };
@@ -168,7 +171,10 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
             return Ok(InitialRoa { nu, method: "quadratic", c1, lmi, theorem: Some(th), proof });
         }
     }
-    Err("no box around the origin could be proved inside the safe set with a positive c1".into())
+    Err(format!(
+        "no box around the origin could be proved inside the safe set with a positive c1 (within {} s)",
+        E_C1_BUDGET.as_secs()
+    ))
 }
 
 /// The box scale s ∈ (0, 1) maximising c1(s): k2 grows with the box and k1 shrinks (η_B
