@@ -3,7 +3,7 @@
 //! reports. Two modes (seed §VII-A): `robust` (the seed's method, full W) and `nominal` (W
 //! reduced to its centre, one trajectory, point embedding: the framework of serry2025safe).
 
-use super::{grid_points, progress_bar, ValueData};
+use super::{grid_points, progress_bar, value_data_for, ValueData};
 use crate::embed::{EmbedKind, Embedder, Xi};
 use crate::nn::fit::initial_network;
 use crate::nn::train::{
@@ -130,11 +130,6 @@ pub fn state_network(network: &Mlp, n: usize) -> Mlp {
     omega
 }
 
-/// Value data of `problem` (this mode's) at points of X_learn.
-fn value_data_at(problem: &Problem, nu: &Expr, points: Vec<Vec<f64>>, label: &str) -> ValueData {
-    super::value_data_for(problem, nu, points, label)
-}
-
 /// Train in `mode`, from value data at N_d points (computed when `data` is `None`).
 pub fn train(problem: &Problem, mode: Mode, nu: &Expr, data: Option<ValueData>) -> Result<Trained, String> {
     let start = Instant::now();
@@ -144,10 +139,10 @@ pub fn train(problem: &Problem, mode: Mode, nu: &Expr, data: Option<ValueData>) 
     let mut timings = TrainTimings::default();
 
     let data = data.unwrap_or_else(|| {
-        value_data_at(&p, nu, uniform_points(&p.learn, settings.data_points, settings.seed), "value data")
+        value_data_for(&p, nu, uniform_points(&p.learn, settings.data_points, settings.seed), "value data")
     });
     let held_points = (settings.data_points / 5).max(100);
-    let held = value_data_at(&p, nu, uniform_points(&p.learn, held_points, settings.seed ^ 0x4e1d), "held-out data");
+    let held = value_data_for(&p, nu, uniform_points(&p.learn, held_points, settings.seed ^ 0x4e1d), "held-out data");
     timings.value_data = data.seconds + held.seconds;
 
     let t = Instant::now();
@@ -273,7 +268,7 @@ pub fn train_stage(
         let p = mode.problem(problem);
         let side = super::heat_map_side(quick);
         let grid = grid_points(&p.learn, side);
-        let truth = value_data_at(&p, nu, grid.clone(), "level sets");
+        let truth = value_data_for(&p, nu, grid.clone(), "level sets");
         let net: Vec<f64> = grid.iter().map(|x| trained.omega.forward(x)).collect();
         report::write_level_sets(&out.join(format!("levels_{m}.png")), &p, side, &truth.values, &net).map_err(io)?;
     }
