@@ -12,52 +12,57 @@ fn problem(text: &str) -> Problem {
     Problem::from_str(text, "test.toml").unwrap()
 }
 
-/// x⁺ = a·x, α = x², X = R: V(x) = x²/(1 − a²), W = 1 − exp(−V).
-const LINEAR: &str = r#"
-    name = "linear"
-    [system]
-    state = ["x"]
-    map = ["0.5*x"]
+/// The domain and the training sizes both closed-form cases share.
+macro_rules! scalar_domain_and_training {
+    () => {
+        r#"
     [domain]
     learn = [[-1, 1]]
     verify = [[-1, 1]]
-    [value]
-    alpha = "x^2"
-    horizon = 200
-    trajectories = 1
     [train]
     hidden = [12, 12]
     data_points = 300
     collocation_points = 300
     adam_epochs = 100
     lbfgs_iterations = 3000
-"#;
+"#
+    };
+}
+
+/// x⁺ = a·x, α = x², X = R: V(x) = x²/(1 − a²), W = 1 − exp(−V).
+const LINEAR: &str = concat!(
+    r#"
+    name = "linear"
+    [system]
+    state = ["x"]
+    map = ["0.5*x"]
+    [value]
+    alpha = "x^2"
+    horizon = 200
+    trajectories = 1
+"#,
+    scalar_domain_and_training!()
+);
 
 /// x⁺ = w·x, w ∈ [0.3, 0.7]: the worst case is w = 0.7 throughout, so on the set
 /// F({x}) = [0.3x, 0.7x] (box centre c = 0.5x, radius r = 0.2|x|) the value function is
 /// W = 1 − exp(−(|c| + r)²/(1 − 0.7²)), and on {x} the same with r = 0.
-const PARAMETRIC: &str = r#"
+const PARAMETRIC: &str = concat!(
+    r#"
     name = "parametric"
     [system]
     state = ["x"]
     disturbance = { w = [0.3, 0.7] }
     map = ["w*x"]
-    [domain]
-    learn = [[-1, 1]]
-    verify = [[-1, 1]]
     [value]
     alpha = "x^2"
     horizon = 200
     trajectories = 64
     signals = "vertex"
     embedding = "box"
-    [train]
-    hidden = [12, 12]
-    data_points = 300
-    collocation_points = 300
-    adam_epochs = 100
-    lbfgs_iterations = 3000
-"#;
+"#,
+    scalar_domain_and_training!()
+);
 
 fn linear_exact(x: f64) -> f64 {
     -f64::exp_m1(-x * x / (1.0 - 0.25))

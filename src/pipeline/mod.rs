@@ -1,5 +1,6 @@
-//! The stages in order, with progress bars and timings. So far: the value data and the
-//! empirical DOA (`zubov simulate`).
+//! The stages in order, with progress bars and timings: the ellipsoids, the value data and
+//! the empirical DOA (`zubov simulate`), training, the neural ROAs, the reports of
+//! `zubov run` and `zubov paper`.
 
 mod ellipsoid;
 pub mod neural;
@@ -52,6 +53,32 @@ pub struct Timings {
     pub total: f64,
 }
 
+/// The two scenarios of seed §VII-A: Scenario 1 (`nominal`, W reduced to its centre) and
+/// Scenario 2 (`robust`, the full W).
+fn scenarios(problem: &Problem) -> [(&'static str, Problem); 2] {
+    [("nominal", problem.nominal()), ("robust", problem.clone())]
+}
+
+/// Create the output folder.
+fn create_out(out: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))
+}
+
+/// The error of a failed write into `out`.
+fn write_error(out: &Path) -> impl Fn(std::io::Error) -> String + '_ {
+    move |e| format!("cannot write into {}: {e}", out.display())
+}
+
+/// `text` into `out/name`.
+fn write_text(out: &Path, name: &str, text: &str) -> Result<(), String> {
+    std::fs::write(out.join(name), text).map_err(write_error(out))
+}
+
+/// `value` as pretty JSON into `out/name`.
+fn write_json<T: serde::Serialize>(out: &Path, name: &str, value: &T) -> Result<(), String> {
+    write_text(out, name, &serde_json::to_string_pretty(value).map_err(|e| e.to_string())?)
+}
+
 /// Heat-map grid side (points per axis).
 fn heat_map_side(quick: bool) -> usize {
     if quick {
@@ -74,23 +101,27 @@ fn simulate_with_nu(
     nu: &Expr,
     out: &Path,
     quick: bool,
-) -> Result<(SimulateSummary, ValueData), String> {
+) -> Result<(SimulateSummary, Simulated), String> {
     let start = Instant::now();
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    create_out(out)?;
     let mut timings = Timings::default();
     let points = uniform_points(&problem.learn, problem.train.data_points, problem.train.seed);
     let data = value_data_for(problem, nu, points, "value data");
     timings.value_data = data.seconds;
-    let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
-    report::write_value_csv(&out.join("value_data.csv"), problem, &data.points, &data.values).map_err(io)?;
+    report::write_value_csv(&out.join("value_data.csv"), problem, &data.points, &data.values)
+        .map_err(write_error(out))?;
 
-    if problem.n() == 2 {
+    let grid = if problem.n() == 2 {
         let t = Instant::now();
         let side = heat_map_side(quick);
         let grid = value_data_for(problem, nu, grid_points(&problem.learn, side), "heat map");
-        report::write_heat_map(&out.join("value.png"), problem, &problem.learn, side, &grid.values).map_err(io)?;
+        report::write_heat_map(&out.join("value.png"), problem, &problem.learn, side, &grid.values)
+            .map_err(write_error(out))?;
         timings.heat_map = t.elapsed().as_secs_f64();
-    }
+        Some(grid)
+    } else {
+        None
+    };
 
     let t = Instant::now();
     let (doa, doa_x) = empirical_doa_fractions(problem);
@@ -107,9 +138,15 @@ fn simulate_with_nu(
         empirical_doa_fraction_x_only: doa_x,
         timings_s: timings,
     };
-    let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
-    std::fs::write(out.join("simulate.json"), json).map_err(io)?;
-    Ok((summary, data))
+    write_json(out, "simulate.json", &summary)?;
+    Ok((summary, Simulated { data, grid }))
+}
+
+/// Value data already computed for a problem: at the N_d training points of X_learn, and on
+/// the heat-map grid (2-D problems).
+pub struct Simulated {
+    pub data: ValueData,
+    pub grid: Option<ValueData>,
 }
 
 /// W̃_Ns at `points` with its computing time.
@@ -132,16 +169,19 @@ pub fn value_data_for(problem: &Problem, nu: &Expr, points: Vec<Vec<f64>>, label
 
 /// The empirical DOA (DESIGN §5) over Halton points of X_v: with X ∩ X_v, and with X alone.
 pub fn empirical_doa_fractions(problem: &Problem) -> (Fraction, Fraction) {
+    let points = halton_points(&problem.verify, problem.doa.points);
+    let outcomes = with_bar(points.len(), "empirical DOA", |tick| empirical_doa_at(problem, &points, tick));
+    let count = |f: fn(&sim::DoaOutcome) -> bool| outcomes.iter().filter(|o| f(o)).count();
+    (Fraction::of(count(|o| o.in_x_and_xv), points.len()), Fraction::of(count(|o| o.in_x), points.len()))
+}
+
+/// The empirical DOA's verdict at each point: `problem`'s `[doa]` settings and signal mix.
+fn empirical_doa_at(problem: &Problem, points: &[Vec<f64>], tick: &(dyn Fn() + Sync)) -> Vec<sim::DoaOutcome> {
     let d = &problem.doa;
     let kernel = Kernel::new(problem, None);
     let signals = padded(Signals::mixed(&problem.w_box, d.signals, d.horizon, problem.value.seed ^ 0xd0a));
-    let points = halton_points(&problem.verify, d.points);
-    let outcomes = with_bar(points.len(), "empirical DOA", |tick| {
-        let criterion = sim::DoaCriterion { horizon: d.horizon, verify: &problem.verify, ball: d.ball };
-        empirical_doa(&kernel, &signals, criterion, &points, tick)
-    });
-    let count = |f: fn(&sim::DoaOutcome) -> bool| outcomes.iter().filter(|o| f(o)).count();
-    (Fraction::of(count(|o| o.in_x_and_xv), points.len()), Fraction::of(count(|o| o.in_x), points.len()))
+    let criterion = sim::DoaCriterion { horizon: d.horizon, verify: &problem.verify, ball: d.ball };
+    empirical_doa(&kernel, &signals, criterion, points, tick)
 }
 
 /// Cell centres of a `side × side` grid over a 2-D box, row-major from the bottom row.
@@ -170,10 +210,10 @@ fn volume_points(quick: bool) -> usize {
 /// E_c1 and E_c2 under Scenario 1 (W reduced to its centre) and Scenario 2 (full W);
 /// writes `e_c1_<scenario>.json`, `e_c2_<scenario>.json` and `ellipsoid.json` into `out`.
 pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec<Ellipsoids>, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    create_out(out)?;
     let limits = crate::verify::Limits::default();
     let mut results = Vec::new();
-    for (scenario, p) in [("nominal", problem.nominal()), ("robust", problem.clone())] {
+    for (scenario, p) in scenarios(problem) {
         let bar = progress_bar(1, &format!("E_c2 {scenario}"));
         let e = ellipsoids(&p, scenario, &limits, volume_points(quick))?;
         bar.finish_and_clear();
@@ -181,9 +221,7 @@ pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec
         e.certificate_c2.save(&out.join(format!("e_c2_{scenario}.json")))?;
         results.push(e);
     }
-    let json = serde_json::to_string_pretty(&results).map_err(|e| e.to_string())?;
-    std::fs::write(out.join("ellipsoid.json"), json)
-        .map_err(|e| format!("cannot write into {}: {e}", out.display()))?;
+    write_json(out, "ellipsoid.json", &results)?;
     Ok(results)
 }
 
@@ -206,16 +244,17 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     let ellipsoids = ellipsoid_stage(problem, out, quick)?;
     let nu_of = |e: &Ellipsoids| e.nu.expr(&problem.states);
     // The robust ν of the ellipsoid stage is the ν that `alpha` names: no second LMI.
-    let (sim, data) = simulate_with_nu(problem, &nu_of(&ellipsoids[1])?, out, quick)?;
-    let robust = train::train_stage(problem, train::Mode::Robust, &nu_of(&ellipsoids[1])?, Some(data), out, quick)?;
+    let (sim, values) = simulate_with_nu(problem, &nu_of(&ellipsoids[1])?, out, quick)?;
+    let robust = train::train_stage(problem, train::Mode::Robust, &nu_of(&ellipsoids[1])?, Some(values), out, quick)?;
     let nominal = train::train_stage(problem, train::Mode::Nominal, &nu_of(&ellipsoids[0])?, None, out, quick)?;
 
     let settings = neural::NeuralSettings::new(quick);
     let mut roas = Vec::new();
-    for (scenario_problem, e) in [(problem.nominal(), &ellipsoids[0]), (problem.clone(), &ellipsoids[1])] {
+    let scenario_problems = scenarios(problem).map(|(_, p)| p);
+    for (scenario_problem, e) in scenario_problems.iter().zip(&ellipsoids) {
         for (method, net) in [("nominal_nn", &nominal.omega), ("robust_nn", &robust.omega)] {
             let bar = progress_bar(1, &format!("{method} {}", e.scenario));
-            let roa = neural::neural_roa(&scenario_problem, method, net, e, &settings)?;
+            let roa = neural::neural_roa(scenario_problem, method, net, e, &settings)?;
             bar.finish_and_clear();
             if let Some(c) = &roa.certificate {
                 c.save(&out.join(format!("{method}_{}.json", e.scenario)))?;
@@ -224,19 +263,18 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
         }
     }
     let nets = [&nominal.omega, &robust.omega];
-    for (k, e) in ellipsoids.iter().enumerate() {
-        let sets = plot::RoaSets { problem, ellipsoid: e, neural: &roas[2 * k..2 * k + 2], networks: &nets };
+    for (k, (e, scenario)) in ellipsoids.iter().zip(&scenario_problems).enumerate() {
+        let neural = &roas[2 * k..2 * k + 2];
+        let sets = plot::RoaSets { problem, scenario, ellipsoid: e, neural, networks: &nets };
         plot::write_roa_plots(out, &sets, quick)?;
     }
     let trainings = vec![nominal.summary, robust.summary];
     // Scenario 1's own yardstick: the empirical DOA with W reduced to its centre.
-    let doa = [empirical_doa_fractions(&problem.nominal()).0, sim.empirical_doa_fraction];
+    let doa = [empirical_doa_fractions(&scenario_problems[0]).0, sim.empirical_doa_fraction];
     let total_seconds = start.elapsed().as_secs_f64();
     let report = report_json(problem, &ellipsoids, &sim, &doa, &trainings, &roas, total_seconds);
-    let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
-    std::fs::write(out.join("report.json"), serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?)
-        .map_err(io)?;
-    std::fs::write(out.join("report.md"), report_markdown(problem, &report)).map_err(io)?;
+    write_json(out, "report.json", &report)?;
+    write_text(out, "report.md", &report_markdown(problem, &report))?;
     Ok(RunOutput { ellipsoids, simulation: sim, trainings, neural: roas, report, total_seconds })
 }
 

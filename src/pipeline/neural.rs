@@ -44,7 +44,7 @@ impl NeuralSettings {
         let seconds = if quick { 10 } else { 60 };
         NeuralSettings {
             samples: if quick { 50_000 } else { 200_000 },
-            volume_points: if quick { 100_000 } else { 1_000_000 },
+            volume_points: super::volume_points(quick),
             rounds: if quick { 2 } else { 4 },
             limits: Limits { time: std::time::Duration::from_secs(seconds), ..Limits::default() },
             budget: std::time::Duration::from_secs(if quick { 30 } else { 150 }),
@@ -60,7 +60,8 @@ pub struct Candidates {
     /// sup ω_nn ≤ ω̄1 over sampled (x, w) where ω_nn fails to decrease by ε.
     pub omega1_underline: f64,
     pub omega1: f64,
-    /// inf ω_nn ≥ ω1 over sampled (x, w) violating a conclusion of (dW).
+    /// inf ω_nn ≥ ω1 over sampled (x, w) violating a conclusion of (dW), at the last ω1 tried
+    /// (the band search samples it: `verify::decrease_candidate`).
     pub omega2_bar: f64,
     pub samples: usize,
 }
@@ -89,12 +90,11 @@ pub struct NeuralRoa {
     pub certificate: Option<Certificate>,
 }
 
-/// Sample `[ω_nn(x), ν(x), ω_nn(f) − ω_nn(x), then every (dW) conclusion]` over X_v × W.
+/// Sample `[ω_nn(x), ν(x), ω_nn(f) − ω_nn(x)]` over X_v × W.
 fn sampled_rows(view: &ProblemView, subject: &Subject, samples: usize) -> Result<(Condition, Vec<Vec<f64>>), String> {
     let functions = subject.functions(&view.states)?;
     let band = decrease(view, Function::V, 0.0, f64::INFINITY, DW_EPSILON);
-    let mut conclusion = vec![Atom::at_most(view.at_x(Function::Nu), 0.0, false)];
-    conclusion.extend(band.conclusion.clone());
+    let conclusion = vec![Atom::at_most(view.at_x(Function::Nu), 0.0, false), band.conclusion[0].clone()];
     let spec = ConditionSpec { name: "candidates".into(), conclusion, ..band };
     let cond = Condition::compile(spec, &functions)?;
     let points = halton_points(&cond.spec.domain, samples);
@@ -102,17 +102,15 @@ fn sampled_rows(view: &ProblemView, subject: &Subject, samples: usize) -> Result
     Ok((cond, rows))
 }
 
-/// ω̄1, ω̲1, ω1 and ω̄2 from samples (§VI-C.4).
+/// ω̄1, ω̲1 and ω1 from samples (§VI-C.4); ω̄2 is the band search's own sampled candidate.
 fn candidates(cond: &Condition, rows: &[Vec<f64>], c2: f64) -> Result<Candidates, String> {
-    // Row layout: [V(x) (premise), ν(x), V(f) − V(x), g_i…, f_i…] (atoms 0, 1, 2, 3…).
-    let violates_dw = |r: &[f64]| (2..r.len()).any(|j| !cond.atom_holds(j, r[j]));
+    // Row layout: [V(x) (premise), ν(x), V(f) − V(x)] (atoms 0, 1, 2).
     let decrease_fails = |r: &[f64]| !cond.atom_holds(2, r[2]);
-    let min_of = |it: &mut dyn Iterator<Item = f64>| it.fold(f64::INFINITY, f64::min);
     let max_v = rows.iter().map(|r| r[0]).fold(f64::NEG_INFINITY, f64::max);
     if !max_v.is_finite() {
         return Err("ω_nn is not finite on the sampled points".into());
     }
-    let bar1 = min_of(&mut rows.iter().filter(|r| !(r[1] <= c2)).map(|r| r[0]));
+    let bar1 = rows.iter().filter(|r| !(r[1] <= c2)).map(|r| r[0]).fold(f64::INFINITY, f64::min);
     let omega1_bar = if bar1.is_finite() { bar1 } else { max_v };
     let under = rows.iter().filter(|r| r[0] <= omega1_bar && decrease_fails(r)).map(|r| r[0]);
     let omega1_underline = under.fold(0.0, f64::max);
@@ -122,9 +120,7 @@ fn candidates(cond: &Condition, rows: &[Vec<f64>], c2: f64) -> Result<Candidates
         ));
     }
     let omega1 = omega1_underline + OMEGA1_DELTA * (omega1_bar - omega1_underline);
-    let bar2 = min_of(&mut rows.iter().filter(|r| r[0] >= omega1 && violates_dw(r)).map(|r| r[0]));
-    let omega2_bar = if bar2.is_finite() { bar2 } else { max_v };
-    Ok(Candidates { omega1_bar, omega1_underline, omega1, omega2_bar, samples: rows.len() })
+    Ok(Candidates { omega1_bar, omega1_underline, omega1, omega2_bar: f64::NAN, samples: rows.len() })
 }
 
 /// Levels and verification for `omega` under `scenario` (the problem as that scenario sees
@@ -169,7 +165,9 @@ pub fn neural_roa(
             roa.attempts.push("the verification budget is spent".into());
             break;
         }
-        match certify_at(&view, &subject, e, omega1, limits, &mut roa.attempts)? {
+        let (attempt, omega2_bar) = certify_at(&view, &subject, e, omega1, limits, &mut roa.attempts)?;
+        roa.candidates.omega2_bar = omega2_bar;
+        match attempt {
             Attempt::Certified(omega2, certificate) => {
                 roa.certified = true;
                 roa.omega1 = omega1;
@@ -198,7 +196,8 @@ enum Attempt {
     InclusionFailed,
 }
 
-/// (dW) on [ω1, ω2] for the largest ω2 that verifies, then (c2w2_inclusion) at (ω1, c2, ω2).
+/// (dW) on [ω1, ω2] for the largest ω2 that verifies, then (c2w2_inclusion) at (ω1, c2, ω2);
+/// with the sampled candidate ω̄2 the band search started from.
 fn certify_at(
     view: &ProblemView,
     subject: &Subject,
@@ -206,27 +205,28 @@ fn certify_at(
     omega1: f64,
     limits: &Limits,
     log: &mut Vec<String>,
-) -> Result<Attempt, String> {
+) -> Result<(Attempt, f64), String> {
     let band =
         Band { view, subject, function: Function::V, lo: omega1, epsilon: DW_EPSILON, tolerance: BAND_TOLERANCE };
     let found = largest_decrease(&band, Enclosure::Both, limits, &mut |hi, _, o| {
         log.push(format!("(dW) on [{omega1:e}, {hi:e}]: {}", o.verdict()));
     })?;
+    let candidate = found.candidate;
     let (Some(omega2), Some(band_proof)) = (found.best, found.proved.and_then(|v| v.proved)) else {
-        return Ok(Attempt::BandFailed);
+        return Ok((Attempt::BandFailed, candidate));
     };
     if !(omega2 > omega1) {
-        return Ok(Attempt::BandFailed);
+        return Ok((Attempt::BandFailed, candidate));
     }
     let inclusion = Claim::LevelInclusion { omega1, c2: e.c2, omega2 };
     let v = verify_claim(view, subject, &inclusion, Enclosure::Both, limits)?;
     let verdict = v.verdict();
     log.push(format!("(c2w2_inclusion) at ω1 = {omega1:e}, c2 = {:e}, ω2 = {omega2:e}: {verdict}", e.c2));
     let Some(inclusion_proof) = v.proved else {
-        return Ok(Attempt::InclusionFailed);
+        return Ok((Attempt::InclusionFailed, candidate));
     };
     let mut claims = e.certificate_c2.claims.clone();
     claims.push(inclusion_proof);
     claims.push(band_proof);
-    Ok(Attempt::Certified(omega2, Box::new(Certificate::new(view, subject, claims))))
+    Ok((Attempt::Certified(omega2, Box::new(Certificate::new(view, subject, claims))), candidate))
 }

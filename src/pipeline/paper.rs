@@ -49,12 +49,9 @@ pub fn paper(out: &Path, quick: bool) -> Result<Vec<RunOutput>, String> {
         outputs.push(o);
     }
     let total = start.elapsed().as_secs_f64();
-    let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
-    std::fs::write(out.join("table1.md"), table_markdown(&outputs, total)).map_err(io)?;
+    super::write_text(out, "table1.md", &table_markdown(&outputs, total))?;
     let reports: Vec<&serde_json::Value> = outputs.iter().map(|o| &o.report).collect();
-    let json = serde_json::json!({ "examples": reports, "total_s": total });
-    std::fs::write(out.join("table1.json"), serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?)
-        .map_err(io)?;
+    super::write_json(out, "table1.json", &serde_json::json!({ "examples": reports, "total_s": total }))?;
     Ok(outputs)
 }
 

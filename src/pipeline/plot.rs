@@ -8,7 +8,6 @@ use crate::nn::Mlp;
 use crate::problem::expr::Tape;
 use crate::problem::Problem;
 use crate::report::raster::{Raster, Rgb};
-use crate::sim::{self, padded, Kernel, Signals};
 use rayon::prelude::*;
 use std::path::Path;
 
@@ -19,6 +18,8 @@ const LEGEND: usize = 28;
 /// What one scenario's plot shows.
 pub struct RoaSets<'a> {
     pub problem: &'a Problem,
+    /// The problem as this scenario sees it (W reduced to its centre for Scenario 1).
+    pub scenario: &'a Problem,
     pub ellipsoid: &'a Ellipsoids,
     /// The nominal and the robust network's results under this scenario.
     pub neural: &'a [NeuralRoa],
@@ -50,12 +51,10 @@ pub fn write_roa_plots(out: &Path, sets: &RoaSets, quick: bool) -> Result<(), St
         }
     }
     let name = format!("roa_{}", sets.ellipsoid.scenario);
-    let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
     let png = out.join(format!("{name}.png"));
-    img.save_png(&png).map_err(io)?;
-    let bytes = std::fs::read(&png).map_err(io)?;
-    std::fs::write(out.join(format!("{name}.svg")), svg(sets, &pairs, img.width, img.height, &bytes)).map_err(io)?;
-    Ok(())
+    img.save_png(&png).map_err(super::write_error(out))?;
+    let bytes = std::fs::read(&png).map_err(super::write_error(out))?;
+    super::write_text(out, &format!("{name}.svg"), &svg(sets, &pairs, img.width, img.height, &bytes))
 }
 
 /// The raster embedded, with axis labels and a text legend.
@@ -114,7 +113,6 @@ fn draw_panel(
     quick: bool,
 ) -> Result<(), String> {
     let p = sets.problem;
-    let scenario = if sets.ellipsoid.scenario == "nominal" { p.nominal() } else { p.clone() };
     let (n, xv) = (p.n(), p.verify.clone());
     let point = |u: f64, v: f64| {
         let mut x = vec![0.0; n];
@@ -127,12 +125,7 @@ fn draw_panel(
     let grid: Vec<Vec<f64>> = (0..side * side)
         .map(|k| point(((k % side) as f64 + 0.5) / side as f64, ((k / side) as f64 + 0.5) / side as f64))
         .collect();
-    let d = &p.doa;
-    let kernel = Kernel::new(&scenario, None);
-    let signals = padded(Signals::mixed(&scenario.w_box, d.signals, d.horizon, p.value.seed ^ 0xd0a));
-    let criterion = sim::DoaCriterion { horizon: d.horizon, verify: &p.verify, ball: d.ball };
-    let doa: Vec<bool> =
-        sim::empirical_doa(&kernel, &signals, criterion, &grid, &|| {}).iter().map(|o| o.in_x_and_xv).collect();
+    let doa: Vec<bool> = super::empirical_doa_at(sets.scenario, &grid, &|| {}).iter().map(|o| o.in_x_and_xv).collect();
 
     let nu = Tape::compile(&[sets.ellipsoid.nu.expr(&p.states)?], p.n());
     let safe = (!p.safe.is_empty()).then(|| Tape::compile(&p.safe, p.n()));

@@ -3,7 +3,9 @@
 //! reports. Two modes (seed §VII-A): `robust` (the seed's method, full W) and `nominal` (W
 //! reduced to its centre, one trajectory, point embedding: the framework of serry2025safe).
 
-use super::{grid_points, progress_bar, value_data_for, ValueData};
+use super::{
+    create_out, grid_points, progress_bar, value_data_for, write_error, write_json, write_text, Simulated, ValueData,
+};
 use crate::embed::{EmbedKind, Embedder, Xi};
 use crate::nn::fit::initial_network;
 use crate::nn::train::{
@@ -101,7 +103,7 @@ pub struct TrainSummary {
     pub weights: [f64; 2],
     pub adam_epochs: usize,
     pub lbfgs_iterations: usize,
-    /// Passes over all samples (loss + gradient), and their median cost.
+    /// Passes over all samples (loss + gradient), and their mean cost.
     pub evaluations: usize,
     pub seconds_per_evaluation: f64,
     pub stopped_by: &'static str,
@@ -241,41 +243,37 @@ struct NetworkFile<'a> {
 /// `zubov train`: train and write `network_<mode>.json` (ω̃), `omega_<mode>.json` (ω_nn, for
 /// `zubov verify`), `loss_<mode>.csv`, `loss_<mode>.png`, `train_<mode>.json` and, for 2-D
 /// problems, `levels_<mode>.png` (W̃_Ns beside ω_nn, level sets 0.1 … 0.9 drawn on both).
+/// `known` is value data of this mode's problem already computed (by `simulate`).
 pub fn train_stage(
     problem: &Problem,
     mode: Mode,
     nu: &Expr,
-    data: Option<ValueData>,
+    known: Option<Simulated>,
     out: &Path,
     quick: bool,
 ) -> Result<Trained, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    create_out(out)?;
+    let (data, grid) = known.map_or((None, None), |k| (Some(k.data), k.grid));
     let trained = train(problem, mode, nu, data)?;
     let m = mode.name();
-    let io = |e: std::io::Error| format!("cannot write into {}: {e}", out.display());
     let file = NetworkFile {
         network: &trained.network,
         embedding: trained.summary.embedding,
         states: &problem.states,
         note: "inputs are T(X): point [x], box [centre; radius], zonotope [centre; generators]; omega_nn(x) = net([x; 0...])",
     };
-    std::fs::write(out.join(format!("network_{m}.json")), pretty(&file)).map_err(io)?;
-    std::fs::write(out.join(format!("omega_{m}.json")), trained.omega.to_json()).map_err(io)?;
-    std::fs::write(out.join(format!("train_{m}.json")), pretty(&trained.summary)).map_err(io)?;
-    report::write_loss_csv(&out.join(format!("loss_{m}.csv")), &trained.curve).map_err(io)?;
-    report::write_loss_plot(&out.join(format!("loss_{m}.png")), &trained.curve).map_err(io)?;
+    write_json(out, &format!("network_{m}.json"), &file)?;
+    write_text(out, &format!("omega_{m}.json"), &trained.omega.to_json())?;
+    write_json(out, &format!("train_{m}.json"), &trained.summary)?;
+    let io = write_error(out);
+    report::write_loss_csv(&out.join(format!("loss_{m}.csv")), &trained.curve).map_err(&io)?;
+    report::write_loss_plot(&out.join(format!("loss_{m}.png")), &trained.curve).map_err(&io)?;
     if problem.n() == 2 {
         let p = mode.problem(problem);
         let side = super::heat_map_side(quick);
-        let grid = grid_points(&p.learn, side);
-        let truth = value_data_for(&p, nu, grid.clone(), "level sets");
-        let net: Vec<f64> = grid.iter().map(|x| trained.omega.forward(x)).collect();
-        report::write_level_sets(&out.join(format!("levels_{m}.png")), &p, side, &truth.values, &net).map_err(io)?;
+        let truth = grid.unwrap_or_else(|| value_data_for(&p, nu, grid_points(&p.learn, side), "level sets"));
+        let net: Vec<f64> = truth.points.iter().map(|x| trained.omega.forward(x)).collect();
+        report::write_level_sets(&out.join(format!("levels_{m}.png")), &p, side, &truth.values, &net).map_err(&io)?;
     }
     Ok(trained)
-}
-
-/// Pretty JSON (these types always serialise).
-fn pretty<T: Serialize>(value: &T) -> String {
-    serde_json::to_string_pretty(value).expect("serialisable")
 }
