@@ -4,6 +4,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use clap::{Parser, Subcommand};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -13,6 +14,18 @@ use zubov::problem::Problem;
 use zubov::verify::certificate::{check, Certificate};
 use zubov::verify::claims::{Claim, Function, ProblemView};
 use zubov::verify::{largest_decrease, smt2, verify_claim, Band, Enclosure, Limits, Outcome, Subject, Verified};
+
+/// `println!` that ends the process quietly, with the status a SIGPIPE would give, when
+/// stdout is closed (`zubov check CERT.json | head -1`) instead of panicking.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(141);
+            }
+        }
+    };
+}
 
 #[derive(Parser)]
 #[command(name = "zubov", version, about = "Certified safe robust regions of attraction")]
@@ -177,7 +190,7 @@ fn run(path: Option<&Path>, out: Option<PathBuf>, quick: bool) -> Result<(), Fai
     let dir = out_dir(out, &problem);
     let output = pipeline::run(&problem, &dir, quick)?;
     print_run(&output);
-    println!("report: {}, {}", dir.join("report.json").display(), dir.join("report.md").display());
+    say!("report: {}, {}", dir.join("report.json").display(), dir.join("report.md").display());
     Ok(())
 }
 
@@ -185,20 +198,20 @@ fn paper(out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
     let dir = out.unwrap_or_else(|| Path::new("out").join("paper"));
     let outputs = pipeline::paper::paper(&dir, quick)?;
     for o in &outputs {
-        println!("\n{}", o.report["problem"].as_str().unwrap_or(""));
+        say!("\n{}", o.report["problem"].as_str().unwrap_or(""));
         print_run(o);
     }
-    println!("\nTable I: {}", dir.join("table1.md").display());
+    say!("\nTable I: {}", dir.join("table1.md").display());
     Ok(())
 }
 
 /// The final table of `run`: every scenario × method, then the stage times.
 fn print_run(o: &pipeline::RunOutput) {
     let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
-    println!("scenario  method      certified  levels                              volume of X_v");
+    say!("scenario  method      certified  levels                              volume of X_v");
     for (k, e) in o.ellipsoids.iter().enumerate() {
         let levels = format!("c1 = {:.4e}, c2 = {:.4e}", e.c1, e.c2);
-        println!("{:<9} {:<11} {:<10} {:<35} {}", e.scenario, "ellipsoid", "yes", levels, f(&e.volume_fraction_c2));
+        say!("{:<9} {:<11} {:<10} {:<35} {}", e.scenario, "ellipsoid", "yes", levels, f(&e.volume_fraction_c2));
         for r in &o.neural[2 * k..2 * k + 2] {
             let (certified, levels, volume) = match r.omega2 {
                 Some(w2) if r.certified => {
@@ -206,14 +219,14 @@ fn print_run(o: &pipeline::RunOutput) {
                 }
                 _ => ("no", format!("ω1 = {:.4e}", r.omega1), "—".into()),
             };
-            println!("{:<9} {:<11} {:<10} {:<35} {}", r.scenario, r.method, certified, levels, volume);
+            say!("{:<9} {:<11} {:<10} {:<35} {}", r.scenario, r.method, certified, levels, volume);
         }
     }
     let doa = |s: &str| o.report["scenarios"][s]["empirical_doa_fraction"]["value"].as_f64().unwrap_or(f64::NAN);
-    println!("empirical DOA: {:.4} of X_v under Scenario 1, {:.4} under Scenario 2", doa("nominal"), doa("robust"));
+    say!("empirical DOA: {:.4} of X_v under Scenario 1, {:.4} under Scenario 2", doa("nominal"), doa("robust"));
     let t = &o.report["timings_s"];
     let secs = |k: &str| t[k].as_f64().unwrap_or(0.0);
-    println!(
+    say!(
         "times (s): value data {:.1}, training {:.1}, levels {:.1}, verification {:.1}, total {:.1}",
         secs("value_data"),
         secs("training"),
@@ -237,7 +250,7 @@ fn train(path: &Path, mode: pipeline::train::Mode, out: Option<PathBuf>, quick: 
     let nu = mode.nu(&problem)?;
     let t = pipeline::train::train_stage(&problem, mode, &nu, None, &dir, quick)?;
     let s = &t.summary;
-    println!(
+    say!(
         "{} ({}): {} embedding, L = {}, hidden {:?}",
         s.problem,
         s.mode.name(),
@@ -245,7 +258,7 @@ fn train(path: &Path, mode: pipeline::train::Mode, out: Option<PathBuf>, quick: 
         s.inputs,
         s.hidden
     );
-    println!(
+    say!(
         "  N_d = {}, N_pi = {}, N_traj = {}; Adam {} epochs + L-BFGS {} iterations ({}), {:.2} ms per pass",
         s.data_points,
         s.collocation_points,
@@ -255,15 +268,23 @@ fn train(path: &Path, mode: pipeline::train::Mode, out: Option<PathBuf>, quick: 
         s.stopped_by,
         1e3 * s.seconds_per_evaluation
     );
-    println!(
+    say!(
         "  loss {:.3e} (L_d {:.3e}, L_pi {:.3e}); held-out RMSE {:.3e}, max |error| {:.3e} at {} points",
-        s.loss.total, s.loss.data, s.loss.physics, s.held_out.rmse, s.held_out.max_abs_error, s.held_out.points
+        s.loss.total,
+        s.loss.data,
+        s.loss.physics,
+        s.held_out.rmse,
+        s.held_out.max_abs_error,
+        s.held_out.points
     );
-    println!(
+    say!(
         "  times: value data {:.2} s, embedding {:.2} s, training {:.2} s, total {:.2} s",
-        s.timings_s.value_data, s.timings_s.embedding, s.timings_s.training, s.timings_s.total
+        s.timings_s.value_data,
+        s.timings_s.embedding,
+        s.timings_s.training,
+        s.timings_s.total
     );
-    println!("  wrote {}", dir.join(format!("network_{}.json", s.mode.name())).display());
+    say!("  wrote {}", dir.join(format!("network_{}.json", s.mode.name())).display());
     Ok(())
 }
 
@@ -272,15 +293,15 @@ fn ellipsoid(path: &Path, out: Option<PathBuf>, quick: bool) -> Result<(), Failu
     let dir = out_dir(out, &problem);
     let results = pipeline::ellipsoid_stage(&problem, &dir, quick)?;
     print_ellipsoids(&results);
-    println!("\nwritten to {} (e_c1_*.json, e_c2_*.json, ellipsoid.json)", dir.display());
+    say!("\nwritten to {} (e_c1_*.json, e_c2_*.json, ellipsoid.json)", dir.display());
     Ok(())
 }
 
 fn print_ellipsoids(results: &[pipeline::Ellipsoids]) {
-    println!("scenario  method     c1            c2            vol E_c1 (X_v)     vol E_c2 (X_v)     t E_c1   t E_c2");
+    say!("scenario  method     c1            c2            vol E_c1 (X_v)     vol E_c2 (X_v)     t E_c1   t E_c2");
     for e in results {
         let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
-        println!(
+        say!(
             "{:<9} {:<10} {:<13.6e} {:<13.6e} {:<18} {:<18} {:>6.3}s {:>7.3}s",
             e.scenario,
             e.method,
@@ -295,26 +316,33 @@ fn print_ellipsoids(results: &[pipeline::Ellipsoids]) {
 }
 
 fn print_summary(s: &SimulateSummary, dir: &Path) {
-    println!("problem           {}", s.problem);
-    println!(
+    say!("problem           {}", s.problem);
+    say!(
         "value data        {} points × {} trajectories × {} steps, mean W = {:.4}",
-        s.data_points, s.trajectories, s.horizon, s.mean_value
+        s.data_points,
+        s.trajectories,
+        s.horizon,
+        s.mean_value
     );
     let f = &s.empirical_doa_fraction;
     let fx = &s.empirical_doa_fraction_x_only;
-    println!(
+    say!(
         "empirical DOA     {:.4} ± {:.4} of X_v (in X ∩ X_v); {:.4} ± {:.4} with X alone ({} points)",
-        f.value, f.plus_minus, fx.value, fx.plus_minus, f.samples
+        f.value,
+        f.plus_minus,
+        fx.value,
+        fx.plus_minus,
+        f.samples
     );
-    println!();
-    println!("stage             time (s)");
+    say!();
+    say!("stage             time (s)");
     let t = &s.timings_s;
     for (name, v) in
         [("value data", t.value_data), ("heat map", t.heat_map), ("empirical DOA", t.empirical_doa), ("total", t.total)]
     {
-        println!("{name:<17} {v:>8.2}");
+        say!("{name:<17} {v:>8.2}");
     }
-    println!("\nwritten to {}", dir.display());
+    say!("\nwritten to {}", dir.display());
 }
 
 /// The claim the flags ask for; `None` for the level search of `--decrease LO:max`.
@@ -382,7 +410,7 @@ fn verify(args: &VerifyArgs) -> Result<(), Failure> {
         let Claim::Decrease { lo, epsilon, .. } = claim else { unreachable!("max is only for --decrease") };
         largest_band(&view, &network, lo, epsilon, args.enclosure, &limits)?
     } else {
-        println!("claim     {}", claim.describe());
+        say!("claim     {}", claim.describe());
         let v = verify_claim(&view, &Subject::network(&network), &claim, args.enclosure, &limits)?;
         print_verified(&v);
         v
@@ -400,14 +428,14 @@ fn largest_band(
     limits: &Limits,
 ) -> Result<Verified, String> {
     let mut each = |hi: f64, _: &zubov::verify::Condition, outcome: &Outcome| {
-        println!("  hi = {hi:<22} {:<8} {}", outcome.verdict(), stats_line(outcome));
+        say!("  hi = {hi:<22} {:<8} {}", outcome.verdict(), stats_line(outcome));
     };
     let subject = Subject::network(network);
     let band = Band { view, subject: &subject, function: Function::V, lo, epsilon, tolerance: 1e-3 };
     let band = largest_decrease(&band, mode, limits, &mut each)?;
-    println!("candidate top level from sampling: {}", band.candidate);
+    say!("candidate top level from sampling: {}", band.candidate);
     let best = band.best.map_or("none".into(), |b| b.to_string());
-    println!("{} attempts; largest verified HI: {best}", band.attempts.len());
+    say!("{} attempts; largest verified HI: {best}", band.attempts.len());
     band.proved.ok_or_else(|| "no level verified".to_string())
 }
 
@@ -418,21 +446,21 @@ fn stats_line(o: &Outcome) -> String {
 
 fn print_verified(v: &Verified) {
     for (cond, outcome) in &v.outcomes {
-        println!("condition {}: {} ({})", cond.spec.name, outcome.verdict(), stats_line(outcome));
+        say!("condition {}: {} ({})", cond.spec.name, outcome.verdict(), stats_line(outcome));
         match outcome {
             Outcome::Refuted { point, .. } => {
-                println!("counterexample:");
+                say!("counterexample:");
                 for (name, x) in cond.spec.variables.iter().zip(point) {
-                    println!("  {name} = {x:?}");
+                    say!("  {name} = {x:?}");
                 }
                 let values = cond.values_at(point);
                 for (j, (atom, value)) in cond.atoms().iter().zip(values).enumerate() {
                     let role = if j < cond.n_premise() { "premise" } else { "conclusion" };
                     let ok = if cond.atom_holds(j, value) { "holds" } else { "FAILS" };
-                    println!("  {role:<10} {ok:<5} value {value:e}: {}", shorten(&atom.describe()));
+                    say!("  {role:<10} {ok:<5} value {value:e}: {}", shorten(&atom.describe()));
                 }
             }
-            Outcome::Unknown { reason, .. } => println!("  {reason}"),
+            Outcome::Unknown { reason, .. } => say!("  {reason}"),
             Outcome::Proved { .. } => {}
         }
     }
@@ -447,11 +475,11 @@ fn shorten(s: &str) -> String {
 }
 
 fn finish(v: Verified, out: PathBuf) -> Result<(), Failure> {
-    println!("verdict   {}", v.verdict());
+    say!("verdict   {}", v.verdict());
     match (v.verdict(), v.certificate) {
         ("proved", Some(cert)) => {
             cert.save(&out)?;
-            println!("certificate written to {} (re-check: zubov check {})", out.display(), out.display());
+            say!("certificate written to {} (re-check: zubov check {})", out.display(), out.display());
             Ok(())
         }
         ("refuted", _) => Err(Failure::Verdict(1)),
@@ -462,21 +490,21 @@ fn finish(v: Verified, out: PathBuf) -> Result<(), Failure> {
 fn check_file(path: &Path) -> Result<(), Failure> {
     let cert = Certificate::load(path)?;
     for c in &cert.claims {
-        println!("claim     {}", c.claim.describe());
+        say!("claim     {}", c.claim.describe());
     }
     match check(&cert) {
         Ok(r) => {
-            println!("valid: {} leaves re-verified in {:.3} s", r.leaves, r.seconds);
+            say!("valid: {} leaves re-verified in {:.3} s", r.leaves, r.seconds);
             for e in &r.established {
-                println!("  proved:  {e}");
+                say!("  proved:  {e}");
             }
             for a in &r.assumptions {
-                println!("  assumed: {a}");
+                say!("  assumed: {a}");
             }
             Ok(())
         }
         Err(e) => {
-            println!("NOT valid: {e}");
+            say!("NOT valid: {e}");
             Err(Failure::Verdict(1))
         }
     }
@@ -490,7 +518,7 @@ fn export_smt2(path: &Path, out: Option<PathBuf>) -> Result<(), Failure> {
     for (name, text) in smt2::export(&cert)? {
         let file = dir.join(format!("{stem}.{name}.smt2"));
         std::fs::write(&file, text).map_err(|e| format!("cannot write {}: {e}", file.display()))?;
-        println!("{}", file.display());
+        say!("{}", file.display());
     }
     Ok(())
 }

@@ -199,6 +199,48 @@ proptest! {
     }
 }
 
+/// Σ c_k x_k as an expression (the tape makes one `Linear` operation of it).
+fn weighted_sum(coefficients: &[f64]) -> Expr {
+    let terms = coefficients.iter().enumerate().map(|(k, &c)| Expr::mul(Expr::num(c), var(k)));
+    terms.reduce(Expr::add).expect("at least one term")
+}
+
+/// Coefficients and interval bounds over many magnitudes, tiny ones included (products that
+/// underflow), and exact zeros.
+fn coefficient() -> impl Strategy<Value = f64> {
+    prop_oneof![wide_f64(), Just(0.0), Just(1.0), Just(-1.0), (-1e-300f64..1e-300), (-1e-160f64..1e-160)]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+
+    /// The midpoint–radius `Linear` enclosure contains the exact weighted sum at points of the
+    /// box (corners included, where the extremes are), and is as tight as the term-by-term
+    /// sum up to its a-priori rounding bound (a few n·u·Σ|c_k x_k|).
+    #[test]
+    fn weighted_sums_enclose_the_exact_value_and_stay_tight(
+        terms in prop::collection::vec((coefficient(), coefficient(), coefficient(), 0.0f64..=1.0, any::<bool>()), 3..40),
+    ) {
+        let coefficients: Vec<f64> = terms.iter().map(|t| t.0).collect();
+        let e = weighted_sum(&coefficients);
+        let mut bx: Vec<(Interval, f64)> = terms.iter().map(|t| interval_and_point(t.1, t.2, t.3)).collect();
+        check_containment(&e, &bx)?;
+        // A corner: each variable at the end its coefficient pushes up.
+        for (b, t) in bx.iter_mut().zip(&terms) {
+            b.1 = if (t.0 >= 0.0) == t.4 { b.0.hi } else { b.0.lo };
+        }
+        check_containment(&e, &bx)?;
+        let ivs: Vec<Interval> = bx.iter().map(|b| b.0).collect();
+        let tape = Tape::compile(&[e], ivs.len());
+        let fast: Interval = tape.eval_one(&ivs);
+        let products: Vec<Interval> = ivs.iter().zip(&coefficients).map(|(x, &c)| x.scale(c)).collect();
+        let slow = products[1..].iter().fold(products[0], |a, &b| a + b);
+        let magnitude: f64 = ivs.iter().zip(&coefficients).map(|(x, c)| c.abs() * x.lo.abs().max(x.hi.abs())).sum();
+        let slack = 8.0 * (ivs.len() as f64 + 2.0) * f64::EPSILON * magnitude + 1e-300;
+        prop_assert!(fast.lo >= slow.lo - slack && fast.hi <= slow.hi + slack, "{fast:?} looser than {slow:?}");
+    }
+}
+
 /// Random expressions over x (var 0) and y (var 1), kept in ranges where f64 does not
 /// overflow so that the comparison is meaningful.
 fn expr_strategy() -> impl Strategy<Value = Expr> {

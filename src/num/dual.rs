@@ -106,6 +106,13 @@ impl<S: Scalar, const N: usize> Scalar for Dual<S, N> {
     fn constant(value: f64, exact: bool) -> Self {
         Dual { v: S::constant(value, exact), d: [S::from_f64(0.0); N] }
     }
+    /// The value and each partial derivative are the same weighted sum of the operands'.
+    #[inline]
+    fn linear(terms: &[(u32, f64)], x: impl Fn(u32) -> Self) -> Self {
+        let v = S::linear(terms, |j| x(j).v);
+        let d = std::array::from_fn(|i| S::linear(terms, |j| x(j).d[i]));
+        Dual { v, d }
+    }
     #[inline(always)]
     fn scale(self, c: f64) -> Self {
         let mut d = self.d;

@@ -246,6 +246,39 @@ impl Scalar for Interval {
         Interval::checked(lo, hi)
     }
 
+    /// Midpoint and radius: with m_k, r_k those of operand k, the exact range of Σ c_k x_k
+    /// is Σ c_k m_k ± Σ |c_k| r_k. Both sums are formed in round-to-nearest, then widened by
+    /// four times a bound on all their rounding errors: a recursive sum of n products errs by
+    /// at most about n·u·Σ|terms| plus n·η where products underflow (Higham, *Accuracy and
+    /// Stability of Numerical Algorithms*, §3.1), and each radius by 2u relative. One pass
+    /// and two outward roundings instead of a rounded product and sum per term; operands
+    /// with an infinite bound take the term-by-term path.
+    #[inline]
+    fn linear(terms: &[(u32, f64)], x: impl Fn(u32) -> Self) -> Self {
+        let (mut centre, mut magnitude, mut radius) = (0.0f64, 0.0f64, 0.0f64);
+        let mut all_zero = true;
+        for &(j, c) in terms {
+            let v = x(j);
+            all_zero &= v.lo == 0.0 && v.hi == 0.0;
+            let m = 0.5 * v.lo + 0.5 * v.hi;
+            let r = (v.hi - m).max(m - v.lo);
+            let cm = c * m;
+            centre += cm;
+            magnitude += cm.abs();
+            radius += c.abs() * r;
+        }
+        if all_zero {
+            // Exact zeros stay zero (derivatives that do not depend on a variable).
+            return Interval::ZERO;
+        }
+        let n = terms.len() as f64;
+        let error = 2.0 * (n + 2.0) * f64::EPSILON * (magnitude + radius) + 4.0 * (n + 1.0) * f64::from_bits(1);
+        if !(error.is_finite() && centre.is_finite()) {
+            return super::scaled_sum(terms, x);
+        }
+        Interval::checked(down(down(centre - radius) - error), up(up(centre + radius) + error))
+    }
+
     fn sin(self) -> Self {
         if !(self.hi - self.lo < 2.0 * PI) {
             return Interval::new(-1.0, 1.0);

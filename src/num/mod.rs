@@ -37,6 +37,13 @@ pub trait Scalar:
     fn scale(self, c: f64) -> Self {
         self * Self::constant(c, true)
     }
+    /// Σ c_k · x(r_k) over the (register, coefficient) `terms` of a `Linear` operation,
+    /// summed left to right. Types override it where one pass over the terms is cheaper than
+    /// a chain of scaled additions (intervals: midpoint and radius).
+    #[inline]
+    fn linear(terms: &[(u32, f64)], x: impl Fn(u32) -> Self) -> Self {
+        scaled_sum(terms, x)
+    }
     fn sin(self) -> Self;
     fn cos(self) -> Self;
     fn tan(self) -> Self;
@@ -107,6 +114,22 @@ impl Scalar for f64 {
     fn step(self) -> Self {
         step_f64(self)
     }
+}
+
+/// Σ c_k · x(r_k), left to right, one scaled addition per term (±1 without a product).
+#[inline]
+pub fn scaled_sum<S: Scalar>(terms: &[(u32, f64)], x: impl Fn(u32) -> S) -> S {
+    let term = |(j, c): (u32, f64)| {
+        let v = x(j);
+        if c == 1.0 {
+            v
+        } else if c == -1.0 {
+            -v
+        } else {
+            v.scale(c)
+        }
+    };
+    terms[1..].iter().fold(term(terms[0]), |acc, &t| acc + term(t))
 }
 
 /// `min` that propagates NaN (f64::min would hide it, and a hidden NaN could make an

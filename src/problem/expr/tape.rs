@@ -323,12 +323,7 @@ impl Tape {
                 Op::PowF(a, p) => r(a).powf(*p),
                 Op::Scale(a, c) => r(a).scale(*c),
                 Op::Linear { start, len } => {
-                    let terms = &self.terms[*start as usize..(*start + *len) as usize];
-                    let mut acc = linear_term(values, terms[0]);
-                    for &t in &terms[1..] {
-                        acc = acc + linear_term(values, t);
-                    }
-                    acc
+                    S::linear(&self.terms[*start as usize..(*start + *len) as usize], |j| values[j as usize])
                 }
                 Op::Min(a, b) => r(a).min(r(b)),
                 Op::Max(a, b) => r(a).max(r(b)),
@@ -352,19 +347,6 @@ impl Tape {
         let mut out = vec![S::from_f64(0.0); self.outputs.len()];
         self.eval(inputs, &mut regs, &mut out);
         out
-    }
-}
-
-/// c · r for one term of a `Linear` operation (±1 without a multiplication).
-#[inline(always)]
-fn linear_term<S: Scalar>(values: &[S], (j, c): (u32, f64)) -> S {
-    let x = values[j as usize];
-    if c == 1.0 {
-        x
-    } else if c == -1.0 {
-        -x
-    } else {
-        x.scale(c)
     }
 }
 
