@@ -2,7 +2,7 @@
 //! default 5):
 //! 1. head to head with α,β-CROWN on the peer's published network (tests/peer/): the
 //!    inclusion proof, the refutation at the published c2 and the proof at c2 = 0.4765625;
-//! 2. natural vs mean-value vs the default enclosure on that proof;
+//! 2. natural vs mean-value vs the default vs the second-order enclosure on that proof;
 //! 3. the decrease condition for a 2×20 tanh network fitted to the two-machine quadratic
 //!    Lyapunov function, W = [0.25, 0.75], and for a 2×30 network on the rigid rod;
 //! 4. `zubov check` on each certificate against the search that produced it.
@@ -100,16 +100,16 @@ fn peer() {
         bound: 0.8591392713297208,
         strict: true,
     };
-    let (t, v) = timed(&view, &subject, &inclusion, Enclosure::Both, &limits);
+    let (t, v) = timed(&view, &subject, &inclusion, Enclosure::default(), &limits);
     report("inclusion V <= 0.126953125", t, &v);
     for hi in [0.478515625, 0.4765625] {
         let claim = Claim::Decrease { function: Function::V, lo: 0.126953125, hi, epsilon: 0.0 };
-        let (t, v) = timed(&view, &subject, &claim, Enclosure::Both, &limits);
+        let (t, v) = timed(&view, &subject, &claim, Enclosure::default(), &limits);
         report(&format!("decrease band up to {hi}"), t, &v);
     }
     println!("enclosures on the proof at 0.4765625 (one run each; natural stopped at 30 s):");
     let claim = Claim::Decrease { function: Function::V, lo: 0.126953125, hi: 0.4765625, epsilon: 0.0 };
-    for mode in [Enclosure::Natural, Enclosure::MeanValue, Enclosure::Both] {
+    for mode in [Enclosure::Natural, Enclosure::MeanValue, Enclosure::Both, Enclosure::SecondOrder] {
         let limits = Limits { time: Duration::from_secs(30), ..Limits::default() };
         let t = Instant::now();
         let v = verify_claim(&view, &subject, &claim, mode, &limits).expect("runs");
@@ -159,7 +159,7 @@ fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
     let subject = Subject::network(&net);
     let limits = Limits { time: Duration::from_secs(120), ..Limits::default() };
     let band = Band { view: &view, subject: &subject, function: Function::V, lo, epsilon: 0.0, tolerance: 1e-3 };
-    let found = largest_decrease(&band, Enclosure::Both, &limits, &mut |_, _, _| {}).expect("band search");
+    let found = largest_decrease(&band, Enclosure::default(), &limits, &mut |_, _, _| {}).expect("band search");
     let Some(best) = found.best else {
         println!("  no band above {lo} verified ({} attempts)", found.attempts.len());
         return;
@@ -170,9 +170,11 @@ fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
         found.attempts.len()
     );
     let claim = Claim::Decrease { function: Function::V, lo, hi, epsilon: 0.0 };
-    let (t, v) = timed(&view, &subject, &claim, Enclosure::Both, &limits);
-    report("  decrease (dW shape)", t, &v);
-    if let Some((_, Outcome::Refuted { .. } | Outcome::Unknown { .. })) = v.outcomes.last() {
-        println!("  (not proved at 98 % of the band)");
+    for mode in [Enclosure::Both, Enclosure::SecondOrder] {
+        let (t, v) = timed(&view, &subject, &claim, mode, &limits);
+        report(&format!("  decrease (dW shape), {mode:?}"), t, &v);
+        if let Some((_, Outcome::Refuted { .. } | Outcome::Unknown { .. })) = v.outcomes.last() {
+            println!("  (not proved at 98 % of the band)");
+        }
     }
 }

@@ -122,8 +122,8 @@ struct VerifyArgs {
     /// Where to write the certificate when proved (default: certificate.json).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// natural, mean-value or both.
-    #[arg(long, default_value = "both")]
+    /// natural, mean-value, both or second-order.
+    #[arg(long, default_value = "second-order")]
     enclosure: Enclosure,
     /// Boxes judged before giving up with "unknown".
     #[arg(long, default_value_t = 4_000_000)]

@@ -241,6 +241,38 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// Every enclosure form of the verifier (natural, mean-value, both, second-order Taylor)
+    /// contains the exact value of random expressions at points of random boxes.
+    #[test]
+    fn every_enclosure_form_contains_the_exact_value(
+        e in expr_strategy(),
+        a in -2.0f64..2.0, b in -2.0f64..2.0, c in -2.0f64..2.0, d in -2.0f64..2.0,
+        s in 0.0f64..=1.0, t in 0.0f64..=1.0,
+    ) {
+        use zubov::verify::{Atom, Condition, ConditionSpec, Enclosure, Evaluator, Functions};
+        let bx = [interval_and_point(a, b, s), interval_and_point(c, d, t)];
+        let names = |v: usize| ["x", "y"][v].to_string();
+        let spec = ConditionSpec {
+            name: "enclosure".into(),
+            variables: vec!["x".into(), "y".into()],
+            domain: bx.iter().map(|(iv, _)| [iv.lo, iv.hi]).collect(),
+            premise: vec![],
+            conclusion: vec![Atom::at_most(e.to_text(&names), 0.0, false)],
+        };
+        let Ok(cond) = Condition::compile(spec, &Functions::default()) else { return Ok(()) };
+        let point: Vec<BigFloat> = bx.iter().map(|b| big(b.1)).collect();
+        let Some(v) = exact(&e, &point) else { return Ok(()) };
+        let ivs: Vec<Interval> = bx.iter().map(|b| b.0).collect();
+        for mode in [Enclosure::Natural, Enclosure::MeanValue, Enclosure::Both, Enclosure::SecondOrder] {
+            let enclosure = Evaluator::<2>::new(&cond, mode).enclose(&ivs)[0];
+            prop_assert!(inside(&v, enclosure), "{mode:?}: {e}: exact {v} outside {enclosure:?} at {bx:?}");
+        }
+    }
+}
+
 /// Random expressions over x (var 0) and y (var 1), kept in ranges where f64 does not
 /// overflow so that the comparison is meaningful.
 fn expr_strategy() -> impl Strategy<Value = Expr> {

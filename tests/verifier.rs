@@ -11,7 +11,7 @@ use zubov::sim::{halton_points, uniform_points};
 use zubov::verify::certificate::{check, Certificate};
 use zubov::verify::claims::{Claim, Function, ProblemView};
 use zubov::verify::{
-    search, verify_claim, Atom, Condition, ConditionSpec, Enclosure, Functions, Limits, Outcome, Subject,
+    search, verify_claim, Atom, Condition, ConditionSpec, Enclosure, Functions, Limits, Nu, Outcome, Subject,
 };
 
 fn quick_limits() -> Limits {
@@ -87,51 +87,79 @@ fn example(name: &str) -> Problem {
     Problem::from_file(Path::new(&path)).unwrap()
 }
 
+/// Levels at fractions `a` and `b` of `f`'s range over the domain's Halton points.
+fn levels(domain: &[[f64; 2]], f: impl Fn(&[f64]) -> f64, a: f64, b: f64) -> (f64, f64) {
+    let values: Vec<f64> = halton_points(domain, 2000).iter().map(|p| f(p)).collect();
+    let (min, max) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    (min + a * (max - min), min + b * (max - min))
+}
+
+/// The example's quadratic Lyapunov function ν = xᵀPx (P from the LMI).
+fn lmi_nu(problem: &Problem) -> Nu {
+    use zubov::lyapunov::{ellipsoid::MapData, lmi};
+    let data = MapData { map: &problem.map, n: problem.n(), w_box: &problem.w_box };
+    let p = lmi::solve(&data.linearisation().unwrap().vertices).unwrap().p;
+    Nu::Quadratic { p: (0..p.nrows()).map(|i| (0..p.ncols()).map(|j| p[(i, j)]).collect()).collect() }
+}
+
 #[test]
 fn nothing_is_proved_that_dense_sampling_refutes() {
     let (mut proved, mut refuted) = (0, 0);
     for (k, name) in ["two_machine", "polynomial", "rational"].iter().enumerate() {
-        let view = ProblemView::of(&example(name));
+        let problem = example(name);
+        let view = ProblemView::of(&problem);
+        let nu = lmi_nu(&problem);
         for trial in 0..4u64 {
             let net = random_network(100 * k as u64 + trial, 2, 6);
-            // Levels around the network's range on the domain, so outcomes vary.
-            let values: Vec<f64> = halton_points(&view.verify, 2000).iter().map(|p| net.forward(p)).collect();
-            let (min, max) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-            let lo = min + 0.3 * (max - min);
-            let hi = min + (0.4 + 0.15 * trial as f64) * (max - min);
+            let subject = Subject { network: Some(net.clone()), nu: Some(nu.clone()) };
+            let nu_at = |p: &[f64]| {
+                let Nu::Quadratic { p: m } = &nu else { unreachable!() };
+                m[0][0] * p[0] * p[0] + 2.0 * m[0][1] * p[0] * p[1] + m[1][1] * p[1] * p[1]
+            };
+            // Levels around each function's range on the domain, so outcomes vary.
+            let (lo, hi) = levels(&view.verify, |p| net.forward(p), 0.3, 0.4 + 0.15 * trial as f64);
+            let (nu_lo, nu_hi) = levels(&view.verify, nu_at, 0.002, 0.01 + 0.03 * trial as f64);
             let claims = [
                 Claim::Decrease { function: Function::V, lo, hi, epsilon: 0.0 },
                 Claim::Inclusion { level: lo, into: view.v_at_f(), bound: hi, strict: true },
+                Claim::Decrease { function: Function::Nu, lo: nu_lo, hi: nu_hi, epsilon: 0.0 },
             ];
             for claim in claims {
-                let v = verify_claim(&view, &Subject::network(&net), &claim, Enclosure::Both, &quick_limits()).unwrap();
-                let (cond, outcome) = v.outcomes.last().unwrap();
-                match outcome {
-                    Outcome::Proved { .. } => {
-                        proved += 1;
-                        let mut pts = halton_points(&cond.spec.domain, 60_000);
-                        pts.extend(uniform_points(&cond.spec.domain, 60_000, trial));
-                        for p in &pts {
-                            let e = enclosures_at(cond, p);
-                            let np = cond.n_premise();
-                            let premise = (0..np).all(|j| within(&cond.atoms()[j], e[j]));
-                            let violated = (np..e.len()).any(|j| outside(&cond.atoms()[j], e[j]));
-                            assert!(!(premise && violated), "{name}: {claim:?} proved but refuted at {p:?}");
+                for mode in [Enclosure::Both, Enclosure::SecondOrder] {
+                    let v = verify_claim(&view, &subject, &claim, mode, &quick_limits()).unwrap();
+                    let (cond, outcome) = v.outcomes.last().unwrap();
+                    match outcome {
+                        Outcome::Proved { .. } => {
+                            proved += 1;
+                            assert_not_refuted_by_sampling(cond, trial, &format!("{name}: {claim:?} {mode:?}"));
                         }
+                        Outcome::Refuted { point, .. } => {
+                            refuted += 1;
+                            let e = enclosures_at(cond, point);
+                            let np = cond.n_premise();
+                            assert!((0..np).all(|j| within(&cond.atoms()[j], e[j])));
+                            assert!((np..e.len()).any(|j| outside(&cond.atoms()[j], e[j])));
+                        }
+                        Outcome::Unknown { .. } => {}
                     }
-                    Outcome::Refuted { point, .. } => {
-                        refuted += 1;
-                        let e = enclosures_at(cond, point);
-                        let np = cond.n_premise();
-                        assert!((0..np).all(|j| within(&cond.atoms()[j], e[j])));
-                        assert!((np..e.len()).any(|j| outside(&cond.atoms()[j], e[j])));
-                    }
-                    Outcome::Unknown { .. } => {}
                 }
             }
         }
     }
-    assert!(proved >= 3 && refuted >= 3, "a mix of verdicts: {proved} proved, {refuted} refuted");
+    assert!(proved >= 6 && refuted >= 6, "a mix of verdicts: {proved} proved, {refuted} refuted");
+}
+
+/// No point of 120 000 (Halton and uniform) satisfies the premise and violates a conclusion.
+fn assert_not_refuted_by_sampling(cond: &Condition, seed: u64, what: &str) {
+    let mut pts = halton_points(&cond.spec.domain, 60_000);
+    pts.extend(uniform_points(&cond.spec.domain, 60_000, seed));
+    for p in &pts {
+        let e = enclosures_at(cond, p);
+        let np = cond.n_premise();
+        let premise = (0..np).all(|j| within(&cond.atoms()[j], e[j]));
+        let violated = (np..e.len()).any(|j| outside(&cond.atoms()[j], e[j]));
+        assert!(!(premise && violated), "{what}: proved but refuted at {p:?}");
+    }
 }
 
 fn within(a: &Atom, e: Interval) -> bool {
@@ -171,12 +199,13 @@ fn peer_inclusion() -> Claim {
 fn peer_head_to_head_verdicts() {
     let (view, net) = peer();
     let limits = Limits::default();
-    let inclusion = verify_claim(&view, &Subject::network(&net), &peer_inclusion(), Enclosure::Both, &limits).unwrap();
+    let inclusion =
+        verify_claim(&view, &Subject::network(&net), &peer_inclusion(), Enclosure::default(), &limits).unwrap();
     assert_eq!(inclusion.verdict(), "proved");
     check(inclusion.certificate.as_ref().unwrap()).unwrap();
 
     let published = Claim::Decrease { function: Function::V, lo: PEER_C1, hi: 0.478515625, epsilon: 0.0 };
-    let v = verify_claim(&view, &Subject::network(&net), &published, Enclosure::Both, &limits).unwrap();
+    let v = verify_claim(&view, &Subject::network(&net), &published, Enclosure::default(), &limits).unwrap();
     let (cond, Outcome::Refuted { point, .. }) = v.outcomes.last().unwrap() else {
         panic!("published c2 must be refuted")
     };
@@ -185,7 +214,7 @@ fn peer_head_to_head_verdicts() {
     assert!(e[1].lo > 0.0, "V(f(x)) - V(x) > 0 at the counterexample: {:?}", e[1]);
 
     let smaller = Claim::Decrease { function: Function::V, lo: PEER_C1, hi: 0.4765625, epsilon: 0.0 };
-    let v = verify_claim(&view, &Subject::network(&net), &smaller, Enclosure::Both, &limits).unwrap();
+    let v = verify_claim(&view, &Subject::network(&net), &smaller, Enclosure::default(), &limits).unwrap();
     assert_eq!(v.verdict(), "proved");
     let cert = v.certificate.unwrap();
     let report = check(&cert).unwrap();
@@ -204,7 +233,8 @@ fn peer_largest_band_lies_between_the_two_published_levels() {
         epsilon: 0.0,
         tolerance: 1e-3,
     };
-    let band = zubov::verify::largest_decrease(&band, Enclosure::Both, &Limits::default(), &mut |_, _, _| {}).unwrap();
+    let band =
+        zubov::verify::largest_decrease(&band, Enclosure::default(), &Limits::default(), &mut |_, _, _| {}).unwrap();
     let best = band.best.unwrap();
     assert!((0.4765625..0.478515625).contains(&best), "{best}");
     check(band.proved.unwrap().certificate.as_ref().unwrap()).unwrap();
@@ -212,7 +242,7 @@ fn peer_largest_band_lies_between_the_two_published_levels() {
 
 fn inclusion_certificate() -> Certificate {
     let (view, net) = peer();
-    verify_claim(&view, &Subject::network(&net), &peer_inclusion(), Enclosure::Both, &Limits::default())
+    verify_claim(&view, &Subject::network(&net), &peer_inclusion(), Enclosure::default(), &Limits::default())
         .unwrap()
         .certificate
         .unwrap()
@@ -270,7 +300,7 @@ fn verdicts_and_proofs_do_not_depend_on_the_thread_count() {
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
-            verify_claim(&view, &Subject::network(&net), &peer_inclusion(), Enclosure::Both, &Limits::default())
+            verify_claim(&view, &Subject::network(&net), &peer_inclusion(), Enclosure::default(), &Limits::default())
                 .unwrap()
         })
     };

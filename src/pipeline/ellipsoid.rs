@@ -19,6 +19,12 @@ const DVP_EPSILON: f64 = 1e-6;
 const E_C1_BUDGET: std::time::Duration = std::time::Duration::from_secs(120);
 const E_C2_BUDGET: std::time::Duration = std::time::Duration::from_secs(120);
 
+/// Boxes one E_c2 attempt may judge. Near the largest true c2 the condition is nearly
+/// tight and the tree grows without bound; levels that verify take far fewer boxes (the
+/// rigid rod's: under 200 000), so a capped attempt ends in unknown and the bisection moves
+/// down instead of spending the budget on one level.
+const E_C2_ATTEMPT_BOXES: usize = 500_000;
+
 #[derive(Clone, Debug, Serialize)]
 pub struct Ellipsoids {
     pub scenario: String,
@@ -81,7 +87,8 @@ pub fn ellipsoids(
         epsilon: DVP_EPSILON * c1,
         tolerance: 1e-3,
     };
-    let found = largest_decrease(&band, Enclosure::Both, &limits.within(E_C2_BUDGET), &mut |hi, _, o| {
+    let attempt_limits = Limits { max_boxes: limits.max_boxes.min(E_C2_ATTEMPT_BOXES), ..limits.within(E_C2_BUDGET) };
+    let found = largest_decrease(&band, Enclosure::default(), &attempt_limits, &mut |hi, _, o| {
         if std::env::var("ZUBOV_DEBUG").is_ok() {
             eprintln!("  c2 attempt {hi:e}: {} {:?}", o.verdict(), o.stats());
         }
@@ -166,7 +173,7 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
     for k in 0..12 {
         let Some((c1, r_b, th)) = at_scale(best_scale * 0.7f64.powi(k)) else { continue };
         let claim = Claim::InitialEllipsoid { r_b, c1 };
-        let v = verify_claim(view, &subject, &claim, Enclosure::Both, limits)?;
+        let v = verify_claim(view, &subject, &claim, Enclosure::default(), limits)?;
         if let (Some(proof), Some((_, Outcome::Proved { .. }))) = (v.proved, v.outcomes.last()) {
             return Ok(InitialRoa { nu, method: "quadratic", c1, lmi, theorem: Some(th), proof });
         }

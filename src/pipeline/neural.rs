@@ -208,7 +208,7 @@ fn certify_at(
 ) -> Result<(Attempt, f64), String> {
     let band =
         Band { view, subject, function: Function::V, lo: omega1, epsilon: DW_EPSILON, tolerance: BAND_TOLERANCE };
-    let found = largest_decrease(&band, Enclosure::Both, limits, &mut |hi, _, o| {
+    let found = largest_decrease(&band, Enclosure::default(), limits, &mut |hi, _, o| {
         log.push(format!("(dW) on [{omega1:e}, {hi:e}]: {}", o.verdict()));
     })?;
     let candidate = found.candidate;
@@ -219,7 +219,7 @@ fn certify_at(
         return Ok((Attempt::BandFailed, candidate));
     }
     let inclusion = Claim::LevelInclusion { omega1, c2: e.c2, omega2 };
-    let v = verify_claim(view, subject, &inclusion, Enclosure::Both, limits)?;
+    let v = verify_claim(view, subject, &inclusion, Enclosure::default(), limits)?;
     let verdict = v.verdict();
     log.push(format!("(c2w2_inclusion) at ω1 = {omega1:e}, c2 = {:e}, ω2 = {omega2:e}: {verdict}", e.c2));
     let Some(inclusion_proof) = v.proved else {

@@ -191,7 +191,7 @@ fn check_with<const N: usize>(cond: &Condition, tree: &str) -> Result<usize, Str
         .par_chunks(64)
         .enumerate()
         .map_init(
-            || Evaluator::<N>::new(cond, Enclosure::Both),
+            || Evaluator::<N>::new(cond, Enclosure::default()),
             |ev, (c, chunk)| {
                 chunk
                     .iter()

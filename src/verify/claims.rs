@@ -176,7 +176,14 @@ impl Claim {
 /// The decrease band `lo ≤ V ≤ hi` (hi may be +∞ for sampling the whole band).
 pub fn decrease(view: &ProblemView, function: Function, lo: f64, hi: f64, epsilon: f64) -> ConditionSpec {
     let bound = if epsilon == 0.0 { 0.0 } else { -epsilon };
-    let difference = format!("{} - {}", view.at_f(function), view.at_x(function));
+    let difference = match function {
+        Function::V => format!("{} - {}", view.at_f(function), view.at_x(function)),
+        // ν(f) − ν(x) as one function, which a quadratic ν evaluates without cancellation.
+        Function::Nu => {
+            let args: Vec<String> = view.map.iter().map(|f| format!("({f})")).collect();
+            format!("nu_change({}, {})", view.states.join(", "), args.join(", "))
+        }
+    };
     let mut conclusion = vec![Atom::at_most(difference, bound, epsilon == 0.0)];
     conclusion.extend(view.safe.iter().map(|g| Atom::at_most(g.clone(), 1.0, true)));
     conclusion.extend(view.map.iter().zip(&view.verify).map(|(f, [lo, hi])| Atom::between(f.clone(), *lo, *hi, true)));

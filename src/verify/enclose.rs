@@ -23,7 +23,7 @@ macro_rules! with_dual_width {
 use crate::problem::expr::Registers;
 
 /// How a box's atoms are enclosed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Enclosure {
     /// The natural interval extension of the tape.
@@ -31,8 +31,16 @@ pub enum Enclosure {
     /// The mean-value form h(c) + J(B)(B − c), J from `Dual<Interval>`.
     MeanValue,
     /// The mean-value form intersected with the natural extension, which the dual
-    /// evaluation yields as its value part (the default).
+    /// evaluation yields as its value part.
     Both,
+    /// The second-order Taylor form h(c) + ∇h(c)·δ + ½ δᵀ H(B) δ (H from second-order dual
+    /// numbers over the box) intersected with `Both`; for tapes that are twice differentiable
+    /// (no abs, min, max, sign or step), `Both` otherwise. Its excess width scales with the
+    /// function's curvature instead of the width of its interval gradient, which pays for
+    /// itself where a decrease cancels two nearly equal terms (ν∘f − ν, V∘f − V). The
+    /// default: tried only on boxes that `Both` leaves undecided.
+    #[default]
+    SecondOrder,
 }
 
 impl std::str::FromStr for Enclosure {
@@ -42,7 +50,8 @@ impl std::str::FromStr for Enclosure {
             "natural" => Ok(Enclosure::Natural),
             "mean-value" => Ok(Enclosure::MeanValue),
             "both" => Ok(Enclosure::Both),
-            _ => Err(format!("enclosure is natural, mean-value or both, not {s}")),
+            "second-order" => Ok(Enclosure::SecondOrder),
+            _ => Err(format!("enclosure is natural, mean-value, both or second-order, not {s}")),
         }
     }
 }
@@ -105,6 +114,10 @@ pub struct Evaluator<'a, const N: usize> {
     iv_out: Vec<Interval>,
     dual_regs: Registers<Dual<Interval, N>>,
     dual_out: Vec<Dual<Interval, N>>,
+    hyper_regs: Registers<Dual<Dual<Interval, N>, N>>,
+    hyper_out: Vec<Dual<Dual<Interval, N>, N>>,
+    /// Whether the second-order form applies (`SecondOrder` on a smooth tape).
+    second_order: bool,
     point_out: Vec<Interval>,
     enclosures: Vec<Interval>,
     f64_regs: Registers<f64>,
@@ -115,9 +128,13 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     pub fn new(cond: &'a Condition, mode: Enclosure) -> Self {
         let k = cond.atoms.len();
         assert!(cond.dim() <= N || mode == Enclosure::Natural, "dual width {N} below the dimension");
+        let second_order = mode == Enclosure::SecondOrder && cond.tape().is_twice_differentiable();
         Evaluator {
             cond,
             mode,
+            hyper_regs: Registers::new(),
+            hyper_out: vec![Dual::from_f64(0.0); k],
+            second_order,
             iv_regs: Registers::new(),
             iv_out: vec![Interval::ZERO; k],
             dual_regs: Registers::new(),
@@ -127,6 +144,20 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             f64_regs: Registers::new(),
             f64_out: vec![0.0; k],
         }
+    }
+
+    /// The enclosure of every atom over `bx` that this evaluator's mode computes (all of its
+    /// forms, intersected), premise atoms first: for testing the forms' soundness.
+    pub fn enclose(&mut self, bx: &[Interval]) -> Vec<Interval> {
+        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
+        if self.second_order {
+            self.taylor(bx, &centre);
+        } else if self.mode == Enclosure::Natural {
+            self.cond.tape().eval(bx, &mut self.iv_regs, &mut self.enclosures);
+        } else {
+            self.mean_value(bx, &centre);
+        }
+        self.enclosures.clone()
     }
 
     /// Decide `bx`. With `search` false (the checker), only closing is attempted: no
@@ -147,6 +178,14 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         if self.mode != Enclosure::Natural {
             self.mean_value(bx, &centre);
             gradients_known = true;
+            if let Some(closed) = self.closed() {
+                return closed;
+            }
+        }
+        // The second-order form only where the first-order one fails: it costs about N + 1
+        // times as much, and far from the band (premise impossible) the cheap one suffices.
+        if self.second_order {
+            self.taylor(bx, &centre);
             if let Some(closed) = self.closed() {
                 return closed;
             }
@@ -179,15 +218,51 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         tape.eval(&point, &mut self.iv_regs, &mut self.point_out);
         for (j, e) in self.enclosures.iter_mut().enumerate() {
             let d = &self.dual_out[j];
-            let mut mv = self.point_out[j];
-            for i in 0..n {
-                let offset = bx[i] - Interval::point(centre[i]);
-                mv = mv + d.d[i] * offset;
-            }
+            let mv = mean_value_form(self.point_out[j], &d.d[..n], bx, centre);
             *e = match self.mode {
                 Enclosure::MeanValue => mv,
                 _ => mv.intersect(d.v).unwrap_or(mv),
             };
+        }
+    }
+
+    /// The second-order Taylor form, intersected with the mean-value form and the natural
+    /// enclosure: one second-order dual evaluation over the box (value, gradient and Hessian
+    /// enclosures) and one first-order dual evaluation at the centre (h(c), ∇h(c)). Leaves
+    /// h(c) in `point_out` and the box's gradient in `dual_out` (for choosing a split).
+    fn taylor(&mut self, bx: &[Interval], centre: &[f64]) {
+        let tape = self.cond.tape();
+        let n = bx.len();
+        let over_box: Vec<Dual<Dual<Interval, N>, N>> = (0..n)
+            .map(|i| {
+                let mut d = [Dual::from_f64(0.0); N];
+                d[i] = Dual::from_f64(1.0);
+                Dual { v: Dual::variable(bx[i], i, n), d }
+            })
+            .collect();
+        tape.eval(&over_box, &mut self.hyper_regs, &mut self.hyper_out);
+        let at_centre: Vec<Dual<Interval, N>> =
+            centre.iter().enumerate().map(|(i, &c)| Dual::variable(Interval::point(c), i, n)).collect();
+        let mut at_c = vec![Dual::from_f64(0.0); self.enclosures.len()];
+        tape.eval(&at_centre, &mut self.dual_regs, &mut at_c);
+        let delta: Vec<Interval> = bx.iter().zip(centre).map(|(&b, &c)| b - Interval::point(c)).collect();
+        for (j, e) in self.enclosures.iter_mut().enumerate() {
+            let h = &self.hyper_out[j];
+            let c = &at_c[j];
+            // ½ δᵀ H δ: the diagonal as ½ H_kk δ_k² (δ_k² ≥ 0), each off-diagonal pair once.
+            let mut t = (0..n).fold(c.v, |acc, k| acc + c.d[k] * delta[k]);
+            for k in 0..n {
+                t = t + h.d[k].d[k].scale(0.5) * delta[k].powi(2);
+                for i in 0..k {
+                    let h_ki = h.d[k].d[i].intersect(h.d[i].d[k]).unwrap_or(h.d[k].d[i]);
+                    t = t + h_ki * (delta[k] * delta[i]);
+                }
+            }
+            let first = mean_value_form(c.v, &h.v.d[..n], bx, centre);
+            let natural = h.v.v;
+            *e = [first, natural].iter().fold(t, |acc, &x| acc.intersect(x).unwrap_or(acc));
+            self.point_out[j] = c.v;
+            self.dual_out[j] = h.v;
         }
     }
 
@@ -261,6 +336,12 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         }
         best.map(|(i, _)| i)
     }
+}
+
+/// h(c) + Σ_i slope_i · (B_i − c_i): encloses h on `bx` when every slope encloses ∂h/∂x_i
+/// there (the mean-value theorem; Clarke's for the Lipschitz kinks of abs, min and max).
+fn mean_value_form(value: Interval, slopes: &[Interval], bx: &[Interval], centre: &[f64]) -> Interval {
+    slopes.iter().zip(bx).zip(centre).fold(value, |acc, ((&s, &b), &c)| acc + s * (b - Interval::point(c)))
 }
 
 fn magnitude(i: Interval) -> f64 {

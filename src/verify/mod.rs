@@ -90,6 +90,27 @@ impl Nu {
     }
 }
 
+impl Nu {
+    /// ν(y) − ν(x) over variables x = `0..n`, y = `n..2n`, given ν over `0..n`. For a
+    /// quadratic ν with an exactly symmetric P it is (y − x)ᵀ P (y + x), the same number
+    /// without the cancellation of two large nearly equal terms: with y = f(x, w) the first
+    /// factor is the step f(x, w) − x, which the tape forms with x cancelled exactly, so an
+    /// interval enclosure of a decrease no longer pays twice for the width of ν.
+    fn change(&self, at_x: &Expr, n: usize) -> Expr {
+        let (x, y) = (|i: usize| Expr::Var(i), |i: usize| Expr::Var(n + i));
+        match self {
+            Nu::Quadratic { p } if (0..n).all(|i| (0..n).all(|j| p[i][j].to_bits() == p[j][i].to_bits())) => (0..n)
+                .map(|i| {
+                    let row = (0..n).map(|j| Expr::mul(Expr::num(p[i][j]), Expr::add(y(j), x(j))));
+                    Expr::mul(Expr::sub(y(i), x(i)), row.reduce(Expr::add).unwrap_or_else(Expr::zero))
+                })
+                .reduce(Expr::add)
+                .unwrap_or_else(Expr::zero),
+            _ => Expr::sub(at_x.substitute(&|v| Some(y(v))), at_x.clone()),
+        }
+    }
+}
+
 /// What a claim is about: the network `V` and/or the Lyapunov function `nu`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Subject {
@@ -117,7 +138,10 @@ impl Subject {
             f.network = Some((net.inputs(), net.expr(&inputs)));
         }
         if let Some(nu) = &self.nu {
-            f.nu = Some((states.len(), nu.expr(states)?));
+            let n = states.len();
+            let at_x = nu.expr(states)?;
+            f.nu_change = Some((2 * n, nu.change(&at_x, n)));
+            f.nu = Some((n, at_x));
         }
         Ok(f)
     }
@@ -129,6 +153,8 @@ impl Subject {
 pub struct Functions {
     network: Option<(usize, Expr)>,
     nu: Option<(usize, Expr)>,
+    /// `nu_change(x…, y…)` = ν(y) − ν(x).
+    nu_change: Option<(usize, Expr)>,
 }
 
 impl Functions {
@@ -140,6 +166,7 @@ impl Functions {
         let (slot, what) = match name {
             "V" => (&self.network, "no network is given"),
             "nu" => (&self.nu, "no nu is given"),
+            "nu_change" => (&self.nu_change, "no nu is given"),
             _ => return None,
         };
         let Some((arity, body)) = slot else {

@@ -145,8 +145,9 @@ impl Builder {
             Expr::Add(a, b) | Expr::Sub(a, b) => {
                 let mut terms = Vec::new();
                 self.flatten(e, 1.0, &mut terms);
-                if terms.len() >= LINEAR_MIN_TERMS {
-                    return self.push_linear(terms);
+                let merged = merge_terms(&terms, &|r| matches!(self.ops[r as usize], Op::Input(_)));
+                if terms.len() >= LINEAR_MIN_TERMS || merged.len() < terms.len() {
+                    return self.sum(merged);
                 }
                 match e {
                     Expr::Add(..) => Op::Add(self.node(a), self.node(b)),
@@ -195,6 +196,15 @@ impl Builder {
         }
     }
 
+    /// A weighted sum: 0 without terms, the operand itself for a single unit term.
+    fn sum(&mut self, terms: Vec<(u32, f64)>) -> u32 {
+        match terms[..] {
+            [] => self.push(Op::Const { value: 0.0, exact: true }),
+            [(r, 1.0)] => r,
+            _ => self.push_linear(terms),
+        }
+    }
+
     fn push_linear(&mut self, terms: Vec<(u32, f64)>) -> u32 {
         let key = Key::Linear(terms.iter().map(|&(r, c)| (r, c.to_bits())).collect());
         if let Some(&r) = self.seen.get(&key) {
@@ -223,6 +233,32 @@ impl Builder {
             }
         }
     }
+}
+
+/// The terms of a sum with repeated variables combined where the coefficients add exactly
+/// (so `(x + h) - x` becomes `h`, free of the dependency that interval arithmetic would
+/// otherwise pay for), cancelled ones dropped, first-appearance order kept. Only registers
+/// that `is_variable` are combined: a variable is defined everywhere, so `x - x` is 0, while
+/// `ln(y) - ln(y)` must stay undefined where `ln(y)` is.
+fn merge_terms(terms: &[(u32, f64)], is_variable: &dyn Fn(u32) -> bool) -> Vec<(u32, f64)> {
+    let mut merged: Vec<(u32, f64)> = Vec::with_capacity(terms.len());
+    for &(r, c) in terms {
+        let exact_sum = merged.iter_mut().find(|(q, a)| *q == r && is_variable(r) && adds_exactly(*a, c));
+        match exact_sum {
+            Some((_, a)) => *a += c,
+            None => merged.push((r, c)),
+        }
+    }
+    merged.retain(|&(r, c)| c != 0.0 || !is_variable(r));
+    merged
+}
+
+/// Whether `a + b` is exact in f64 (Knuth's two-sum error is zero).
+fn adds_exactly(a: f64, b: f64) -> bool {
+    let s = a + b;
+    let bb = s - a;
+    let error = (a - (s - bb)) + (b - bb);
+    s.is_finite() && error == 0.0
 }
 
 impl Tape {
@@ -290,6 +326,14 @@ impl Tape {
             outputs: outputs.into_iter().map(m).collect(),
             id: NEXT_TAPE_ID.fetch_add(1, Ordering::Relaxed),
         }
+    }
+
+    /// Whether every operation is twice differentiable where defined (no abs, min, max, sign
+    /// or step), so that a second-order Taylor form holds on any box of the domain.
+    pub fn is_twice_differentiable(&self) -> bool {
+        self.ops
+            .iter()
+            .all(|op| !matches!(op, Op::Min(..) | Op::Max(..) | Op::Call(Func::Abs | Func::Sign | Func::Step, _)))
     }
 
     pub fn n_outputs(&self) -> usize {
