@@ -310,3 +310,15 @@ fn inexact_literals_enclose_the_decimal_number() {
         assert!(inside(&pi, Interval::constant(std::f64::consts::PI, false)));
     });
 }
+
+#[test]
+fn products_that_underflow_are_not_taken_for_exact_zeros() {
+    // 4.2e-301 × 1.6e-301 ≈ 6.7e-602 rounds to 0 in f64; the upper bound must stay above it.
+    let x = Interval::new(-1.0, 1.6e-301);
+    assert!(x.scale(4.2e-301).hi > 0.0);
+    assert!((x * Interval::point(4.2e-301)).hi > 0.0);
+    assert!((Interval::point(-1e-300) * Interval::new(1e-300, 2e-300)).lo < 0.0);
+    // A zero factor still gives an exact zero.
+    assert_eq!(Interval::ZERO.scale(3.0), Interval::ZERO);
+    assert_eq!(Interval::new(0.0, 1.0) * Interval::new(0.0, 2.0), Interval::new(0.0, 2.0f64.next_up()));
+}

@@ -184,13 +184,21 @@ impl Neg for Interval {
 }
 
 /// A product of two bounds; `0 * inf` is 0 because an infinite bound stands for
-/// "unbounded", not for a value.
+/// "unbounded", not for a value. Only a zero factor gives 0 (which callers keep exact): a
+/// product of non-zero bounds that underflows to 0 is returned as the smallest subnormal of
+/// its sign, so that rounding outward still encloses it.
 #[inline]
 fn bound_mul(a: f64, b: f64) -> f64 {
     if a == 0.0 || b == 0.0 {
-        0.0
+        return 0.0;
+    }
+    let p = a * b;
+    if p != 0.0 {
+        p
+    } else if (a < 0.0) != (b < 0.0) {
+        -f64::from_bits(1)
     } else {
-        a * b
+        f64::from_bits(1)
     }
 }
 
