@@ -98,8 +98,7 @@ fn levels(domain: &[[f64; 2]], f: impl Fn(&[f64]) -> f64, a: f64, b: f64) -> (f6
 fn lmi_nu(problem: &Problem) -> Nu {
     use zubov::lyapunov::{ellipsoid::MapData, lmi};
     let data = MapData { map: &problem.map, n: problem.n(), w_box: &problem.w_box };
-    let p = lmi::solve(&data.linearisation().unwrap().vertices).unwrap().p;
-    Nu::Quadratic { p: (0..p.nrows()).map(|i| (0..p.ncols()).map(|j| p[(i, j)]).collect()).collect() }
+    Nu::quadratic(&lmi::solve(&data.linearisation().unwrap().vertices).unwrap().p)
 }
 
 #[test]
@@ -109,13 +108,11 @@ fn nothing_is_proved_that_dense_sampling_refutes() {
         let problem = example(name);
         let view = ProblemView::of(&problem);
         let nu = lmi_nu(&problem);
+        let nu_tape = zubov::problem::expr::Tape::compile(&[nu.expr(&view.states).unwrap()], view.states.len());
         for trial in 0..4u64 {
             let net = random_network(100 * k as u64 + trial, 2, 6);
             let subject = Subject { network: Some(net.clone()), nu: Some(nu.clone()) };
-            let nu_at = |p: &[f64]| {
-                let Nu::Quadratic { p: m } = &nu else { unreachable!() };
-                m[0][0] * p[0] * p[0] + 2.0 * m[0][1] * p[0] * p[1] + m[1][1] * p[1] * p[1]
-            };
+            let nu_at = |p: &[f64]| nu_tape.eval_one::<f64>(p);
             // Levels around each function's range on the domain, so outcomes vary.
             let (lo, hi) = levels(&view.verify, |p| net.forward(p), 0.3, 0.4 + 0.15 * trial as f64);
             let (nu_lo, nu_hi) = levels(&view.verify, nu_at, 0.002, 0.01 + 0.03 * trial as f64);

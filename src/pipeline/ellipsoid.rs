@@ -154,7 +154,7 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
     let lin = data.linearisation()?;
     let solution = lmi::solve(&lin.vertices)?;
     let p = solution.p.clone();
-    let nu = Nu::Quadratic { p: (0..n).map(|i| (0..n).map(|j| p[(i, j)]).collect()).collect() };
+    let nu = Nu::quadratic(&p);
     let subject = Subject::nu(nu.clone());
     let lmi = Some(lmi_report(&lin, &solution));
     // The largest box symmetric about 0 inside X_v (or the file's), then scaled down: k2

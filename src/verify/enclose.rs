@@ -150,12 +150,13 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// forms, intersected), premise atoms first: for testing the forms' soundness.
     pub fn enclose(&mut self, bx: &[Interval]) -> Vec<Interval> {
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
-        if self.second_order {
-            self.taylor(bx, &centre);
-        } else if self.mode == Enclosure::Natural {
+        if self.mode == Enclosure::Natural {
             self.cond.tape().eval(bx, &mut self.iv_regs, &mut self.enclosures);
         } else {
             self.mean_value(bx, &centre);
+        }
+        if self.second_order {
+            self.taylor(bx, &centre);
         }
         self.enclosures.clone()
     }
@@ -226,10 +227,10 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         }
     }
 
-    /// The second-order Taylor form, intersected with the mean-value form and the natural
-    /// enclosure: one second-order dual evaluation over the box (value, gradient and Hessian
-    /// enclosures) and one first-order dual evaluation at the centre (h(c), ∇h(c)). Leaves
-    /// h(c) in `point_out` and the box's gradient in `dual_out` (for choosing a split).
+    /// The second-order Taylor form, intersected with the enclosures `mean_value` just left
+    /// for the same box (mean-value ∩ natural): one second-order dual evaluation over the box
+    /// (the Hessian enclosure) and one first-order dual evaluation at the centre (h(c),
+    /// ∇h(c)). `point_out` and `dual_out` stay as `mean_value` set them.
     fn taylor(&mut self, bx: &[Interval], centre: &[f64]) {
         let tape = self.cond.tape();
         let n = bx.len();
@@ -258,11 +259,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                     t = t + h_ki * (delta[k] * delta[i]);
                 }
             }
-            let first = mean_value_form(c.v, &h.v.d[..n], bx, centre);
-            let natural = h.v.v;
-            *e = [first, natural].iter().fold(t, |acc, &x| acc.intersect(x).unwrap_or(acc));
-            self.point_out[j] = c.v;
-            self.dual_out[j] = h.v;
+            *e = t.intersect(*e).unwrap_or(t);
         }
     }
 

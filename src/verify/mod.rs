@@ -72,6 +72,11 @@ pub enum Nu {
 }
 
 impl Nu {
+    /// ν(x) = xᵀPx with P's entries exactly.
+    pub fn quadratic(p: &nalgebra::DMatrix<f64>) -> Nu {
+        Nu::Quadratic { p: (0..p.nrows()).map(|i| (0..p.ncols()).map(|j| p[(i, j)]).collect()).collect() }
+    }
+
     /// ν as an expression over `states` (variables `0..n`).
     pub fn expr(&self, states: &[String]) -> Result<Expr, String> {
         let n = states.len();
@@ -88,9 +93,7 @@ impl Nu {
             }
         }
     }
-}
 
-impl Nu {
     /// ν(y) − ν(x) over variables x = `0..n`, y = `n..2n`, given ν over `0..n`. For a
     /// quadratic ν with an exactly symmetric P it is (y − x)ᵀ P (y + x), the same number
     /// without the cancellation of two large nearly equal terms: with y = f(x, w) the first
