@@ -145,8 +145,17 @@ fn check_containment(e: &Expr, boxes: &[(Interval, f64)]) -> Result<(), TestCase
     Ok(())
 }
 
+/// Wide ranges of magnitude, and dyadic numbers of few significant bits (up to 27, so that
+/// products of two sit on both sides of the 53 bits that decide whether they are exact).
 fn wide_f64() -> impl Strategy<Value = f64> {
-    prop_oneof![-4.0f64..4.0, -1e3f64..1e3, -1e-3f64..1e-3, (-60.0f64..60.0).prop_map(f64::exp),]
+    prop_oneof![
+        -4.0f64..4.0,
+        -1e3f64..1e3,
+        -1e-3f64..1e-3,
+        (-60.0f64..60.0).prop_map(f64::exp),
+        (-4096i64..4096, -12i32..12).prop_map(|(k, e)| k as f64 * 2f64.powi(e)),
+        (-(1i64 << 27)..(1i64 << 27)).prop_map(|k| k as f64 / (1u64 << 24) as f64),
+    ]
 }
 
 proptest! {
@@ -320,5 +329,25 @@ fn products_that_underflow_are_not_taken_for_exact_zeros() {
     assert!((Interval::point(-1e-300) * Interval::new(1e-300, 2e-300)).lo < 0.0);
     // A zero factor still gives an exact zero.
     assert_eq!(Interval::ZERO.scale(3.0), Interval::ZERO);
-    assert_eq!(Interval::new(0.0, 1.0) * Interval::new(0.0, 2.0), Interval::new(0.0, 2.0f64.next_up()));
+    assert_eq!(Interval::new(0.0, 1.0) * Interval::new(0.0, 2.0), Interval::new(0.0, 2.0));
+}
+
+#[test]
+fn exact_operations_give_exact_bounds_and_inexact_ones_are_rounded_outward() {
+    // A point exactly on a strict bound (x3 = 1 for x3² < 1) can only be refuted when the
+    // evaluation there is exact.
+    assert_eq!(Interval::point(1.0).powi(2), Interval::point(1.0));
+    assert_eq!(Interval::point(-0.75) * Interval::point(0.5), Interval::point(-0.375));
+    assert_eq!(Interval::point(3.0) / Interval::point(4.0), Interval::point(0.75));
+    assert_eq!(Interval::point(1.5).scale(-2.0), Interval::point(-3.0));
+    // 0.1 · 3 and 1 / 3 are not representable: the bounds straddle the rounded result.
+    let p = Interval::point(0.1) * Interval::point(3.0);
+    assert!(p.lo < 0.1 * 3.0 && 0.1 * 3.0 < p.hi, "{p:?}");
+    let q = Interval::point(1.0) / Interval::point(3.0);
+    assert!(q.lo < 1.0 / 3.0 && 1.0 / 3.0 < q.hi, "{q:?}");
+    let s = Interval::point(1.0 + f64::EPSILON).powi(2);
+    assert!(s.lo < s.hi, "(1 + u)² needs 105 bits: {s:?}");
+    // Products whose significands need more than 53 bits together are inexact.
+    let wide = Interval::point(1.0 + f64::EPSILON) * Interval::point(1.0 + 2.0 * f64::EPSILON);
+    assert!(wide.lo < wide.hi, "{wide:?}");
 }

@@ -52,6 +52,23 @@ fn a_true_property_is_proved_and_a_false_one_refuted_with_a_real_point() {
 }
 
 #[test]
+fn a_strict_bound_that_fails_only_on_the_domain_boundary_is_refuted() {
+    // x1² < 1 on the box [−1, 1]² fails only on the faces x1 = ±1, which box centres never
+    // reach; within x1² + x2² ≤ 1.1 those faces hold points with |x2| ≤ 0.316.
+    let cond = condition(
+        vec![Atom::at_most("x1^2 + x2^2", 1.1, false)],
+        vec![Atom::at_most("x1^2", 1.0, true)],
+        &["x1", "x2"],
+        vec![[-1.0, 1.0], [-1.0, 1.0]],
+    );
+    let Outcome::Refuted { point, .. } = search(&cond, Enclosure::default(), &quick_limits()) else {
+        panic!("should be refuted on a face: {:?}", search(&cond, Enclosure::default(), &quick_limits()))
+    };
+    let e = enclosures_at(&cond, &point);
+    assert!(e[0].hi <= 1.1 && e[1].lo >= 1.0, "{point:?}: {e:?}");
+}
+
+#[test]
 fn a_robust_decrease_over_a_disturbance_is_proved() {
     // x+ = w x with w in [0.2, 0.6]: nu(f) - nu = (w^2 - 1) x^2 <= -0.64 x^2 <= -0.0064 on x^2 >= 0.01.
     let cond = condition(

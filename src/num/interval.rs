@@ -129,17 +129,26 @@ impl Interval {
 
     /// `x^n` for `x >= 0`, each multiplication rounded down (`round_up = false`) or up.
     fn pow_nonneg(x: f64, n: u32, round_up: bool) -> f64 {
-        let round = |v: f64| if round_up { up(v) } else { down(v).max(0.0) };
+        let round = |a: f64, b: f64| {
+            let p = a * b;
+            if exact_product(a, b, p) {
+                p
+            } else if round_up {
+                up(p)
+            } else {
+                down(p).max(0.0)
+            }
+        };
         let (mut result, mut base, mut k) = (1.0_f64, x, n);
         let mut first = true;
         while k > 0 {
             if k & 1 == 1 {
-                result = if first { base } else { round(result * base) };
+                result = if first { base } else { round(result, base) };
                 first = false;
             }
             k >>= 1;
             if k > 0 {
-                base = round(base * base);
+                base = round(base, base);
             }
         }
         result
@@ -205,18 +214,38 @@ fn bound_mul(a: f64, b: f64) -> f64 {
 impl Mul for Interval {
     type Output = Interval;
     fn mul(self, o: Interval) -> Interval {
-        let p =
-            [bound_mul(self.lo, o.lo), bound_mul(self.lo, o.hi), bound_mul(self.hi, o.lo), bound_mul(self.hi, o.hi)];
-        if p.iter().any(|v| v.is_nan()) {
-            return Interval::ENTIRE;
+        let pairs = [(self.lo, o.lo), (self.lo, o.hi), (self.hi, o.lo), (self.hi, o.hi)];
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (a, b) in pairs {
+            let p = bound_mul(a, b);
+            if p.is_nan() {
+                return Interval::ENTIRE;
+            }
+            // Exact products (zeros included) stay exact: rounding them outward would only
+            // lose tightness, and a point's value exactly on a bound could not be decided.
+            let (l, h) = if exact_product(a, b, p) { (p, p) } else { (down(p), up(p)) };
+            lo = lo.min(l);
+            hi = hi.max(h);
         }
-        let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        // Exact zeros stay zero: rounding them outward would only lose tightness.
-        let lo = if lo == 0.0 { 0.0 } else { down(lo) };
-        let hi = if hi == 0.0 { 0.0 } else { up(hi) };
         Interval::checked(lo, hi)
     }
+}
+
+/// Significant bits of a normal f64's 53-bit significand (leading one to last one).
+#[inline]
+fn significant_bits(x: f64) -> u32 {
+    let mantissa = (x.to_bits() & ((1u64 << 52) - 1)) | (1u64 << 52);
+    53 - mantissa.trailing_zeros()
+}
+
+/// Whether `p`, the rounded product of `a` and `b`, is their exact product: a zero factor,
+/// or normal factors whose significands fit together in 53 bits with a normal result (so
+/// neither overflow nor underflow rounded it).
+#[inline]
+fn exact_product(a: f64, b: f64, p: f64) -> bool {
+    a == 0.0
+        || b == 0.0
+        || (p.is_normal() && a.is_normal() && b.is_normal() && significant_bits(a) + significant_bits(b) <= 53)
 }
 
 impl Div for Interval {
@@ -225,13 +254,19 @@ impl Div for Interval {
         if o.contains_zero() {
             return Interval::ENTIRE;
         }
-        let q = [self.lo / o.lo, self.lo / o.hi, self.hi / o.lo, self.hi / o.hi];
-        if q.iter().any(|v| v.is_nan()) {
-            return Interval::ENTIRE;
+        let pairs = [(self.lo, o.lo), (self.lo, o.hi), (self.hi, o.lo), (self.hi, o.hi)];
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (a, b) in pairs {
+            let q = a / b;
+            if q.is_nan() {
+                return Interval::ENTIRE;
+            }
+            // a / b = q exactly when q·b is an exact product equal to a.
+            let (l, h) = if exact_product(q, b, q * b) && q * b == a { (q, q) } else { (down(q), up(q)) };
+            lo = lo.min(l);
+            hi = hi.max(h);
         }
-        let lo = q.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        Interval::checked(down(lo), up(hi))
+        Interval::checked(lo, hi)
     }
 }
 
@@ -247,10 +282,16 @@ impl Scalar for Interval {
 
     #[inline(always)]
     fn scale(self, c: f64) -> Self {
-        let (a, b) = (bound_mul(self.lo, c), bound_mul(self.hi, c));
-        let (lo, hi) = if c >= 0.0 { (a, b) } else { (b, a) };
-        let lo = if lo == 0.0 { 0.0 } else { down(lo) };
-        let hi = if hi == 0.0 { 0.0 } else { up(hi) };
+        let bounds = |x: f64| {
+            let p = bound_mul(x, c);
+            if exact_product(x, c, p) {
+                (p, p)
+            } else {
+                (down(p), up(p))
+            }
+        };
+        let ((a_lo, a_hi), (b_lo, b_hi)) = (bounds(self.lo), bounds(self.hi));
+        let (lo, hi) = if c >= 0.0 { (a_lo, b_hi) } else { (b_lo, a_hi) };
         Interval::checked(lo, hi)
     }
 

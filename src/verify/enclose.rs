@@ -201,6 +201,9 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         if self.violated_at_centre(&centre) {
             return BoxStatus::Counterexample(centre);
         }
+        if let Some(point) = self.boundary_points(bx, &centre).into_iter().find(|p| self.refutes(p)) {
+            return BoxStatus::Counterexample(point);
+        }
         match self.split_dimension(bx, gradients_known) {
             Some(d) => BoxStatus::Split(d),
             None => BoxStatus::Stuck,
@@ -276,10 +279,36 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         None
     }
 
+    /// Where `bx` touches the boundary of the domain: its centre moved onto each face it
+    /// touches, and onto all of them at once. A strict conclusion such as g(x) < 1 can fail
+    /// only on a face (x3 = 1 for g = x3², with X_v = [−1, 1] in x3), which box centres never
+    /// reach: without these points such a false claim is never refuted and the search grows
+    /// until a limit ends it.
+    fn boundary_points(&self, bx: &[Interval], centre: &[f64]) -> Vec<Vec<f64>> {
+        let mut points = Vec::new();
+        let mut corner = centre.to_vec();
+        let mut faces = 0;
+        for (i, (b, [lo, hi])) in bx.iter().zip(&self.cond.spec.domain).enumerate() {
+            for bound in [*lo, *hi] {
+                if (b.lo == bound || b.hi == bound) && lo < hi {
+                    let mut p = centre.to_vec();
+                    p[i] = bound;
+                    corner[i] = bound;
+                    faces += 1;
+                    points.push(p);
+                }
+            }
+        }
+        if faces > 1 {
+            points.push(corner);
+        }
+        points
+    }
+
     /// Whether `point` is a counterexample: a quick f64 screen, then the full check.
-    pub fn refutes(&mut self, point: &[f64], regs: &mut Registers<f64>) -> bool {
+    pub fn refutes(&mut self, point: &[f64]) -> bool {
         let tape = self.cond.tape();
-        tape.eval(point, regs, &mut self.f64_out);
+        tape.eval(point, &mut self.f64_regs, &mut self.f64_out);
         let np = self.cond.n_premise;
         let atoms = &self.cond.atoms;
         let candidate = (0..np).all(|j| holds_f64(&atoms[j], self.f64_out[j]))

@@ -5,7 +5,6 @@
 use super::enclose::{BoxStatus, Enclosure, Evaluator};
 use super::Condition;
 use crate::num::Interval;
-use crate::problem::expr::Registers;
 use crate::sim::halton_points;
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
@@ -244,8 +243,8 @@ fn sample_counterexample(cond: &Condition, samples: usize) -> Option<Vec<f64>> {
     let hits: Vec<Option<Vec<f64>>> = points
         .par_chunks(256)
         .map_init(
-            || (Evaluator::<1>::new(cond, Enclosure::Natural), Registers::<f64>::new()),
-            |(ev, regs), chunk| chunk.iter().find(|p| ev.refutes(p, regs)).cloned(),
+            || Evaluator::<1>::new(cond, Enclosure::Natural),
+            |ev, chunk| chunk.iter().find(|p| ev.refutes(p)).cloned(),
         )
         .collect();
     hits.into_iter().flatten().next()
