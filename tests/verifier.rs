@@ -69,6 +69,54 @@ fn a_strict_bound_that_fails_only_on_the_domain_boundary_is_refuted() {
 }
 
 #[test]
+fn a_search_that_builds_on_a_lower_levels_proof_agrees_with_one_from_scratch() {
+    use zubov::verify::search::{decode_leaves, domain_box, search_from, Prior};
+    use zubov::verify::{BoxStatus, Evaluator};
+    // On 0.01 ≤ x1² + x2² ≤ hi: x1 + x2 < 1.2 holds for hi < 0.72 and fails above.
+    let band = |hi: f64| {
+        condition(
+            vec![Atom::between("x1^2 + x2^2", 0.01, hi, false)],
+            vec![Atom::at_most("x1 + x2", 1.2, true)],
+            &["x1", "x2"],
+            vec![[-1.0, 1.0], [-1.0, 1.0]],
+        )
+    };
+    let low = band(0.3);
+    let Outcome::Proved { tree, reopenable, .. } = search(&low, Enclosure::default(), &quick_limits()) else {
+        panic!("the low band holds")
+    };
+    assert!(!reopenable.is_empty());
+    let prior = Prior { spec: &low.spec, tree: &tree, reopenable: &reopenable };
+    for (hi, holds) in [(0.5, true), (0.7, true), (0.75, false), (0.9, false)] {
+        let cond = band(hi);
+        let warm = search_from(&cond, Enclosure::default(), &quick_limits(), Some(&prior));
+        let cold = search(&cond, Enclosure::default(), &quick_limits());
+        assert_eq!(warm.verdict(), cold.verdict(), "level {hi}");
+        assert_eq!(warm.verdict(), if holds { "proved" } else { "refuted" }, "level {hi}");
+        if let Outcome::Proved { tree: warm_tree, .. } = &warm {
+            // Every leaf of the extended tree closes under the new condition, and the
+            // reused part was not judged again.
+            let mut ev = Evaluator::<2>::new(&cond, Enclosure::default());
+            for bx in decode_leaves(warm_tree, &domain_box(&cond)).unwrap() {
+                assert!(matches!(ev.judge(&bx, false), BoxStatus::Proved | BoxStatus::PremiseInfeasible { .. }));
+            }
+            assert!(warm.stats().boxes < cold.stats().boxes, "{:?} vs {:?}", warm.stats(), cold.stats());
+        }
+    }
+    // A prior whose condition the new one does not extend (a lower premise bound moved) is
+    // not used: the search starts from the root.
+    let moved = condition(
+        vec![Atom::between("x1^2 + x2^2", 0.0, 0.5, false)],
+        vec![Atom::at_most("x1 + x2", 1.2, true)],
+        &["x1", "x2"],
+        vec![[-1.0, 1.0], [-1.0, 1.0]],
+    );
+    let warm = search_from(&moved, Enclosure::default(), &quick_limits(), Some(&prior));
+    let cold = search(&moved, Enclosure::default(), &quick_limits());
+    assert_eq!(warm.stats().boxes, cold.stats().boxes);
+}
+
+#[test]
 fn a_robust_decrease_over_a_disturbance_is_proved() {
     // x+ = w x with w in [0.2, 0.6]: nu(f) - nu = (w^2 - 1) x^2 <= -0.64 x^2 <= -0.0064 on x^2 >= 0.01.
     let cond = condition(

@@ -195,7 +195,9 @@ fn check_with<const N: usize>(cond: &Condition, tree: &str) -> Result<usize, Str
             |ev, (c, chunk)| {
                 chunk
                     .iter()
-                    .position(|bx| !matches!(ev.judge(bx, false), BoxStatus::Proved | BoxStatus::PremiseInfeasible))
+                    .position(|bx| {
+                        !matches!(ev.judge(bx, false), BoxStatus::Proved | BoxStatus::PremiseInfeasible { .. })
+                    })
                     .map(|i| c * 64 + i)
             },
         )

@@ -58,8 +58,9 @@ impl std::str::FromStr for Enclosure {
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum BoxStatus {
-    /// Some premise atom holds nowhere in the box.
-    PremiseInfeasible,
+    /// Some premise atom holds nowhere in the box; `above` when only because a premise
+    /// value lies above its upper bound everywhere (a higher bound may reopen the box).
+    PremiseInfeasible { above: bool },
     /// Every conclusion atom holds on the whole box.
     Proved,
     /// A point where the premise holds and a conclusion fails, confirmed by interval and
@@ -81,12 +82,16 @@ enum Relation {
     Straddles,
 }
 
+/// Whether no value of `e` reaches the atom's lower bound.
+fn below_lower_bound(a: &Atom, e: Interval) -> bool {
+    a.lo.is_some_and(|lo| if a.strict { e.hi <= lo } else { e.hi < lo })
+}
+
 fn relation(a: &Atom, e: Interval) -> Relation {
     let below_ok = |lo: f64| if a.strict { lo < e.lo } else { lo <= e.lo };
     let above_ok = |hi: f64| if a.strict { e.hi < hi } else { e.hi <= hi };
-    let below_bad = |lo: f64| if a.strict { e.hi <= lo } else { e.hi < lo };
     let above_bad = |hi: f64| if a.strict { e.lo >= hi } else { e.lo > hi };
-    if a.lo.is_some_and(below_bad) || a.hi.is_some_and(above_bad) {
+    if below_lower_bound(a, e) || a.hi.is_some_and(above_bad) {
         return Relation::Outside;
     }
     if a.lo.is_none_or(below_ok) && a.hi.is_none_or(above_ok) {
@@ -271,7 +276,9 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let np = self.cond.n_premise;
         let atoms = &self.cond.atoms;
         if (0..np).any(|j| relation(&atoms[j], self.enclosures[j]) == Relation::Outside) {
-            return Some(BoxStatus::PremiseInfeasible);
+            // (An atom below its lower bound is one of the outside ones.)
+            let above = !(0..np).any(|j| below_lower_bound(&atoms[j], self.enclosures[j]));
+            return Some(BoxStatus::PremiseInfeasible { above });
         }
         if (np..atoms.len()).all(|j| relation(&atoms[j], self.enclosures[j]) == Relation::Inside) {
             return Some(BoxStatus::Proved);

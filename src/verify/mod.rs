@@ -327,14 +327,26 @@ pub fn verify_claim(
     mode: Enclosure,
     limits: &Limits,
 ) -> Result<Verified, String> {
+    verify_claim_from(view, subject, claim, mode, limits, None)
+}
+
+/// `verify_claim`, its one-condition claim's search building on `prior` (see `Prior`).
+fn verify_claim_from(
+    view: &claims::ProblemView,
+    subject: &Subject,
+    claim: &claims::Claim,
+    mode: Enclosure,
+    limits: &Limits,
+    prior: Option<&search::Prior>,
+) -> Result<Verified, String> {
     let functions = subject.functions(&view.states)?;
     let mut outcomes = Vec::new();
     let mut proved = Vec::new();
     for spec in claim.conditions(view) {
         let cond = Condition::compile(spec.clone(), &functions)?;
-        let outcome = search(&cond, mode, limits);
+        let outcome = search::search_from(&cond, mode, limits, prior);
         let done = !matches!(outcome, Outcome::Proved { .. });
-        if let Outcome::Proved { tree, stats } = &outcome {
+        if let Outcome::Proved { tree, stats, .. } = &outcome {
             proved.push(certificate::ProvedCondition {
                 condition: spec,
                 proof: certificate::Proof { tree: tree.clone(), search: stats.clone() },
@@ -381,11 +393,18 @@ pub fn largest_decrease(
     let Band { view, subject, function, lo, epsilon, tolerance } = *band;
     use crate::levels::{largest_level, LevelVerdict};
     let candidate = decrease_candidate(view, &subject.functions(&view.states)?, function, lo, epsilon, 200_000)?;
-    let mut proved = None;
+    let mut proved: Option<Verified> = None;
     let mut error = None;
     let (best, attempts) = largest_level(lo, candidate, tolerance, |hi| {
         let claim = claims::Claim::Decrease { function, lo, hi, epsilon };
-        let v = match verify_claim(view, subject, &claim, mode, limits) {
+        // Each level above the best proved one builds on that proof's tree.
+        let prior = proved.as_ref().and_then(|v| match v.outcomes.last() {
+            Some((cond, Outcome::Proved { tree, reopenable, .. })) => {
+                Some(search::Prior { spec: &cond.spec, tree, reopenable })
+            }
+            _ => None,
+        });
+        let v = match verify_claim_from(view, subject, &claim, mode, limits, prior.as_ref()) {
             Ok(v) => v,
             Err(e) => {
                 error = Some(e);

@@ -55,8 +55,10 @@ impl SearchStats {
 
 #[derive(Clone, Debug)]
 pub enum Outcome {
-    /// Every leaf closed. `tree` is the split tree in preorder (see `encode`).
-    Proved { tree: String, stats: SearchStats },
+    /// Every leaf closed. `tree` is the split tree in preorder (see `encode`);
+    /// `reopenable` the preorder indices of the leaves closed only because a premise value
+    /// lay above its upper bound (see `Prior`).
+    Proved { tree: String, reopenable: Vec<usize>, stats: SearchStats },
     /// A point where the premise holds and a conclusion fails.
     Refuted { point: Vec<f64>, stats: SearchStats },
     /// A limit was reached, or a box could not be decided nor split.
@@ -94,10 +96,49 @@ pub fn domain_box(cond: &Condition) -> Vec<Interval> {
     cond.spec.domain.iter().map(|[lo, hi]| Interval::new(*lo, *hi)).collect()
 }
 
+/// A proof to build on: a condition that differs from the one searched only in premise
+/// upper bounds that the new one raises (the next level of a bisection), with the same
+/// functions. Every leaf of its tree that was proved, or closed by a premise value below
+/// its lower bound, stays closed under the new condition; only its `reopenable` leaves are
+/// judged again, so a bisection does not re-prove the part of the band it has proved.
+pub struct Prior<'a> {
+    pub spec: &'a super::ConditionSpec,
+    pub tree: &'a str,
+    pub reopenable: &'a [usize],
+}
+
+impl Prior<'_> {
+    /// Whether `spec` is `self.spec` with premise upper bounds raised or kept.
+    fn extends_to(&self, spec: &super::ConditionSpec) -> bool {
+        let old = self.spec;
+        let raised = |a: &super::Atom, b: &super::Atom| {
+            a.expr == b.expr
+                && a.lo == b.lo
+                && a.strict == b.strict
+                && match (a.hi, b.hi) {
+                    (Some(h0), Some(h1)) => h1 >= h0,
+                    (_, None) => true,
+                    (None, Some(_)) => false,
+                }
+        };
+        old.variables == spec.variables
+            && old.domain == spec.domain
+            && old.conclusion == spec.conclusion
+            && old.premise.len() == spec.premise.len()
+            && old.premise.iter().zip(&spec.premise).all(|(a, b)| raised(a, b))
+    }
+}
+
+/// Boxes of a tree, each with its node index.
+type Leaves = Vec<(usize, Vec<Interval>)>;
+
 #[derive(Clone, Copy)]
 enum Node {
     Open,
-    Leaf,
+    /// Closed; `reopenable` as in `Outcome::Proved`.
+    Leaf {
+        reopenable: bool,
+    },
     /// Split along `dim`; the children are nodes `left` and `left + 1`.
     Split {
         dim: usize,
@@ -107,13 +148,40 @@ enum Node {
 
 /// Prove or refute `cond`.
 pub fn search(cond: &Condition, mode: Enclosure, limits: &Limits) -> Outcome {
+    search_from(cond, mode, limits, None)
+}
+
+/// Prove or refute `cond`, building on `prior`'s tree when `cond` extends its condition
+/// (from scratch otherwise). Counted in `stats`: only the boxes this search judged.
+pub fn search_from(cond: &Condition, mode: Enclosure, limits: &Limits, prior: Option<&Prior>) -> Outcome {
     if cond.dim() > crate::num::DUAL_MAX {
         return unknown(format!("conditions have at most {} variables", crate::num::DUAL_MAX), SearchStats::default());
     }
-    crate::with_dual_width!(cond.dim(), search_with(cond, mode, limits))
+    let prior = prior.filter(|p| p.extends_to(&cond.spec));
+    crate::with_dual_width!(cond.dim(), search_with(cond, mode, limits, prior))
 }
 
-fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limits) -> Outcome {
+/// The tree to start from: the root alone, or `prior`'s tree with its reopenable leaves
+/// open (the frontier).
+fn starting_tree(cond: &Condition, prior: Option<&Prior>) -> (Vec<Node>, Leaves) {
+    let domain = domain_box(cond);
+    let Some(prior) = prior else {
+        return (vec![Node::Open], vec![(0, domain)]);
+    };
+    let Ok((mut nodes, leaves)) = decode_nodes(prior.tree, &domain) else {
+        return (vec![Node::Open], vec![(0, domain)]);
+    };
+    let mut frontier = Vec::with_capacity(prior.reopenable.len());
+    for &k in prior.reopenable {
+        if let Some((node, bx)) = leaves.get(k) {
+            nodes[*node] = Node::Open;
+            frontier.push((*node, bx.clone()));
+        }
+    }
+    (nodes, frontier)
+}
+
+fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limits, prior: Option<&Prior>) -> Outcome {
     let start = Instant::now();
     let mut stats = SearchStats::default();
     let finish = |mut stats: SearchStats| {
@@ -123,8 +191,7 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
     if let Some(point) = sample_counterexample(cond, limits.samples) {
         return Outcome::Refuted { point, stats: finish(stats) };
     }
-    let mut nodes = vec![Node::Open];
-    let mut frontier: Vec<(usize, Vec<Interval>)> = vec![(0, domain_box(cond))];
+    let (mut nodes, mut frontier) = starting_tree(cond, prior);
     let mut depth = 0;
     // A spinner on a terminal (hidden otherwise): long proofs show they are moving.
     let spinner = indicatif::ProgressBar::new_spinner();
@@ -175,62 +242,83 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
                 next.push((left, l));
                 next.push((left + 1, r));
             } else {
-                nodes[node] = Node::Leaf;
-                stats.leaves += 1;
+                nodes[node] = Node::Leaf { reopenable: status == BoxStatus::PremiseInfeasible { above: true } };
             }
         }
         frontier = next;
         depth += 1;
     }
-    Outcome::Proved { tree: encode(&nodes), stats: finish(stats) }
+    let (tree, reopenable) = encode(&nodes);
+    stats.leaves = tree.chars().filter(|&c| c == '.').count();
+    Outcome::Proved { tree, reopenable, stats: finish(stats) }
 }
 
 fn unknown(reason: String, stats: SearchStats) -> Outcome {
     Outcome::Unknown { reason, stats }
 }
 
-/// Preorder: `.` for a leaf, the split dimension as a base-36 digit otherwise.
-fn encode(nodes: &[Node]) -> String {
+/// Preorder: `.` for a leaf, the split dimension as a base-36 digit otherwise; and the
+/// preorder indices of the reopenable leaves.
+fn encode(nodes: &[Node]) -> (String, Vec<usize>) {
     let mut out = String::with_capacity(nodes.len());
+    let mut reopenable = Vec::new();
+    let mut leaves = 0;
     let mut stack = vec![0usize];
     while let Some(i) = stack.pop() {
         match nodes[i] {
-            Node::Leaf | Node::Open => out.push('.'),
             Node::Split { dim, left } => {
                 out.push(std::char::from_digit(dim as u32, 36).unwrap_or('?'));
                 stack.push(left + 1);
                 stack.push(left);
             }
+            leaf => {
+                if matches!(leaf, Node::Leaf { reopenable: true }) {
+                    reopenable.push(leaves);
+                }
+                leaves += 1;
+                out.push('.');
+            }
         }
     }
-    out
+    (out, reopenable)
 }
 
 /// The leaf boxes of an encoded tree over `domain`, in preorder; an error if the text is
 /// not exactly one complete tree.
 pub fn decode_leaves(tree: &str, domain: &[Interval]) -> Result<Vec<Vec<Interval>>, String> {
+    Ok(decode_nodes(tree, domain)?.1.into_iter().map(|(_, bx)| bx).collect())
+}
+
+/// The nodes of an encoded tree (leaves closed, not reopenable) and its leaves in
+/// preorder, each with its node index and box.
+fn decode_nodes(tree: &str, domain: &[Interval]) -> Result<(Vec<Node>, Leaves), String> {
+    let mut nodes = vec![Node::Open];
     let mut leaves = Vec::new();
-    let mut stack = vec![domain.to_vec()];
+    let mut stack = vec![(0usize, domain.to_vec())];
     for (k, c) in tree.chars().enumerate() {
-        let Some(bx) = stack.pop() else {
+        let Some((node, bx)) = stack.pop() else {
             return Err(format!("split tree: extra entries after the tree ends (at {k})"));
         };
         if c == '.' {
-            leaves.push(bx);
+            nodes[node] = Node::Leaf { reopenable: false };
+            leaves.push((node, bx));
             continue;
         }
         let dim = c.to_digit(36).map(|d| d as usize).filter(|&d| d < domain.len());
         let Some(dim) = dim else {
             return Err(format!("split tree: bad entry `{c}` at {k}"));
         };
+        let left = nodes.len();
+        nodes.extend([Node::Open, Node::Open]);
+        nodes[node] = Node::Split { dim, left };
         let (l, r) = split_box(&bx, dim);
-        stack.push(r);
-        stack.push(l);
+        stack.push((left + 1, r));
+        stack.push((left, l));
     }
     if !stack.is_empty() {
         return Err("split tree: the tree is incomplete".into());
     }
-    Ok(leaves)
+    Ok((nodes, leaves))
 }
 
 /// Dense sampling before the search: the first Halton point where the premise holds and a
