@@ -1,7 +1,6 @@
 //! E_c1 (the Appendix theorem) and E_c2 (verified (dVP) with bisection on c2) for the
 //! two-machine, rigid-rod and rational examples, Scenario 1 and 2: c1, c2, volume fractions
-//! and times. `cargo bench --bench ellipsoid`; medians of `ZUBOV_BENCH_RUNS` (default 5;
-//! the rigid rod runs once, its E_c2 takes minutes).
+//! and times. `cargo bench --bench ellipsoid`; medians of `ZUBOV_BENCH_RUNS` (default 5).
 
 use std::path::Path;
 use zubov::pipeline::ellipsoids;
@@ -21,12 +20,11 @@ fn main() {
     for name in ["two_machine", "rigid_rod", "rational"] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("examples/{name}.toml"));
         let problem = Problem::from_file(&path).expect("example");
-        let n_runs = if name == "rigid_rod" { 1 } else { runs };
         for (scenario, p) in [("nominal", problem.nominal()), ("robust", problem.clone())] {
             let mut t1 = Vec::new();
             let mut t2 = Vec::new();
             let mut last = None;
-            for _ in 0..n_runs {
+            for _ in 0..runs {
                 let e = ellipsoids(&p, scenario, &Limits::default(), 1_000_000).expect("ellipsoids");
                 t1.push(e.timings_s.e_c1);
                 t2.push(e.timings_s.e_c2);

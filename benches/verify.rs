@@ -126,7 +126,8 @@ fn peer() {
 
 /// A network fitted to the example's quadratic Lyapunov function (the LMI's P) scaled by
 /// 1/`level`, on the bounding box (within X_v) of {ν ≤ level}; then the decrease condition on
-/// the largest band above `lo` that verifies (found once, untimed), timed at 98 % of it.
+/// the largest band above `lo` and within the fit (V ≤ 1) that verifies (found once,
+/// untimed, each attempt printed), timed at 98 % of it.
 fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("examples/{name}.toml"));
     let problem = Problem::from_file(&path).expect("example");
@@ -158,8 +159,14 @@ fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
     let view = ProblemView::of(&problem);
     let subject = Subject::network(&net);
     let limits = Limits { time: Duration::from_secs(120), ..Limits::default() };
-    let band = Band { view: &view, subject: &subject, function: Function::V, lo, epsilon: 0.0, tolerance: 1e-3 };
-    let found = largest_decrease(&band, Enclosure::default(), &limits, &mut |_, _, _| {}).expect("band search");
+    // The band's top at most 1: the level set ν = `level` the network was fitted inside.
+    let band =
+        Band { view: &view, subject: &subject, function: Function::V, lo, epsilon: 0.0, tolerance: 1e-3, cap: 1.0 };
+    let each = &mut |hi: f64, _: &_, o: &Outcome| {
+        let s = o.stats();
+        eprintln!("  attempt up to {hi:.6}: {} ({} boxes, {:.1} s)", o.verdict(), s.boxes, s.seconds);
+    };
+    let found = largest_decrease(&band, Enclosure::default(), &limits, each).expect("band search");
     let Some(best) = found.best else {
         println!("  no band above {lo} verified ({} attempts)", found.attempts.len());
         return;

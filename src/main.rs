@@ -431,7 +431,8 @@ fn largest_band(
         say!("  hi = {hi:<22} {:<8} {}", outcome.verdict(), stats_line(outcome));
     };
     let subject = Subject::network(network);
-    let band = Band { view, subject: &subject, function: Function::V, lo, epsilon, tolerance: 1e-3 };
+    let band =
+        Band { view, subject: &subject, function: Function::V, lo, epsilon, tolerance: 1e-3, cap: f64::INFINITY };
     let band = largest_decrease(&band, mode, limits, &mut each)?;
     say!("candidate top level from sampling: {}", band.candidate);
     let best = band.best.map_or("none".into(), |b| b.to_string());

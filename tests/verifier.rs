@@ -294,6 +294,7 @@ fn peer_largest_band_lies_between_the_two_published_levels() {
         lo: PEER_C1,
         epsilon: 0.0,
         tolerance: 1e-3,
+        cap: f64::INFINITY,
     };
     let band =
         zubov::verify::largest_decrease(&band, Enclosure::default(), &Limits::default(), &mut |_, _, _| {}).unwrap();

@@ -108,9 +108,14 @@ impl<S: Scalar, const N: usize> Scalar for Dual<S, N> {
     }
     /// The value and each partial derivative are the same weighted sum of the operands'.
     #[inline]
-    fn linear(terms: &[(u32, f64)], x: impl Fn(u32) -> Self) -> Self {
-        let v = S::linear(terms, |j| x(j).v);
-        let d = std::array::from_fn(|i| S::linear(terms, |j| x(j).d[i]));
+    fn linear<'a>(terms: &[(u32, f64)], x: impl Fn(u32) -> &'a Self) -> Self
+    where
+        Self: 'a,
+    {
+        // Components by reference: copying a whole operand (400 bytes for a second-order
+        // dual of dimension 4) to read one of them dominated the network's Hessians.
+        let v = S::linear(terms, |j| &x(j).v);
+        let d = std::array::from_fn(|i| S::linear(terms, |j| &x(j).d[i]));
         Dual { v, d }
     }
     #[inline(always)]

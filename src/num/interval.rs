@@ -214,19 +214,45 @@ fn bound_mul(a: f64, b: f64) -> f64 {
 impl Mul for Interval {
     type Output = Interval;
     fn mul(self, o: Interval) -> Interval {
-        let pairs = [(self.lo, o.lo), (self.lo, o.hi), (self.hi, o.lo), (self.hi, o.hi)];
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (a, b) in pairs {
-            let p = bound_mul(a, b);
-            if p.is_nan() {
-                return Interval::ENTIRE;
+        // Where neither factor straddles 0, the signs say which two products are the
+        // bounds (the hot case: tanh' ≥ 0, points, boxes away from the origin).
+        let (a, b) = (self, o);
+        let sign = |x: Interval| {
+            if x.lo >= 0.0 {
+                1
+            } else if x.hi <= 0.0 {
+                -1
+            } else {
+                0
             }
-            // Exact products (zeros included) stay exact: rounding them outward would only
-            // lose tightness, and a point's value exactly on a bound could not be decided.
-            let (l, h) = if exact_product(a, b, p) { (p, p) } else { (down(p), up(p)) };
-            lo = lo.min(l);
-            hi = hi.max(h);
+        };
+        let corners = match (sign(a), sign(b)) {
+            (1, 1) => Some(((a.lo, b.lo), (a.hi, b.hi))),
+            (1, -1) => Some(((a.hi, b.lo), (a.lo, b.hi))),
+            (-1, 1) => Some(((a.lo, b.hi), (a.hi, b.lo))),
+            (-1, -1) => Some(((a.hi, b.hi), (a.lo, b.lo))),
+            _ => None,
+        };
+        if let Some(((x, y), (u, v))) = corners {
+            let (lo, hi) = (bound_mul(x, y), bound_mul(u, v));
+            let lo = if exact_product(x, y, lo) { lo } else { down(lo) };
+            let hi = if exact_product(u, v, hi) { hi } else { up(hi) };
+            return Interval::checked(lo, hi);
         }
+        let pairs = [(self.lo, o.lo), (self.lo, o.hi), (self.hi, o.lo), (self.hi, o.hi)];
+        let p = pairs.map(|(a, b)| bound_mul(a, b));
+        if p.iter().any(|v| v.is_nan()) {
+            return Interval::ENTIRE;
+        }
+        let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        // A bound stays unrounded when every product that rounds to it is exact (zeros
+        // included): rounding it outward would only lose tightness, and a point's value
+        // exactly on a bound could not be decided. A product that rounds to another value
+        // lies strictly beyond this one (round to nearest), so it cannot cross it.
+        let exact_at = |v: f64| pairs.iter().zip(&p).all(|(&(a, b), &q)| q != v || exact_product(a, b, q));
+        let lo = if exact_at(lo) { lo } else { down(lo) };
+        let hi = if exact_at(hi) { hi } else { up(hi) };
         Interval::checked(lo, hi)
     }
 }
@@ -303,7 +329,10 @@ impl Scalar for Interval {
     /// and two outward roundings instead of a rounded product and sum per term; operands
     /// with an infinite bound take the term-by-term path.
     #[inline]
-    fn linear(terms: &[(u32, f64)], x: impl Fn(u32) -> Self) -> Self {
+    fn linear<'a>(terms: &[(u32, f64)], x: impl Fn(u32) -> &'a Self) -> Self
+    where
+        Self: 'a,
+    {
         let (mut centre, mut magnitude, mut radius) = (0.0f64, 0.0f64, 0.0f64);
         let mut all_zero = true;
         for &(j, c) in terms {

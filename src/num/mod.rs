@@ -41,7 +41,10 @@ pub trait Scalar:
     /// summed left to right. Types override it where one pass over the terms is cheaper than
     /// a chain of scaled additions (intervals: midpoint and radius).
     #[inline]
-    fn linear(terms: &[(u32, f64)], x: impl Fn(u32) -> Self) -> Self {
+    fn linear<'a>(terms: &[(u32, f64)], x: impl Fn(u32) -> &'a Self) -> Self
+    where
+        Self: 'a,
+    {
         scaled_sum(terms, x)
     }
     fn sin(self) -> Self;
@@ -118,9 +121,9 @@ impl Scalar for f64 {
 
 /// Σ c_k · x(r_k), left to right, one scaled addition per term (±1 without a product).
 #[inline]
-pub fn scaled_sum<S: Scalar>(terms: &[(u32, f64)], x: impl Fn(u32) -> S) -> S {
+pub fn scaled_sum<'a, S: Scalar + 'a>(terms: &[(u32, f64)], x: impl Fn(u32) -> &'a S) -> S {
     let term = |(j, c): (u32, f64)| {
-        let v = x(j);
+        let v = *x(j);
         if c == 1.0 {
             v
         } else if c == -1.0 {

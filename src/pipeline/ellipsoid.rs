@@ -86,6 +86,7 @@ pub fn ellipsoids(
         lo: c1,
         epsilon: DVP_EPSILON * c1,
         tolerance: 1e-3,
+        cap: f64::INFINITY,
     };
     let attempt_limits = Limits { max_boxes: limits.max_boxes.min(E_C2_ATTEMPT_BOXES), ..limits.within(E_C2_BUDGET) };
     let found = largest_decrease(&band, Enclosure::default(), &attempt_limits, &mut |hi, _, o| {

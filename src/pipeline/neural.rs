@@ -206,8 +206,15 @@ fn certify_at(
     limits: &Limits,
     log: &mut Vec<String>,
 ) -> Result<(Attempt, f64), String> {
-    let band =
-        Band { view, subject, function: Function::V, lo: omega1, epsilon: DW_EPSILON, tolerance: BAND_TOLERANCE };
+    let band = Band {
+        view,
+        subject,
+        function: Function::V,
+        lo: omega1,
+        epsilon: DW_EPSILON,
+        tolerance: BAND_TOLERANCE,
+        cap: f64::INFINITY,
+    };
     let found = largest_decrease(&band, Enclosure::default(), limits, &mut |hi, _, o| {
         log.push(format!("(dW) on [{omega1:e}, {hi:e}]: {}", o.verdict()));
     })?;

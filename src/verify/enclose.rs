@@ -123,6 +123,11 @@ pub struct Evaluator<'a, const N: usize> {
     hyper_out: Vec<Dual<Dual<Interval, N>, N>>,
     /// Whether the second-order form applies (`SecondOrder` on a smooth tape).
     second_order: bool,
+    /// Boxes judged, and how often the first-order forms were tried alone and closed
+    /// the box (see `first_order_pays`).
+    judged: u32,
+    first_order_tries: u32,
+    first_order_closes: u32,
     point_out: Vec<Interval>,
     enclosures: Vec<Interval>,
     f64_regs: Registers<f64>,
@@ -140,6 +145,9 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             hyper_regs: Registers::new(),
             hyper_out: vec![Dual::from_f64(0.0); k],
             second_order,
+            judged: 0,
+            first_order_tries: 0,
+            first_order_closes: 0,
             iv_regs: Registers::new(),
             iv_out: vec![Interval::ZERO; k],
             dual_regs: Registers::new(),
@@ -157,11 +165,13 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
         if self.mode == Enclosure::Natural {
             self.cond.tape().eval(bx, &mut self.iv_regs, &mut self.enclosures);
+        } else if self.second_order {
+            self.eval_hyper(bx);
+            self.first_order_forms(bx, &centre);
+            self.second_order_form(bx, &centre);
         } else {
-            self.mean_value(bx, &centre);
-        }
-        if self.second_order {
-            self.taylor(bx, &centre);
+            self.eval_duals(bx);
+            self.first_order_forms(bx, &centre);
         }
         self.enclosures.clone()
     }
@@ -180,18 +190,30 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             }
         }
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
-        let mut gradients_known = false;
-        if self.mode != Enclosure::Natural {
-            self.mean_value(bx, &centre);
-            gradients_known = true;
-            if let Some(closed) = self.closed() {
-                return closed;
+        let gradients_known = self.mode != Enclosure::Natural;
+        if gradients_known {
+            self.judged += 1;
+            if self.second_order && !self.first_order_pays() {
+                // Straight to the second-order evaluation, whose value part is the
+                // first-order one: the same enclosures, one dual evaluation fewer.
+                self.eval_hyper(bx);
+                self.first_order_forms(bx, &centre);
+                self.second_order_form(bx, &centre);
+            } else {
+                self.first_order_tries += 1;
+                self.eval_duals(bx);
+                self.first_order_forms(bx, &centre);
+                if let Some(closed) = self.closed() {
+                    self.first_order_closes += 1;
+                    return closed;
+                }
+                // The second-order form only where the first-order one fails: it costs
+                // about N + 1 times as much.
+                if self.second_order {
+                    self.eval_hyper(bx);
+                    self.second_order_form(bx, &centre);
+                }
             }
-        }
-        // The second-order form only where the first-order one fails: it costs about N + 1
-        // times as much, and far from the band (premise impossible) the cheap one suffices.
-        if self.second_order {
-            self.taylor(bx, &centre);
             if let Some(closed) = self.closed() {
                 return closed;
             }
@@ -201,7 +223,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         }
         if !gradients_known {
             let point: Vec<Interval> = centre.iter().map(|&c| Interval::point(c)).collect();
-            tape.eval(&point, &mut self.iv_regs, &mut self.point_out);
+            self.cond.tape().eval(&point, &mut self.iv_regs, &mut self.point_out);
         }
         if self.violated_at_centre(&centre) {
             return BoxStatus::Counterexample(centre);
@@ -215,16 +237,49 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         }
     }
 
-    /// h(c) + Σ J_i (B_i − c_i) for every atom, intersected with the natural enclosure
-    /// (the dual's value part) unless the mode is pure mean-value. Leaves h(c) in
-    /// `point_out`.
-    fn mean_value(&mut self, bx: &[Interval], centre: &[f64]) {
-        let tape = self.cond.tape();
+    /// Whether to try the first-order forms alone before the second-order one: while they
+    /// close at least one box in eight (or too few boxes were seen to tell), and on every
+    /// 32nd box to keep the estimate current. Either way a box gets the same enclosures if
+    /// it reaches the second-order form, and a box the first-order forms close is closed by
+    /// their intersection with it too, so the proof does not depend on this choice.
+    fn first_order_pays(&self) -> bool {
+        self.first_order_tries < 64
+            || 8 * self.first_order_closes >= self.first_order_tries
+            || self.judged.is_multiple_of(32)
+    }
+
+    /// h and its interval Jacobian over `bx` (`Dual<Interval>`) into `dual_out`.
+    fn eval_duals(&mut self, bx: &[Interval]) {
+        let duals: Vec<Dual<Interval, N>> =
+            bx.iter().enumerate().map(|(i, &b)| Dual::variable(b, i, bx.len())).collect();
+        self.cond.tape().eval(&duals, &mut self.dual_regs, &mut self.dual_out);
+    }
+
+    /// h, its Jacobian and its Hessian over `bx` (`Dual<Dual<Interval>>`) into
+    /// `hyper_out`, and their value parts — bit for bit what `eval_duals` computes, since
+    /// a dual's value part follows its scalar's operations — into `dual_out`.
+    fn eval_hyper(&mut self, bx: &[Interval]) {
         let n = bx.len();
-        let duals: Vec<Dual<Interval, N>> = bx.iter().enumerate().map(|(i, &b)| Dual::variable(b, i, n)).collect();
-        tape.eval(&duals, &mut self.dual_regs, &mut self.dual_out);
+        let over_box: Vec<Dual<Dual<Interval, N>, N>> = (0..n)
+            .map(|i| {
+                let mut d = [Dual::from_f64(0.0); N];
+                d[i] = Dual::from_f64(1.0);
+                Dual { v: Dual::variable(bx[i], i, n), d }
+            })
+            .collect();
+        self.cond.tape().eval(&over_box, &mut self.hyper_regs, &mut self.hyper_out);
+        for (d, h) in self.dual_out.iter_mut().zip(&self.hyper_out) {
+            *d = h.v;
+        }
+    }
+
+    /// h(c) + Σ J_i (B_i − c_i) for every atom from `dual_out`, intersected with the
+    /// natural enclosure (the dual's value part) unless the mode is pure mean-value. Leaves
+    /// h(c) in `point_out`.
+    fn first_order_forms(&mut self, bx: &[Interval], centre: &[f64]) {
+        let n = bx.len();
         let point: Vec<Interval> = centre.iter().map(|&c| Interval::point(c)).collect();
-        tape.eval(&point, &mut self.iv_regs, &mut self.point_out);
+        self.cond.tape().eval(&point, &mut self.iv_regs, &mut self.point_out);
         for (j, e) in self.enclosures.iter_mut().enumerate() {
             let d = &self.dual_out[j];
             let mv = mean_value_form(self.point_out[j], &d.d[..n], bx, centre);
@@ -235,21 +290,12 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         }
     }
 
-    /// The second-order Taylor form, intersected with the enclosures `mean_value` just left
-    /// for the same box (mean-value ∩ natural): one second-order dual evaluation over the box
-    /// (the Hessian enclosure) and one first-order dual evaluation at the centre (h(c),
-    /// ∇h(c)). `point_out` and `dual_out` stay as `mean_value` set them.
-    fn taylor(&mut self, bx: &[Interval], centre: &[f64]) {
+    /// The second-order Taylor form from `hyper_out` (the Hessian enclosure over the box)
+    /// and one first-order dual evaluation at the centre (h(c), ∇h(c)), intersected with
+    /// the enclosures `first_order_forms` left for the same box.
+    fn second_order_form(&mut self, bx: &[Interval], centre: &[f64]) {
         let tape = self.cond.tape();
         let n = bx.len();
-        let over_box: Vec<Dual<Dual<Interval, N>, N>> = (0..n)
-            .map(|i| {
-                let mut d = [Dual::from_f64(0.0); N];
-                d[i] = Dual::from_f64(1.0);
-                Dual { v: Dual::variable(bx[i], i, n), d }
-            })
-            .collect();
-        tape.eval(&over_box, &mut self.hyper_regs, &mut self.hyper_out);
         let at_centre: Vec<Dual<Interval, N>> =
             centre.iter().enumerate().map(|(i, &c)| Dual::variable(Interval::point(c), i, n)).collect();
         let mut at_c = vec![Dual::from_f64(0.0); self.enclosures.len()];
@@ -379,4 +425,44 @@ fn mean_value_form(value: Interval, slopes: &[Interval], bx: &[Interval], centre
 
 fn magnitude(i: Interval) -> f64 {
     i.lo.abs().max(i.hi.abs())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::verify::{ConditionSpec, Functions};
+
+    /// The shortcut straight to the second-order evaluation relies on its value part being
+    /// bit for bit the first-order evaluation, so that a proof does not depend on which
+    /// path a box took.
+    #[test]
+    fn second_order_value_parts_are_the_first_order_evaluation() {
+        let spec = ConditionSpec {
+            name: "t".into(),
+            variables: vec!["x".into(), "y".into(), "w".into()],
+            domain: vec![[-1.0, 1.0], [-1.0, 1.0], [0.2, 0.6]],
+            premise: vec![Atom::at_most("x^2 + 0.3*y^2", 0.8, false)],
+            conclusion: vec![
+                Atom::at_most("tanh(0.7*x - 1.3*y + 0.1) * sin(w*x) / (1 + w^2) - exp(0.2*y)", 0.5, true),
+                Atom::at_most("(x + 0.2*y)^3 - sqrt(w + x^2)", 0.1, true),
+            ],
+        };
+        let cond = Condition::compile(spec, &Functions::default()).unwrap();
+        let mut ev = Evaluator::<3>::new(&cond, Enclosure::SecondOrder);
+        for k in 0..200 {
+            let t = k as f64 / 200.0;
+            let bx = [
+                Interval::new(-1.0 + t, -0.9 + 1.5 * t),
+                Interval::new(0.3 - t, 0.35 - 0.5 * t),
+                Interval::new(0.2 + 0.1 * t, 0.25 + 0.3 * t),
+            ];
+            ev.eval_duals(&bx);
+            let first: Vec<Dual<Interval, 3>> = ev.dual_out.clone();
+            ev.eval_hyper(&bx);
+            for (a, b) in first.iter().zip(&ev.dual_out) {
+                assert_eq!(a.v, b.v);
+                assert_eq!(a.d, b.d);
+            }
+        }
+    }
 }

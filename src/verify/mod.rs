@@ -380,6 +380,8 @@ pub struct Band<'a> {
     pub epsilon: f64,
     /// The bisection stops when the bracket is within this fraction of the band's width.
     pub tolerance: f64,
+    /// The top is searched at or below this level (∞: wherever sampling puts it).
+    pub cap: f64,
 }
 
 /// `--decrease LO:max`: the sampled candidate for the top of the band, then bisection to the
@@ -390,9 +392,10 @@ pub fn largest_decrease(
     limits: &Limits,
     each: &mut dyn FnMut(f64, &Condition, &Outcome),
 ) -> Result<LargestBand, String> {
-    let Band { view, subject, function, lo, epsilon, tolerance } = *band;
+    let Band { view, subject, function, lo, epsilon, tolerance, cap } = *band;
     use crate::levels::{largest_level, LevelVerdict};
-    let candidate = decrease_candidate(view, &subject.functions(&view.states)?, function, lo, epsilon, 200_000)?;
+    let candidate =
+        decrease_candidate(view, &subject.functions(&view.states)?, function, lo, epsilon, 200_000)?.min(cap);
     let mut proved: Option<Verified> = None;
     let mut error = None;
     let (best, attempts) = largest_level(lo, candidate, tolerance, |hi| {

@@ -367,7 +367,7 @@ impl Tape {
                 Op::PowF(a, p) => r(a).powf(*p),
                 Op::Scale(a, c) => r(a).scale(*c),
                 Op::Linear { start, len } => {
-                    S::linear(&self.terms[*start as usize..(*start + *len) as usize], |j| values[j as usize])
+                    S::linear(&self.terms[*start as usize..(*start + *len) as usize], |j| &values[j as usize])
                 }
                 Op::Min(a, b) => r(a).min(r(b)),
                 Op::Max(a, b) => r(a).max(r(b)),
