@@ -217,6 +217,7 @@ fn print_run(o: &pipeline::RunOutput) {
                 Some(w2) if r.certified => {
                     ("yes", format!("ω1 = {:.4e}, ω2 = {w2:.4e}", r.omega1), f(&r.volume_fraction))
                 }
+                _ if r.omega1.is_nan() => ("no", "no candidate levels".into(), "—".into()),
                 _ => ("no", format!("ω1 = {:.4e}", r.omega1), "—".into()),
             };
             say!("{:<9} {:<11} {:<10} {:<35} {}", r.scenario, r.method, certified, levels, volume);
