@@ -185,6 +185,10 @@ impl MapData<'_> {
                     h.lo.abs().max(h.hi.abs())
                 });
                 let frobenius = mag.norm();
+                if frobenius * (1.0 + NORM_MARGIN) <= *e {
+                    // min(Frobenius, spectral) cannot raise the maximum: skip the eigenvalues.
+                    continue;
+                }
                 let sym = (&mag + mag.transpose()) * 0.5;
                 let spectral = lambda_max_upper(&sym) * (1.0 + NORM_MARGIN);
                 let bound = frobenius.min(spectral) * (1.0 + NORM_MARGIN);
