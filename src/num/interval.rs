@@ -234,10 +234,7 @@ impl Mul for Interval {
             _ => None,
         };
         if let Some(((x, y), (u, v))) = corners {
-            let (lo, hi) = (bound_mul(x, y), bound_mul(u, v));
-            let lo = if exact_product(x, y, lo) { lo } else { down(lo) };
-            let hi = if exact_product(u, v, hi) { hi } else { up(hi) };
-            return Interval::checked(lo, hi);
+            return Interval::checked(product_bounds(x, y).0, product_bounds(u, v).1);
         }
         let pairs = [(self.lo, o.lo), (self.lo, o.hi), (self.hi, o.lo), (self.hi, o.hi)];
         let p = pairs.map(|(a, b)| bound_mul(a, b));
@@ -254,6 +251,18 @@ impl Mul for Interval {
         let lo = if exact_at(lo) { lo } else { down(lo) };
         let hi = if exact_at(hi) { hi } else { up(hi) };
         Interval::checked(lo, hi)
+    }
+}
+
+/// Lower and upper bounds of the product of two bounds: the product itself when it is
+/// exact, else one ulp either side of it.
+#[inline]
+fn product_bounds(a: f64, b: f64) -> (f64, f64) {
+    let p = bound_mul(a, b);
+    if exact_product(a, b, p) {
+        (p, p)
+    } else {
+        (down(p), up(p))
     }
 }
 
@@ -288,7 +297,8 @@ impl Div for Interval {
                 return Interval::ENTIRE;
             }
             // a / b = q exactly when q·b is an exact product equal to a.
-            let (l, h) = if exact_product(q, b, q * b) && q * b == a { (q, q) } else { (down(q), up(q)) };
+            let qb = q * b;
+            let (l, h) = if exact_product(q, b, qb) && qb == a { (q, q) } else { (down(q), up(q)) };
             lo = lo.min(l);
             hi = hi.max(h);
         }
@@ -308,15 +318,7 @@ impl Scalar for Interval {
 
     #[inline(always)]
     fn scale(self, c: f64) -> Self {
-        let bounds = |x: f64| {
-            let p = bound_mul(x, c);
-            if exact_product(x, c, p) {
-                (p, p)
-            } else {
-                (down(p), up(p))
-            }
-        };
-        let ((a_lo, a_hi), (b_lo, b_hi)) = (bounds(self.lo), bounds(self.hi));
+        let ((a_lo, a_hi), (b_lo, b_hi)) = (product_bounds(self.lo, c), product_bounds(self.hi, c));
         let (lo, hi) = if c >= 0.0 { (a_lo, b_hi) } else { (b_lo, a_hi) };
         Interval::checked(lo, hi)
     }

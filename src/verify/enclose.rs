@@ -340,19 +340,17 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     fn boundary_points(&self, bx: &[Interval], centre: &[f64]) -> Vec<Vec<f64>> {
         let mut points = Vec::new();
         let mut corner = centre.to_vec();
-        let mut faces = 0;
         for (i, (b, [lo, hi])) in bx.iter().zip(&self.cond.spec.domain).enumerate() {
             for bound in [*lo, *hi] {
                 if (b.lo == bound || b.hi == bound) && lo < hi {
                     let mut p = centre.to_vec();
                     p[i] = bound;
                     corner[i] = bound;
-                    faces += 1;
                     points.push(p);
                 }
             }
         }
-        if faces > 1 {
+        if points.len() > 1 {
             points.push(corner);
         }
         points

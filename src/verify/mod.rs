@@ -330,7 +330,8 @@ pub fn verify_claim(
     verify_claim_from(view, subject, claim, mode, limits, None)
 }
 
-/// `verify_claim`, its one-condition claim's search building on `prior` (see `Prior`).
+/// `verify_claim`, each condition's search building on `prior` where its condition extends
+/// the prior's (see `Prior`; a decrease claim has one condition).
 fn verify_claim_from(
     view: &claims::ProblemView,
     subject: &Subject,
