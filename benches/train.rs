@@ -4,9 +4,13 @@
 //! (read off the loss curve), the final losses, the iterations and the cost per pass.
 //! One run each (a run is 30–90 s); the value data is computed first and not timed here.
 //!
-//! `ZUBOV_BENCH_ONLY=two_machine|polynomial|rigid_rod|rational` runs one example.
+//! `ZUBOV_BENCH_ONLY=two_machine|polynomial|rigid_rod|rational` runs one example;
+//! `ZUBOV_BENCH_ONLY=pass` times only one loss-and-gradient pass at the rod's sizes.
 
 use std::path::Path;
+use std::time::Instant;
+use zubov::nn::fit::initial_network;
+use zubov::nn::train::{parameters, Objective, Samples, Shape, Weights};
 use zubov::pipeline::train::{train, Mode};
 use zubov::pipeline::value_data_for;
 use zubov::problem::Problem;
@@ -20,8 +24,40 @@ const SEED: [(&str, f64, f64, f64); 4] = [
     ("rational", 2.0e-6, 613.3, 30.0),
 ];
 
+/// The median time of one loss-and-gradient pass at the rod's sizes (box embedding: 6
+/// inputs; 2×30; N_d = N_pi = 7000), on fixed pseudo-random samples.
+fn pass() {
+    let (dim, n) = (6, 7000);
+    let rows = |shift: f64| -> Vec<f64> { (0..n * dim).map(|k| (k as f64 * 0.37 + shift).sin()).collect() };
+    let samples = Samples {
+        dim,
+        data: rows(0.0),
+        targets: (0..n).map(|k| (k as f64 * 0.11).cos()).collect(),
+        singletons: rows(1.0),
+        images: rows(2.0),
+        xi: (0..n).map(|k| 0.5 + 0.4 * (k as f64).sin()).collect(),
+    };
+    let net = initial_network(&[dim, 30, 30, 1], 1);
+    let shape = Shape::of(&net);
+    let objective = Objective { shape: &shape, samples: &samples, weights: Weights { data: 0.1, physics: 1.0 } };
+    let theta = parameters(&net);
+    let mut grad = vec![0.0; theta.len()];
+    let mut times: Vec<f64> = (0..200)
+        .map(|_| {
+            let t = Instant::now();
+            objective.evaluate(&theta, &mut grad);
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    println!("one pass, 6 -> 30 -> 30 -> 1, N_d = N_pi = 7000: median {:.2} ms (200 passes)", 1e3 * times[100]);
+}
+
 fn main() {
     let only = std::env::var("ZUBOV_BENCH_ONLY").ok();
+    if only.as_deref() == Some("pass") {
+        return pass();
+    }
     println!("| example | N_d/N_pi | value data (s) | time to the seed's loss (s) | target (s) | final loss | L_d | L_pi | Adam + L-BFGS | ms/pass | training (s) | seed: loss, t_t (s) |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (name, seed_loss, seed_time, target) in SEED {

@@ -100,16 +100,10 @@ impl Scratch {
             let fin = shape.widths[l];
             let (before, after) = self.acts.split_at_mut(l + 1);
             let (prev, next) = (&before[l], &mut after[0]);
-            let hidden = l + 1 < shape.layers();
-            for (o, z) in next.chunks_exact_mut(BLOCK).enumerate() {
-                z.fill(b[o]);
-                for (i, a) in prev.chunks_exact(BLOCK).enumerate() {
-                    let wi = w[o * fin + i];
-                    z.iter_mut().zip(a).for_each(|(z, a)| *z += wi * a);
-                }
-                if hidden {
-                    z.iter_mut().for_each(|z| *z = crate::num::fast::tanh(*z));
-                }
+            let fout = shape.widths[l + 1];
+            combine(next, fout, prev, fin, |o| b[o], |o, i| w[o * fin + i]);
+            if l + 1 < shape.layers() {
+                next.iter_mut().for_each(|z| *z = crate::num::fast::tanh(*z));
             }
         }
         self.acts.last().expect("output layer")
@@ -124,41 +118,98 @@ impl Scratch {
             let (fin, fout) = (shape.widths[l], shape.widths[l + 1]);
             let off = shape.layer_offset(l);
             let a = &self.acts[l];
+            outer_products(&mut grad[off..off + fin * fout], &self.delta, fout, a, fin);
             for o in 0..fout {
-                let d = &self.delta[o * BLOCK..(o + 1) * BLOCK];
-                for i in 0..fin {
-                    grad[off + o * fin + i] += dot(d, &a[i * BLOCK..(i + 1) * BLOCK]);
-                }
-                grad[off + fin * fout + o] += sum(d);
+                grad[off + fin * fout + o] += sum(&self.delta[o * BLOCK..(o + 1) * BLOCK]);
             }
             if l == 0 {
                 break;
             }
+            // δ_prev[i] = (1 − a_i²) · Σ_o w_oi δ_o.
             let prev = &mut self.delta_prev[..fin * BLOCK];
-            prev.fill(0.0);
-            for o in 0..fout {
-                let d = &self.delta[o * BLOCK..(o + 1) * BLOCK];
-                for (i, p) in prev.chunks_exact_mut(BLOCK).enumerate() {
-                    let wi = w[o * fin + i];
-                    p.iter_mut().zip(d).for_each(|(p, d)| *p += wi * d);
-                }
-            }
+            combine(prev, fin, &self.delta, fout, |_| 0.0, |i, o| w[o * fin + i]);
             prev.iter_mut().zip(a.iter()).for_each(|(p, a)| *p *= 1.0 - a * a);
             std::mem::swap(&mut self.delta, &mut self.delta_prev);
         }
     }
 }
 
-/// Σ a·b with eight independent accumulators (vectorises; fixed order, so deterministic).
+/// Samples per vector: the kernels below work on eight samples at a time.
+const LANES: usize = 8;
+
+/// The `LANES` samples of chunk `c` of a unit's row (`BLOCK` samples) in `rows`.
 #[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 8];
-    for (ca, cb) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
-        for k in 0..8 {
-            acc[k] += ca[k] * cb[k];
+fn chunk(rows: &[f64], unit: usize, c: usize) -> &[f64; LANES] {
+    let start = unit * BLOCK + c * LANES;
+    rows[start..start + LANES].try_into().expect("a whole chunk")
+}
+
+/// out[r] = init(r) + Σ_k coeff(r, k) · x[k] for `rows` output rows and `terms` input rows
+/// of a block (each row `BLOCK` samples), the terms added in order k = 0, 1, …: a layer's
+/// pre-activations (coeff = W) and backpropagation through it (coeff = Wᵀ). Two output
+/// rows and one chunk of samples at a time, so the sums stay in registers and each input
+/// chunk is loaded once per pair of rows.
+#[inline(always)]
+fn combine(
+    out: &mut [f64],
+    rows: usize,
+    x: &[f64],
+    terms: usize,
+    init: impl Fn(usize) -> f64,
+    coeff: impl Fn(usize, usize) -> f64,
+) {
+    for c in 0..BLOCK / LANES {
+        for r in (0..rows).step_by(2) {
+            let pair = r + 1 < rows;
+            let mut acc = [[init(r); LANES], [if pair { init(r + 1) } else { 0.0 }; LANES]];
+            for k in 0..terms {
+                let xs = chunk(x, k, c);
+                let (c0, c1) = (coeff(r, k), if pair { coeff(r + 1, k) } else { 0.0 });
+                for l in 0..LANES {
+                    acc[0][l] += c0 * xs[l];
+                    acc[1][l] += c1 * xs[l];
+                }
+            }
+            for (q, a) in acc.iter().enumerate().take(if pair { 2 } else { 1 }) {
+                let start = (r + q) * BLOCK + c * LANES;
+                out[start..start + LANES].copy_from_slice(a);
+            }
         }
     }
-    acc.iter().sum()
+}
+
+/// grad[o·fin + i] += Σ_s d[o][s] · a[i][s] over a block: per weight, eight lane sums over
+/// the chunks, then the lanes added in order (fixed, so deterministic). Two rows of each
+/// factor at a time (the last row twice where a count is odd), so every chunk loaded serves
+/// two products.
+#[inline(always)]
+fn outer_products(grad: &mut [f64], d: &[f64], fout: usize, a: &[f64], fin: usize) {
+    for o in (0..fout).step_by(2) {
+        let o1 = (o + 1).min(fout - 1);
+        for i in (0..fin).step_by(2) {
+            let i1 = (i + 1).min(fin - 1);
+            let (mut s00, mut s01, mut s10, mut s11) = ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
+            for c in 0..BLOCK / LANES {
+                let (d0, d1, x0, x1) = (chunk(d, o, c), chunk(d, o1, c), chunk(a, i, c), chunk(a, i1, c));
+                for l in 0..LANES {
+                    s00[l] += d0[l] * x0[l];
+                    s01[l] += d0[l] * x1[l];
+                    s10[l] += d1[l] * x0[l];
+                    s11[l] += d1[l] * x1[l];
+                }
+            }
+            grad[o * fin + i] += s00.iter().sum::<f64>();
+            if i1 > i {
+                grad[o * fin + i1] += s01.iter().sum::<f64>();
+            }
+            if o1 > o {
+                grad[o1 * fin + i] += s10.iter().sum::<f64>();
+                if i1 > i {
+                    grad[o1 * fin + i1] += s11.iter().sum::<f64>();
+                }
+            }
+        }
+    }
 }
 
 #[inline(always)]
