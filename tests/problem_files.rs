@@ -99,6 +99,12 @@ fn other_mistakes_are_errors() {
         "`embedding` is point, box, zonotope or auto",
     );
     expect_error("[domain]\n", "[value]\nhorizon = 0\n[domain]\n", 11, "`horizon` must be a positive integer");
+    expect_error(
+        "[domain]\n",
+        "[train]\nlbfgs_memory = 0\n[domain]\n",
+        11,
+        "`lbfgs_memory` must be a positive integer",
+    );
     expect_error("name = \"t\"", "name = \"t", 1, "");
     expect_error("[domain]\n", "[initial]\nmethod = \"given\"\n[domain]\n", 10, "needs both `nu` and `c1`");
     expect_error("[domain]\n", "[control]\ngain = [[1, 2]]\n[domain]\n", 10, "declares no `input`");

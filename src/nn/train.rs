@@ -212,6 +212,11 @@ fn outer_products(grad: &mut [f64], d: &[f64], fout: usize, a: &[f64], fin: usiz
     }
 }
 
+/// Σ a·b, left to right (the optimisers' inner products).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
 #[inline(always)]
 fn sum(a: &[f64]) -> f64 {
     let mut acc = [0.0; 8];
@@ -623,7 +628,7 @@ impl Run<'_, '_> {
         f0: f64,
         d: &[f64],
     ) -> Option<(Vec<f64>, Vec<f64>, Loss, f64)> {
-        let slope0: f64 = grad.iter().zip(d).map(|(g, d)| g * d).sum();
+        let slope0 = dot(grad, d);
         if !(slope0 < 0.0) {
             return None;
         }
@@ -633,7 +638,7 @@ impl Run<'_, '_> {
         for _ in 0..30 {
             let x: Vec<f64> = theta.iter().zip(d).map(|(a, d)| a + t * d).collect();
             let loss = self.evaluate(&x, &mut g);
-            let slope: f64 = g.iter().zip(d).map(|(g, d)| g * d).sum();
+            let slope = dot(&g, d);
             if !(loss.total <= f0 + c1 * t * slope0) {
                 hi = t;
             } else if slope < c2 * slope0 {
@@ -668,7 +673,7 @@ impl Memory {
 
     /// Keep the pair when it has positive curvature (sᵀy > 0), as the update requires.
     fn push(&mut self, s: Vec<f64>, y: Vec<f64>) {
-        let sy: f64 = s.iter().zip(&y).map(|(a, b)| a * b).sum();
+        let sy = dot(&s, &y);
         if sy > 0.0 {
             if self.pairs.len() == self.capacity {
                 self.pairs.pop_front();
@@ -680,7 +685,6 @@ impl Memory {
     /// −H·g for the current inverse-Hessian approximation H.
     fn direction(&self, g: &[f64]) -> Vec<f64> {
         let mut q = g.to_vec();
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
         let mut alphas = Vec::with_capacity(self.pairs.len());
         for (s, y, rho) in self.pairs.iter().rev() {
             let a = rho * dot(s, &q);

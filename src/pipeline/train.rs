@@ -163,6 +163,7 @@ pub fn train(problem: &Problem, mode: Mode, nu: &Expr, data: Option<ValueData>) 
         adam_epochs: settings.adam_epochs,
         lr: settings.learning_rate,
         lbfgs_iterations: settings.lbfgs_iterations,
+        memory: settings.lbfgs_memory,
         time_limit: settings.time_limit,
         ..Schedule::default()
     };

@@ -537,6 +537,7 @@ fn train_settings(ctx: &Ctx, spec: &FileSpec) -> Result<TrainSettings> {
         adam_epochs: non_negative(ctx, &t.adam_epochs, d.adam_epochs, "adam_epochs")?,
         learning_rate: positive_real(ctx, &t.learning_rate, d.learning_rate, "learning_rate")?,
         lbfgs_iterations: non_negative(ctx, &t.lbfgs_iterations, d.lbfgs_iterations, "lbfgs_iterations")?,
+        lbfgs_memory: positive(ctx, &t.lbfgs_memory, d.lbfgs_memory, "lbfgs_memory")?,
         time_limit: positive_real(ctx, &t.time_limit, d.time_limit, "time_limit")?,
     })
 }

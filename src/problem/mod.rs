@@ -73,6 +73,8 @@ pub struct TrainSettings {
     pub adam_epochs: usize,
     pub learning_rate: f64,
     pub lbfgs_iterations: usize,
+    /// L-BFGS correction pairs kept.
+    pub lbfgs_memory: usize,
     pub time_limit: f64,
 }
 
@@ -88,6 +90,7 @@ impl Default for TrainSettings {
             adam_epochs: 100,
             learning_rate: 1e-2,
             lbfgs_iterations: 20_000,
+            lbfgs_memory: 50,
             time_limit: 600.0,
         }
     }

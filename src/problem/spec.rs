@@ -100,6 +100,7 @@ pub struct TrainSpec {
     pub adam_epochs: Option<Spanned<i64>>,
     pub learning_rate: Option<Spanned<f64>>,
     pub lbfgs_iterations: Option<Spanned<i64>>,
+    pub lbfgs_memory: Option<Spanned<i64>>,
     pub time_limit: Option<Spanned<f64>>,
 }
 
