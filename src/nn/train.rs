@@ -712,6 +712,47 @@ impl Memory {
 mod tests {
     use super::*;
     use crate::nn::fit::initial_network;
+    use proptest::prelude::*;
+
+    fn block_rows_of(values: &[f64], rows: usize) -> Vec<f64> {
+        (0..rows * BLOCK).map(|k| values[k % values.len()] * (1.0 + (k / values.len()) as f64 * 0.01)).collect()
+    }
+
+    proptest! {
+        /// The register-blocked kernels compute exactly (bit for bit) the plain loops they
+        /// replace, for odd and even row counts: init + Σ_k c·x in order k; and per weight the
+        /// eight lane sums over the chunks, then the lanes in order.
+        #[test]
+        fn blocked_kernels_are_the_plain_sums(
+            rows in 1usize..8,
+            terms in 1usize..8,
+            values in proptest::collection::vec(-3.0f64..3.0, 5..40),
+        ) {
+            let x = block_rows_of(&values, terms);
+            let d = block_rows_of(&values[1..], rows);
+            let coeff = |r: usize, k: usize| values[(r * 7 + k * 3) % values.len()];
+            let mut out = vec![f64::NAN; rows * BLOCK];
+            combine(&mut out, rows, &x, terms, |r| r as f64 * 0.5, coeff);
+            for r in 0..rows {
+                for s in 0..BLOCK {
+                    let plain = (0..terms).fold(r as f64 * 0.5, |acc, k| acc + coeff(r, k) * x[k * BLOCK + s]);
+                    prop_assert_eq!(out[r * BLOCK + s].to_bits(), plain.to_bits());
+                }
+            }
+            let mut grad = vec![0.25; rows * terms];
+            outer_products(&mut grad, &d, rows, &x, terms);
+            for o in 0..rows {
+                for i in 0..terms {
+                    let mut lanes = [0.0; LANES];
+                    for s in 0..BLOCK {
+                        lanes[s % LANES] += d[o * BLOCK + s] * x[i * BLOCK + s];
+                    }
+                    let plain = 0.25 + lanes.iter().sum::<f64>();
+                    prop_assert_eq!(grad[o * terms + i].to_bits(), plain.to_bits());
+                }
+            }
+        }
+    }
 
     fn samples(dim: usize, n: usize) -> Samples {
         let row = |k: usize, shift: f64| -> Vec<f64> {
