@@ -205,6 +205,35 @@ fn paper(out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
     Ok(())
 }
 
+/// One line for the simulation of every certified set, or a warning for each set that a
+/// simulated trajectory contradicts.
+fn print_simulation_checks(o: &pipeline::RunOutput) {
+    let sets = o.ellipsoids.iter().map(|e| (&e.scenario, "ellipsoid", &e.simulation));
+    let sets: Vec<_> = sets.chain(o.neural.iter().map(|r| (&r.scenario, r.method.as_str(), &r.simulation))).collect();
+    let checks: Vec<_> = sets.iter().filter_map(|(s, m, c)| c.as_ref().map(|c| (s, m, c))).collect();
+    let mut contradicted = false;
+    for (scenario, method, c) in &checks {
+        if let Some(x) = c.first_failure.as_ref().filter(|_| c.failures > 0) {
+            contradicted = true;
+            say!(
+                "WARNING: {method} ({scenario}): {} of {} simulated points of the certified set did not stay in X ∩ X_v and converge within {} steps (first: {x:?}); re-check the certificate, or lengthen [doa] horizon",
+                c.failures,
+                c.points,
+                c.horizon
+            );
+        }
+    }
+    if let (false, Some((_, _, c))) = (contradicted, checks.first()) {
+        let points: usize = checks.iter().map(|(_, _, c)| c.points).sum();
+        say!(
+            "simulation: {points} points of the {} certified sets, {} signals × {} steps each: every trajectory stayed in X ∩ X_v and converged",
+            checks.len(),
+            c.signals,
+            c.horizon
+        );
+    }
+}
+
 /// The final table of `run`: every scenario × method, then the stage times.
 fn print_run(o: &pipeline::RunOutput) {
     let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
@@ -225,6 +254,7 @@ fn print_run(o: &pipeline::RunOutput) {
     }
     let doa = |s: &str| o.report["scenarios"][s]["empirical_doa_fraction"]["value"].as_f64().unwrap_or(f64::NAN);
     say!("empirical DOA: {:.4} of X_v under Scenario 1, {:.4} under Scenario 2", doa("nominal"), doa("robust"));
+    print_simulation_checks(o);
     let t = &o.report["timings_s"];
     let secs = |k: &str| t[k].as_f64().unwrap_or(0.0);
     say!(

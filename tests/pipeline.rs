@@ -4,7 +4,7 @@
 
 use serde_json::Value;
 use std::path::Path;
-use zubov::pipeline::run;
+use zubov::pipeline::{run, simulation_check};
 use zubov::problem::Problem;
 use zubov::verify::certificate::{check, Certificate};
 
@@ -37,6 +37,10 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
                 continue;
             }
             assert!(fraction_ok(&m["volume_fraction"]), "{scenario}/{method}: {m}");
+            // Simulation tries to refute each certified set: none of its points may escape.
+            let sim = &m["simulation"];
+            assert!(sim["points"].as_u64().is_some_and(|n| n > 0), "{scenario}/{method}: {sim}");
+            assert_eq!(sim["failures"], 0, "{scenario}/{method}: {sim}");
             let levels = if method == "ellipsoid" { ["c1", "c2"] } else { ["omega1", "omega2"] };
             let (lo, hi) = (m[levels[0]].as_f64().unwrap(), m[levels[1]].as_f64().unwrap());
             assert!(lo > 0.0 && lo <= hi, "{scenario}/{method}: {lo} {hi}");
@@ -89,4 +93,19 @@ fn polynomial_end_to_end() {
     let cert = Certificate::load(&dir.join("e_c2_robust.json")).unwrap();
     assert!(!check(&cert).unwrap().assumptions.is_empty());
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The simulation check refutes a set that is not a safe robust ROA (all of X_v: the
+/// two-machine DOA is 31 % of it) and passes a small ball around the equilibrium.
+#[test]
+fn the_simulation_check_refutes_a_set_larger_than_the_doa() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/two_machine.toml");
+    let problem = Problem::from_file(&path).unwrap();
+    let all = simulation_check(&problem, |_| true);
+    assert_eq!(all.points, 200);
+    assert!(all.failures > 20, "{all:?}");
+    let x = all.first_failure.expect("a failing point");
+    assert!(x.iter().zip(&problem.verify).all(|(v, [lo, hi])| lo <= v && v <= hi));
+    let ball = simulation_check(&problem, |x| x.iter().map(|v| v * v).sum::<f64>() < 0.01);
+    assert_eq!((ball.points, ball.failures), (200, 0), "{ball:?}");
 }

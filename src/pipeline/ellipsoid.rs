@@ -41,6 +41,8 @@ pub struct Ellipsoids {
     pub c2_attempts: Vec<crate::levels::Attempt>,
     pub volume_fraction_c1: Fraction,
     pub volume_fraction_c2: Fraction,
+    /// E_c2's points simulated (set by `run`).
+    pub simulation: Option<super::SimulationCheck>,
     pub timings_s: EllipsoidTimings,
     #[serde(skip)]
     pub certificate_c1: Certificate,
@@ -118,6 +120,7 @@ pub fn ellipsoids(
         c2_attempts: found.attempts,
         volume_fraction_c1: Fraction::of(inside(c1), points.len()),
         volume_fraction_c2: Fraction::of(inside(c2), points.len()),
+        simulation: None,
         timings_s: EllipsoidTimings { e_c1: t_c1, e_c2: t_c2 },
         certificate_c1,
         certificate_c2: Certificate::new(&view, &subject, chain),

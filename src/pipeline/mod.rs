@@ -184,6 +184,66 @@ fn empirical_doa_at(problem: &Problem, points: &[Vec<f64>], tick: &(dyn Fn() + S
     empirical_doa(&kernel, &signals, criterion, points, tick)
 }
 
+/// Points of one certified set simulated like the empirical DOA (the scenario's `[doa]`
+/// signals and horizon): a refutation attempt, not part of any proof. A point whose
+/// trajectories do not all stay in X ∩ X_v and converge contradicts the certificate — or
+/// the horizon is too short for it.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SimulationCheck {
+    pub points: usize,
+    pub signals: usize,
+    pub horizon: usize,
+    pub failures: usize,
+    pub first_failure: Option<Vec<f64>>,
+}
+
+/// `simulation_check` on every certified set of every scenario: E_c2, and W_ω2 of each
+/// certified network (`roas` in scenario order, nominal then robust network).
+fn simulate_certified_sets(
+    scenario_problems: &[Problem],
+    ellipsoids: &mut [Ellipsoids],
+    roas: &mut [neural::NeuralRoa],
+    nets: &[&crate::nn::Mlp; 2],
+    tick: &(dyn Fn() + Sync),
+) -> Result<(), String> {
+    for (k, (p, e)) in scenario_problems.iter().zip(ellipsoids.iter_mut()).enumerate() {
+        let nu = crate::problem::expr::Tape::compile(&[e.nu.expr(&p.states)?], p.n());
+        e.simulation = Some(simulation_check(p, |x| nu.eval_one::<f64>(x) <= e.c2));
+        tick();
+        for (r, net) in roas[2 * k..2 * k + 2].iter_mut().zip(nets) {
+            if let (true, Some(w2)) = (r.certified, r.omega2) {
+                r.simulation = Some(simulation_check(p, |x| net.forward(x) <= w2));
+            }
+            tick();
+        }
+    }
+    Ok(())
+}
+
+/// Points of each certified set that `simulation_check` simulates.
+const SIMULATED_POINTS: usize = 200;
+
+/// Simulate the first `SIMULATED_POINTS` Halton points of X_v that lie in the set `inside`
+/// (among the first 10⁶; fewer for a set that small).
+pub fn simulation_check(problem: &Problem, inside: impl Fn(&[f64]) -> bool) -> SimulationCheck {
+    let first = |n: usize| -> Vec<Vec<f64>> {
+        halton_points(&problem.verify, n).into_iter().filter(|x| inside(x)).take(SIMULATED_POINTS).collect()
+    };
+    let mut points = first(20_000);
+    if points.len() < SIMULATED_POINTS {
+        points = first(volume_points(false));
+    }
+    let outcomes = empirical_doa_at(problem, &points, &|| {});
+    let failed: Vec<&Vec<f64>> = points.iter().zip(&outcomes).filter(|(_, o)| !o.in_x_and_xv).map(|(x, _)| x).collect();
+    SimulationCheck {
+        points: points.len(),
+        signals: problem.doa.signals,
+        horizon: problem.doa.horizon,
+        failures: failed.len(),
+        first_failure: failed.first().map(|x| x.to_vec()),
+    }
+}
+
 /// Cell centres of a `side × side` grid over a 2-D box, row-major from the bottom row.
 pub fn grid_points(bx: &[[f64; 2]], side: usize) -> Vec<Vec<f64>> {
     let coord = |[lo, hi]: [f64; 2], i: usize| lo + (hi - lo) * (i as f64 + 0.5) / side as f64;
@@ -263,6 +323,10 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
         }
     }
     let nets = [&nominal.omega, &robust.omega];
+    let mut ellipsoids = ellipsoids;
+    with_bar(3 * ellipsoids.len(), "simulate certified sets", |tick| {
+        simulate_certified_sets(&scenario_problems, &mut ellipsoids, &mut roas, &nets, tick)
+    })?;
     for (k, (e, scenario)) in ellipsoids.iter().zip(&scenario_problems).enumerate() {
         let neural = &roas[2 * k..2 * k + 2];
         let sets = plot::RoaSets { problem, scenario, ellipsoid: e, neural, networks: &nets };
@@ -294,6 +358,7 @@ fn report_json(
             "omega2": r.omega2,
             "epsilon": r.epsilon,
             "volume_fraction": r.volume_fraction,
+            "simulation": r.simulation,
             "certificate": r.certified.then(|| format!("{}_{}.json", r.method, r.scenario)),
             "candidates": r.candidates,
             "attempts": r.attempts,
@@ -310,6 +375,7 @@ fn report_json(
                 "c2": e.c2,
                 "volume_fraction": e.volume_fraction_c2,
                 "volume_fraction_c1": e.volume_fraction_c1,
+                "simulation": e.simulation,
                 "certificate": format!("e_c2_{}.json", e.scenario),
             },
             "nominal_nn": neural_entry(&roas[2 * k]),

@@ -85,6 +85,8 @@ pub struct NeuralRoa {
     /// Every verification attempt: which condition, at which levels, and its verdict.
     pub attempts: Vec<String>,
     pub volume_fraction: Fraction,
+    /// W_ω2's points simulated (set by `run` when certified).
+    pub simulation: Option<super::SimulationCheck>,
     pub timings_s: NeuralTimings,
     #[serde(skip)]
     pub certificate: Option<Certificate>,
@@ -149,6 +151,7 @@ pub fn neural_roa(
         candidates: found.clone().unwrap_or_default(),
         attempts: Vec::new(),
         volume_fraction: Fraction::of(0, volume_points.max(1)),
+        simulation: None,
         timings_s: NeuralTimings { levels, verification: 0.0 },
         certificate: None,
     };
