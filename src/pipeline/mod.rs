@@ -301,7 +301,7 @@ pub struct RunOutput {
 /// writes the certificates, `report.json`, `report.md` and the ROA plots into `out`.
 pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, String> {
     let start = Instant::now();
-    let ellipsoids = ellipsoid_stage(problem, out, quick)?;
+    let mut ellipsoids = ellipsoid_stage(problem, out, quick)?;
     let nu_of = |e: &Ellipsoids| e.nu.expr(&problem.states);
     // The robust ν of the ellipsoid stage is the ν that `alpha` names: no second LMI.
     let (sim, values) = simulate_with_nu(problem, &nu_of(&ellipsoids[1])?, out, quick)?;
@@ -323,7 +323,6 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
         }
     }
     let nets = [&nominal.omega, &robust.omega];
-    let mut ellipsoids = ellipsoids;
     with_bar(3 * ellipsoids.len(), "simulate certified sets", |tick| {
         simulate_certified_sets(&scenario_problems, &mut ellipsoids, &mut roas, &nets, tick)
     })?;
