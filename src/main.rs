@@ -214,7 +214,7 @@ fn print_simulation_checks(o: &pipeline::RunOutput) {
     let mut contradicted = false;
     for (scenario, method, c) in &checks {
         if c.points == 0 {
-            say!("note: {method} ({scenario}): no Halton point among the first 10⁶ lies in the set; not simulated");
+            say!("note: {method} ({scenario}): none of the volume points lies in the set; not simulated");
         }
         if let Some(x) = c.first_failure.as_ref().filter(|_| c.failures > 0) {
             contradicted = true;

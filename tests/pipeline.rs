@@ -4,8 +4,9 @@
 
 use serde_json::Value;
 use std::path::Path;
-use zubov::pipeline::{run, simulation_check};
+use zubov::pipeline::{run, simulation_check, SIMULATED_POINTS};
 use zubov::problem::Problem;
+use zubov::sim::halton_points;
 use zubov::verify::certificate::{check, Certificate};
 
 fn fraction_ok(v: &Value) -> bool {
@@ -101,11 +102,14 @@ fn polynomial_end_to_end() {
 fn the_simulation_check_refutes_a_set_larger_than_the_doa() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/two_machine.toml");
     let problem = Problem::from_file(&path).unwrap();
-    let all = simulation_check(&problem, |_| true);
+    let first_in = |inside: &dyn Fn(&[f64]) -> bool| -> Vec<Vec<f64>> {
+        halton_points(&problem.verify, 20_000).into_iter().filter(|x| inside(x)).take(SIMULATED_POINTS).collect()
+    };
+    let all = simulation_check(&problem, &first_in(&|_| true));
     assert_eq!(all.points, 200);
     assert!(all.failures > 20, "{all:?}");
     let x = all.first_failure.expect("a failing point");
     assert!(x.iter().zip(&problem.verify).all(|(v, [lo, hi])| lo <= v && v <= hi));
-    let ball = simulation_check(&problem, |x| x.iter().map(|v| v * v).sum::<f64>() < 0.01);
+    let ball = simulation_check(&problem, &first_in(&|x| x.iter().map(|v| v * v).sum::<f64>() < 0.01));
     assert_eq!((ball.points, ball.failures), (200, 0), "{ball:?}");
 }

@@ -41,7 +41,9 @@ pub struct Ellipsoids {
     pub c2_attempts: Vec<crate::levels::Attempt>,
     pub volume_fraction_c1: Fraction,
     pub volume_fraction_c2: Fraction,
-    /// E_c2's points simulated (set by `run`).
+    /// E_c2's first volume points, and their simulation (set by `run`).
+    #[serde(skip)]
+    pub sample_c2: Vec<Vec<f64>>,
     pub simulation: Option<super::SimulationCheck>,
     pub timings_s: EllipsoidTimings,
     #[serde(skip)]
@@ -104,7 +106,9 @@ pub fn ellipsoids(
 
     let points = halton_points(&problem.verify, volume_points);
     let nu_value = crate::problem::expr::Tape::compile(&[initial.nu.expr(&problem.states)?], problem.n());
-    let inside = |level: f64| points.iter().filter(|p| nu_value.eval_one::<f64>(p) <= level).count();
+    let nu_values: Vec<f64> = points.iter().map(|p| nu_value.eval_one::<f64>(p)).collect();
+    let in_c1 = nu_values.iter().filter(|&&v| v <= c1).count();
+    let (volume_fraction_c2, sample_c2) = super::fraction_and_sample(&points, nu_values.iter().map(|&v| v <= c2));
     let certificate_c1 = Certificate::new(&view, &subject, vec![initial.proof.clone()]);
     let mut chain = vec![initial.proof];
     chain.extend(band_proof);
@@ -118,8 +122,9 @@ pub fn ellipsoids(
         c2,
         c2_candidate: found.candidate,
         c2_attempts: found.attempts,
-        volume_fraction_c1: Fraction::of(inside(c1), points.len()),
-        volume_fraction_c2: Fraction::of(inside(c2), points.len()),
+        volume_fraction_c1: Fraction::of(in_c1, points.len()),
+        volume_fraction_c2,
+        sample_c2,
         simulation: None,
         timings_s: EllipsoidTimings { e_c1: t_c1, e_c2: t_c2 },
         certificate_c1,

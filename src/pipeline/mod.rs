@@ -198,42 +198,38 @@ pub struct SimulationCheck {
 }
 
 /// `simulation_check` on every certified set of every scenario: E_c2, and W_ω2 of each
-/// certified network (`roas` in scenario order, nominal then robust network).
+/// certified network (`roas` in scenario order), each on the sample its volume kept.
 fn simulate_certified_sets(
     scenario_problems: &[Problem],
     ellipsoids: &mut [Ellipsoids],
     roas: &mut [neural::NeuralRoa],
-    nets: &[&crate::nn::Mlp; 2],
     tick: &(dyn Fn() + Sync),
-) -> Result<(), String> {
+) {
     for (k, (p, e)) in scenario_problems.iter().zip(ellipsoids.iter_mut()).enumerate() {
-        let nu = crate::problem::expr::Tape::compile(&[e.nu.expr(&p.states)?], p.n());
-        e.simulation = Some(simulation_check(p, |x| nu.eval_one::<f64>(x) <= e.c2));
+        e.simulation = Some(simulation_check(p, &e.sample_c2));
         tick();
-        for (r, net) in roas[2 * k..2 * k + 2].iter_mut().zip(nets) {
-            if let (true, Some(w2)) = (r.certified, r.omega2) {
-                r.simulation = Some(simulation_check(p, |x| net.forward(x) <= w2));
-            }
-            tick();
+        for r in roas[2 * k..2 * k + 2].iter_mut().filter(|r| r.certified) {
+            r.simulation = Some(simulation_check(p, &r.sample));
         }
+        tick();
     }
-    Ok(())
 }
 
 /// Points of each certified set that `simulation_check` simulates.
-const SIMULATED_POINTS: usize = 200;
+pub const SIMULATED_POINTS: usize = 200;
 
-/// Simulate the first `SIMULATED_POINTS` Halton points of X_v that lie in the set `inside`
-/// (among the first 10⁶; fewer for a set that small).
-pub fn simulation_check(problem: &Problem, inside: impl Fn(&[f64]) -> bool) -> SimulationCheck {
-    let first = |n: usize| -> Vec<Vec<f64>> {
-        halton_points(&problem.verify, n).into_iter().filter(|x| inside(x)).take(SIMULATED_POINTS).collect()
-    };
-    let mut points = first(20_000);
-    if points.len() < SIMULATED_POINTS {
-        points = first(volume_points(false));
-    }
-    let outcomes = empirical_doa_at(problem, &points, &|| {});
+/// The fraction of the volume `points` in a set (`hits`: whether each is in it) and the
+/// set's first `SIMULATED_POINTS` of them, for `simulation_check`: one membership test per
+/// point serves both.
+fn fraction_and_sample(points: &[Vec<f64>], hits: impl Iterator<Item = bool>) -> (Fraction, Vec<Vec<f64>>) {
+    let inside: Vec<&Vec<f64>> = points.iter().zip(hits).filter(|(_, h)| *h).map(|(x, _)| x).collect();
+    let sample = inside.iter().take(SIMULATED_POINTS).map(|x| x.to_vec()).collect();
+    (Fraction::of(inside.len(), points.len()), sample)
+}
+
+/// Simulate `points` of a certified set (the first Halton points of X_v in it).
+pub fn simulation_check(problem: &Problem, points: &[Vec<f64>]) -> SimulationCheck {
+    let outcomes = empirical_doa_at(problem, points, &|| {});
     let failed: Vec<&Vec<f64>> = points.iter().zip(&outcomes).filter(|(_, o)| !o.in_x_and_xv).map(|(x, _)| x).collect();
     SimulationCheck {
         points: points.len(),
@@ -323,9 +319,9 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
         }
     }
     let nets = [&nominal.omega, &robust.omega];
-    with_bar(3 * ellipsoids.len(), "simulate certified sets", |tick| {
-        simulate_certified_sets(&scenario_problems, &mut ellipsoids, &mut roas, &nets, tick)
-    })?;
+    with_bar(2 * ellipsoids.len(), "simulate certified sets", |tick| {
+        simulate_certified_sets(&scenario_problems, &mut ellipsoids, &mut roas, tick)
+    });
     for (k, (e, scenario)) in ellipsoids.iter().zip(&scenario_problems).enumerate() {
         let neural = &roas[2 * k..2 * k + 2];
         let sets = plot::RoaSets { problem, scenario, ellipsoid: e, neural, networks: &nets };

@@ -85,7 +85,9 @@ pub struct NeuralRoa {
     /// Every verification attempt: which condition, at which levels, and its verdict.
     pub attempts: Vec<String>,
     pub volume_fraction: Fraction,
-    /// W_ω2's points simulated (set by `run` when certified).
+    /// W_ω2's first volume points, and their simulation (set by `run` when certified).
+    #[serde(skip)]
+    pub sample: Vec<Vec<f64>>,
     pub simulation: Option<super::SimulationCheck>,
     pub timings_s: NeuralTimings,
     #[serde(skip)]
@@ -151,6 +153,7 @@ pub fn neural_roa(
         candidates: found.clone().unwrap_or_default(),
         attempts: Vec::new(),
         volume_fraction: Fraction::of(0, volume_points.max(1)),
+        sample: Vec::new(),
         simulation: None,
         timings_s: NeuralTimings { levels, verification: 0.0 },
         certificate: None,
@@ -187,8 +190,8 @@ pub fn neural_roa(
     roa.timings_s.verification = t.elapsed().as_secs_f64();
     if let Some(omega2) = roa.omega2 {
         let points = halton_points(&problem.verify, volume_points);
-        let inside = points.par_iter().filter(|x| omega.forward(x) <= omega2).count();
-        roa.volume_fraction = Fraction::of(inside, points.len());
+        let hits: Vec<bool> = points.par_iter().map(|x| omega.forward(x) <= omega2).collect();
+        (roa.volume_fraction, roa.sample) = super::fraction_and_sample(&points, hits.into_iter());
     }
     Ok(roa)
 }
