@@ -148,7 +148,10 @@ fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
     let ys: Vec<f64> = xs.iter().map(|x| nu.eval_one::<f64>(x) / level).collect();
     let mut net = initial_network(widths, 7);
     let t = Instant::now();
-    let schedule = Schedule { adam_epochs: 2000, lr: 3e-3, lbfgs_iterations: 3000, ..Schedule::default() };
+    // 1 000 L-BFGS pairs: with 50 the rod's fit stays at MSE ~7e-5, too coarse for its
+    // decrease to hold just above the band's bottom.
+    let schedule =
+        Schedule { adam_epochs: 2000, lr: 3e-3, lbfgs_iterations: 3000, memory: 1000, ..Schedule::default() };
     let mse = fit(&mut net, &xs, &ys, &schedule).data;
     println!(
         "\n{name}: {:?} network fitted to x'Px in {:.1} s (MSE {mse:.2e}), W = {:?}",

@@ -8,6 +8,7 @@
 //! whole optimisation are bit-identical for any thread count.
 
 use super::{Layer, Mlp};
+use crate::num::fast::{with_fma, Kernel};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -146,9 +147,9 @@ fn chunk(rows: &[f64], unit: usize, c: usize) -> &[f64; LANES] {
 
 /// out[r] = init(r) + Σ_k coeff(r, k) · x[k] for `rows` output rows and `terms` input rows
 /// of a block (each row `BLOCK` samples), the terms added in order k = 0, 1, …: a layer's
-/// pre-activations (coeff = W) and backpropagation through it (coeff = Wᵀ). Two output
-/// rows and one chunk of samples at a time, so the sums stay in registers and each input
-/// chunk is loaded once per pair of rows.
+/// pre-activations (coeff = W) and backpropagation through it (coeff = Wᵀ). Four output
+/// rows and two chunks of samples at a time (fewer rows at the end), so that eight
+/// independent sums stay in registers and each input chunk is loaded once per four rows.
 #[inline(always)]
 fn combine(
     out: &mut [f64],
@@ -158,63 +159,100 @@ fn combine(
     init: impl Fn(usize) -> f64,
     coeff: impl Fn(usize, usize) -> f64,
 ) {
-    for c in 0..BLOCK / LANES {
-        for r in (0..rows).step_by(2) {
-            let pair = r + 1 < rows;
-            let mut acc = [[init(r); LANES], [if pair { init(r + 1) } else { 0.0 }; LANES]];
-            for k in 0..terms {
-                let xs = chunk(x, k, c);
-                let (c0, c1) = (coeff(r, k), if pair { coeff(r + 1, k) } else { 0.0 });
-                for l in 0..LANES {
-                    acc[0][l] += c0 * xs[l];
-                    acc[1][l] += c1 * xs[l];
-                }
-            }
-            for (q, a) in acc.iter().enumerate().take(if pair { 2 } else { 1 }) {
-                let start = (r + q) * BLOCK + c * LANES;
-                out[start..start + LANES].copy_from_slice(a);
-            }
-        }
+    let mut r = 0;
+    while r < rows {
+        r += match rows - r {
+            1 => combine_rows::<1>(out, r, x, terms, &init, &coeff),
+            2 | 3 => combine_rows::<2>(out, r, x, terms, &init, &coeff),
+            _ => combine_rows::<4>(out, r, x, terms, &init, &coeff),
+        };
     }
 }
 
+/// `combine` for output rows `r0 .. r0 + R`; returns R.
+#[inline(always)]
+fn combine_rows<const R: usize>(
+    out: &mut [f64],
+    r0: usize,
+    x: &[f64],
+    terms: usize,
+    init: &impl Fn(usize) -> f64,
+    coeff: &impl Fn(usize, usize) -> f64,
+) -> usize {
+    for c in (0..BLOCK / LANES).step_by(2) {
+        let mut acc = [[[0.0; LANES]; 2]; R];
+        for (q, a) in acc.iter_mut().enumerate() {
+            *a = [[init(r0 + q); LANES]; 2];
+        }
+        for k in 0..terms {
+            let xs = [chunk(x, k, c), chunk(x, k, c + 1)];
+            for (q, a) in acc.iter_mut().enumerate() {
+                let w = coeff(r0 + q, k);
+                for (h, xs) in xs.iter().enumerate() {
+                    for l in 0..LANES {
+                        a[h][l] = w.mul_add(xs[l], a[h][l]);
+                    }
+                }
+            }
+        }
+        for (q, a) in acc.iter().enumerate() {
+            let start = (r0 + q) * BLOCK + c * LANES;
+            out[start..start + LANES].copy_from_slice(&a[0]);
+            out[start + LANES..start + 2 * LANES].copy_from_slice(&a[1]);
+        }
+    }
+    R
+}
+
 /// grad[o·fin + i] += Σ_s d[o][s] · a[i][s] over a block: per weight, eight lane sums over
-/// the chunks, then the lanes added in order (fixed, so deterministic). Two rows of each
-/// factor at a time (the last row twice where a count is odd), so every chunk loaded serves
-/// two products.
+/// the chunks, then the lanes added in order (fixed, so deterministic). Two rows of `d` by
+/// four of `a` at a time (the last row repeated where a count does not divide), so that
+/// eight independent sums stay in registers and every chunk loaded serves several products.
 #[inline(always)]
 fn outer_products(grad: &mut [f64], d: &[f64], fout: usize, a: &[f64], fin: usize) {
     for o in (0..fout).step_by(2) {
         let o1 = (o + 1).min(fout - 1);
-        for i in (0..fin).step_by(2) {
-            let i1 = (i + 1).min(fin - 1);
-            let (mut s00, mut s01, mut s10, mut s11) = ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
+        for i in (0..fin).step_by(4) {
+            let is = [i, (i + 1).min(fin - 1), (i + 2).min(fin - 1), (i + 3).min(fin - 1)];
+            let mut s0 = [[0.0; LANES]; 4];
+            let mut s1 = [[0.0; LANES]; 4];
             for c in 0..BLOCK / LANES {
-                let (d0, d1, x0, x1) = (chunk(d, o, c), chunk(d, o1, c), chunk(a, i, c), chunk(a, i1, c));
-                for l in 0..LANES {
-                    s00[l] += d0[l] * x0[l];
-                    s01[l] += d0[l] * x1[l];
-                    s10[l] += d1[l] * x0[l];
-                    s11[l] += d1[l] * x1[l];
+                let (d0, d1) = (chunk(d, o, c), chunk(d, o1, c));
+                for q in 0..4 {
+                    let x = chunk(a, is[q], c);
+                    for l in 0..LANES {
+                        s0[q][l] = d0[l].mul_add(x[l], s0[q][l]);
+                        s1[q][l] = d1[l].mul_add(x[l], s1[q][l]);
+                    }
                 }
             }
-            grad[o * fin + i] += s00.iter().sum::<f64>();
-            if i1 > i {
-                grad[o * fin + i1] += s01.iter().sum::<f64>();
-            }
-            if o1 > o {
-                grad[o1 * fin + i] += s10.iter().sum::<f64>();
-                if i1 > i {
-                    grad[o1 * fin + i1] += s11.iter().sum::<f64>();
+            for q in 0..(fin - i).min(4) {
+                grad[o * fin + is[q]] += s0[q].iter().sum::<f64>();
+                if o1 > o {
+                    grad[o1 * fin + is[q]] += s1[q].iter().sum::<f64>();
                 }
             }
         }
     }
 }
 
-/// Σ a·b, left to right (the optimisers' inner products).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+/// Σ a·b (the optimisers' inner products; either factor may be the f32 copy of an L-BFGS
+/// pair, widened exactly) in eight interleaved partial sums of fused multiply-adds, then
+/// those in order: eight times the throughput of one running sum, whose additions wait on
+/// each other.
+#[inline(always)]
+fn dot<A: Copy + Into<f64>, B: Copy + Into<f64>>(a: &[A], b: &[B]) -> f64 {
+    let mut acc = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    for (k, (&x, &y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
+        acc[k] = x.into().mul_add(y.into(), acc[k]);
+    }
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] = x[k].into().mul_add(y[k].into(), acc[k]);
+        }
+    }
+    acc.iter().sum()
 }
 
 #[inline(always)]
@@ -357,33 +395,9 @@ impl Objective<'_> {
         Loss { total: self.weights.data * data + self.weights.physics * physics, data, physics }
     }
 
-    /// `job`, compiled for the widest vectors the processor has (AVX-512, else AVX2): the
-    /// same operations in the same order (no fused multiply-add), so bit-identical results.
+    /// `job`, compiled for fused multiply-add and the widest vectors the processor has.
     fn dispatch(&self, scratch: &mut [Scratch; 2], theta: &[f64], job: Job) -> (f64, f64, Vec<f64>) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the processor supports AVX-512F, just checked.
-                return unsafe { self.job_avx512(scratch, theta, job) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the processor supports AVX2, just checked.
-                return unsafe { self.job_avx2(scratch, theta, job) };
-            }
-        }
-        self.job(scratch, theta, job)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn job_avx512(&self, scratch: &mut [Scratch; 2], theta: &[f64], job: Job) -> (f64, f64, Vec<f64>) {
-        self.job(scratch, theta, job)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn job_avx2(&self, scratch: &mut [Scratch; 2], theta: &[f64], job: Job) -> (f64, f64, Vec<f64>) {
-        self.job(scratch, theta, job)
+        with_fma(BlockJob { objective: self, scratch, theta, job })
     }
 
     /// (Σ data residual², Σ physics residual², the block's gradient contribution); a physics
@@ -427,6 +441,22 @@ impl Objective<'_> {
                 (0.0, total, grad)
             }
         }
+    }
+}
+
+/// One call of `Objective::job`, for `with_fma`.
+struct BlockJob<'a, 'b> {
+    objective: &'a Objective<'b>,
+    scratch: &'a mut [Scratch; 2],
+    theta: &'a [f64],
+    job: Job,
+}
+
+impl Kernel for BlockJob<'_, '_> {
+    type Output = (f64, f64, Vec<f64>);
+    #[inline(always)]
+    fn run(self) -> Self::Output {
+        self.objective.job(self.scratch, self.theta, self.job)
     }
 }
 
@@ -605,7 +635,7 @@ impl Run<'_, '_> {
                     failures = 0;
                     let s: Vec<f64> = direction.iter().map(|d| step * d).collect();
                     let y: Vec<f64> = next_grad.iter().zip(grad.iter()).map(|(a, b)| a - b).collect();
-                    memory.push(s, y);
+                    memory.push(&s, &y);
                     *theta = next;
                     *grad = next_grad;
                     loss = next_loss;
@@ -652,9 +682,13 @@ impl Run<'_, '_> {
     }
 }
 
-/// The L-BFGS correction pairs (s, y) and the two-loop recursion.
+/// The L-BFGS correction pairs (s, y, 1/sᵀy) and the two-loop recursion. The pairs are kept
+/// in f32: the recursion streams all of them twice per iteration, which at hundreds of pairs
+/// costs about half as much as a pass over the samples, and f32 halves that traffic. They
+/// only shape the quasi-Newton metric, and 1/sᵀy is taken from the rounded pair, so the
+/// recursion is the exact L-BFGS update of the stored pairs (positive definite as ever).
 struct Memory {
-    pairs: std::collections::VecDeque<(Vec<f64>, Vec<f64>, f64)>,
+    pairs: std::collections::VecDeque<(Vec<f32>, Vec<f32>, f64)>,
     capacity: usize,
 }
 
@@ -672,7 +706,9 @@ impl Memory {
     }
 
     /// Keep the pair when it has positive curvature (sᵀy > 0), as the update requires.
-    fn push(&mut self, s: Vec<f64>, y: Vec<f64>) {
+    fn push(&mut self, s: &[f64], y: &[f64]) {
+        let narrow = |v: &[f64]| -> Vec<f32> { v.iter().map(|&x| x as f32).collect() };
+        let (s, y) = (narrow(s), narrow(y));
         let sy = dot(&s, &y);
         if sy > 0.0 {
             if self.pairs.len() == self.capacity {
@@ -682,16 +718,32 @@ impl Memory {
         }
     }
 
-    /// −H·g for the current inverse-Hessian approximation H.
+    /// −H·g for the current inverse-Hessian approximation H (the two-loop recursion).
     fn direction(&self, g: &[f64]) -> Vec<f64> {
+        with_fma(Direction { memory: self, g })
+    }
+}
+
+/// One two-loop recursion, for `with_fma`: its inner products and updates stream through
+/// all the pairs, the optimiser's main cost beside the passes when the memory is large.
+struct Direction<'a> {
+    memory: &'a Memory,
+    g: &'a [f64],
+}
+
+impl Kernel for Direction<'_> {
+    type Output = Vec<f64>;
+    #[inline(always)]
+    fn run(self) -> Vec<f64> {
+        let (pairs, g) = (&self.memory.pairs, self.g);
         let mut q = g.to_vec();
-        let mut alphas = Vec::with_capacity(self.pairs.len());
-        for (s, y, rho) in self.pairs.iter().rev() {
+        let mut alphas = Vec::with_capacity(pairs.len());
+        for (s, y, rho) in pairs.iter().rev() {
             let a = rho * dot(s, &q);
-            q.iter_mut().zip(y).for_each(|(q, y)| *q -= a * y);
+            q.iter_mut().zip(y).for_each(|(q, &y)| *q = (-a).mul_add(y.into(), *q));
             alphas.push(a);
         }
-        if let Some((s, y, _)) = self.pairs.back() {
+        if let Some((s, y, _)) = pairs.back() {
             let gamma = dot(s, y) / dot(y, y);
             q.iter_mut().for_each(|q| *q *= gamma);
         } else {
@@ -699,9 +751,9 @@ impl Memory {
             let norm = dot(g, g).sqrt().max(1e-300);
             q.iter_mut().for_each(|q| *q *= 1e-3 / norm);
         }
-        for ((s, y, rho), a) in self.pairs.iter().zip(alphas.iter().rev()) {
+        for ((s, y, rho), a) in pairs.iter().zip(alphas.iter().rev()) {
             let b = rho * dot(y, &q);
-            q.iter_mut().zip(s).for_each(|(q, s)| *q += (a - b) * s);
+            q.iter_mut().zip(s).for_each(|(q, &s)| *q = (a - b).mul_add(s.into(), *q));
         }
         q.iter_mut().for_each(|q| *q = -*q);
         q
@@ -720,7 +772,8 @@ mod tests {
 
     proptest! {
         /// The register-blocked kernels compute exactly (bit for bit) the plain loops they
-        /// replace, for odd and even row counts: init + Σ_k c·x in order k; and per weight the
+        /// replace, for row counts that fill their register blocks and that leave a
+        /// remainder: init + Σ_k c·x by fused multiply-adds in order k; and per weight the
         /// eight lane sums over the chunks, then the lanes in order.
         #[test]
         fn blocked_kernels_are_the_plain_sums(
@@ -735,7 +788,7 @@ mod tests {
             combine(&mut out, rows, &x, terms, |r| r as f64 * 0.5, coeff);
             for r in 0..rows {
                 for s in 0..BLOCK {
-                    let plain = (0..terms).fold(r as f64 * 0.5, |acc, k| acc + coeff(r, k) * x[k * BLOCK + s]);
+                    let plain = (0..terms).fold(r as f64 * 0.5, |acc, k| coeff(r, k).mul_add(x[k * BLOCK + s], acc));
                     prop_assert_eq!(out[r * BLOCK + s].to_bits(), plain.to_bits());
                 }
             }
@@ -745,7 +798,7 @@ mod tests {
                 for i in 0..terms {
                     let mut lanes = [0.0; LANES];
                     for s in 0..BLOCK {
-                        lanes[s % LANES] += d[o * BLOCK + s] * x[i * BLOCK + s];
+                        lanes[s % LANES] = d[o * BLOCK + s].mul_add(x[i * BLOCK + s], lanes[s % LANES]);
                     }
                     let plain = 0.25 + lanes.iter().sum::<f64>();
                     prop_assert_eq!(grad[o * terms + i].to_bits(), plain.to_bits());
@@ -805,6 +858,28 @@ mod tests {
             let fd = (plus - minus) / (2.0 * h);
             assert!((fd - grad[k]).abs() < 1e-8 * (1.0 + fd.abs()), "parameter {k}: {fd} vs {}", grad[k]);
         }
+    }
+
+    #[test]
+    fn the_fused_vector_build_computes_the_plain_one_bit_for_bit() {
+        // `with_fma` runs the AVX-512/AVX2 build where the processor has it; the plain build
+        // (here, the test's own) does the same fused roundings in software.
+        let net = initial_network(&[4, 7, 5, 1], 9);
+        let shape = Shape::of(&net);
+        let s = samples(4, 150);
+        let objective = Objective { shape: &shape, samples: &s, weights: Weights { data: 0.1, physics: 1.0 } };
+        let theta = parameters(&net);
+        let mut scratch = [Scratch::new(&shape), Scratch::new(&shape)];
+        for job in [Job::Data(0), Job::Data(2), Job::Physics(0), Job::Physics(2)] {
+            let (d, p, g) = objective.dispatch(&mut scratch, &theta, job);
+            let (d0, p0, g0) = objective.job(&mut scratch, &theta, job);
+            assert_eq!((d.to_bits(), p.to_bits()), (d0.to_bits(), p0.to_bits()));
+            assert!(g.iter().zip(&g0).all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
+        let memory = Memory { pairs: [(vec![0.5f32; 37], vec![0.25f32; 37], 0.3)].into(), capacity: 2 };
+        let g: Vec<f64> = (0..37).map(|k| (k as f64 * 0.7).sin()).collect();
+        let plain = Direction { memory: &memory, g: &g }.run();
+        assert!(memory.direction(&g).iter().zip(&plain).all(|(a, b)| a.to_bits() == b.to_bits()));
     }
 
     #[test]
