@@ -237,6 +237,19 @@ fn print_simulation_checks(o: &pipeline::RunOutput) {
     }
 }
 
+/// One line for the certificates the run wrote, each read back and re-checked (a failure
+/// stops the run before this).
+fn print_rechecks(o: &pipeline::RunOutput) {
+    let ellipsoids = o.ellipsoids.iter().flat_map(|e| &e.rechecked);
+    let all: Vec<&pipeline::Rechecked> = ellipsoids.chain(o.neural.iter().filter_map(|r| r.check.as_ref())).collect();
+    let leaves: usize = all.iter().map(|c| c.leaves).sum();
+    let seconds: f64 = all.iter().map(|c| c.seconds).sum();
+    say!(
+        "zubov check: all {} certificates written, read back and re-verified ({leaves} leaves, {seconds:.1} s)",
+        all.len()
+    );
+}
+
 /// The final table of `run`: every scenario × method, then the stage times.
 fn print_run(o: &pipeline::RunOutput) {
     let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
@@ -258,6 +271,7 @@ fn print_run(o: &pipeline::RunOutput) {
     let doa = |s: &str| o.report["scenarios"][s]["empirical_doa_fraction"]["value"].as_f64().unwrap_or(f64::NAN);
     say!("empirical DOA: {:.4} of X_v under Scenario 1, {:.4} under Scenario 2", doa("nominal"), doa("robust"));
     print_simulation_checks(o);
+    print_rechecks(o);
     let t = &o.report["timings_s"];
     let secs = |k: &str| t[k].as_f64().unwrap_or(0.0);
     say!(

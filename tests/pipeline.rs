@@ -4,7 +4,7 @@
 
 use serde_json::Value;
 use std::path::Path;
-use zubov::pipeline::{run, simulation_check, SIMULATED_POINTS};
+use zubov::pipeline::{run, save_checked, simulation_check, SIMULATED_POINTS};
 use zubov::problem::Problem;
 use zubov::sim::halton_points;
 use zubov::verify::certificate::{check, Certificate};
@@ -47,12 +47,15 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
             assert!(lo > 0.0 && lo <= hi, "{scenario}/{method}: {lo} {hi}");
             let cert = Certificate::load(&dir.join(m["certificate"].as_str().unwrap())).unwrap();
             let checked = check(&cert).unwrap_or_else(|e| panic!("{scenario}/{method}: {e}"));
+            // The run re-checked the very file it names, leaf for leaf.
+            assert_eq!(m["check"]["file"], m["certificate"], "{scenario}/{method}");
+            assert_eq!(m["check"]["leaves"].as_u64(), Some(checked.leaves as u64), "{scenario}/{method}");
             let proves = |s: &str| checked.established.iter().any(|e| e.contains(s));
             assert!(proves("E_c2 = {x in X_v : nu(x) <= "), "{scenario}/{method}: {:?}", checked.established);
             if method != "ellipsoid" {
                 neural += 1;
                 assert!(proves(&format!("W = {{x in X_v : V(x) <= {hi}}}")), "{:?}", checked.established);
-                tampered_fails(&cert, lo, hi);
+                tampered_fails(&cert, lo, hi, dir);
             }
         }
     }
@@ -68,12 +71,15 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
 
 /// V' = ω1 + ω2 − V maps the band [ω1, ω2] onto itself and turns every proved decrease into
 /// an increase: the stored proof must fail.
-fn tampered_fails(cert: &Certificate, omega1: f64, omega2: f64) {
+/// The run's own writer refuses it too (a run that produced it would stop).
+fn tampered_fails(cert: &Certificate, omega1: f64, omega2: f64, dir: &Path) {
     let mut bad = cert.clone();
     let last = bad.subject.network.as_mut().unwrap().layers.last_mut().unwrap();
     last.weight[0].iter_mut().for_each(|w| *w = -*w);
     last.bias[0] = omega1 + omega2 - last.bias[0];
     assert!(check(&bad).is_err(), "a tampered network still checks");
+    let written = save_checked(&bad, &dir.join("tampered.json")).expect_err("a tampered certificate saved as checked");
+    assert!(written.contains("rejects the certificate this run just wrote"), "{written}");
 }
 
 #[test]

@@ -15,6 +15,7 @@ use crate::problem::expr::Expr;
 use crate::problem::Problem;
 use crate::report;
 use crate::sim::{self, empirical_doa, halton_points, padded, uniform_points, value_data, Fraction, Kernel, Signals};
+use crate::verify::certificate::{check, Certificate};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
 use std::time::Instant;
@@ -273,12 +274,35 @@ pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec
         let bar = progress_bar(1, &format!("E_c2 {scenario}"));
         let e = ellipsoids(&p, scenario, &limits, volume_points(quick))?;
         bar.finish_and_clear();
-        e.certificate_c1.save(&out.join(format!("e_c1_{scenario}.json")))?;
-        e.certificate_c2.save(&out.join(format!("e_c2_{scenario}.json")))?;
+        let mut e = e;
+        e.rechecked = vec![
+            save_checked(&e.certificate_c1, &out.join(format!("e_c1_{scenario}.json")))?,
+            save_checked(&e.certificate_c2, &out.join(format!("e_c2_{scenario}.json")))?,
+        ];
         results.push(e);
     }
     write_json(out, "ellipsoid.json", &results)?;
     Ok(results)
+}
+
+/// A certificate this run wrote, read back from its file and re-verified by `zubov check`
+/// (the run's own proofs are not taken on its word).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Rechecked {
+    pub file: String,
+    pub leaves: usize,
+    pub seconds: f64,
+}
+
+/// Write `cert` to `path`, read it back and check it. A certificate that fails is a bug in
+/// zubov itself, so the run stops with an error instead of reporting the set.
+pub fn save_checked(cert: &Certificate, path: &Path) -> Result<Rechecked, String> {
+    cert.save(path)?;
+    let checked = check(&Certificate::load(path)?).map_err(|e| {
+        format!("{}: `zubov check` rejects the certificate this run just wrote (a bug in zubov): {e}", path.display())
+    })?;
+    let file = path.file_name().map_or_else(String::new, |f| f.to_string_lossy().into_owned());
+    Ok(Rechecked { file, leaves: checked.leaves, seconds: checked.seconds })
 }
 
 /// What `zubov run` produced.
@@ -312,8 +336,9 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
             let bar = progress_bar(1, &format!("{method} {}", e.scenario));
             let roa = neural::neural_roa(scenario_problem, method, net, e, &settings)?;
             bar.finish_and_clear();
+            let mut roa = roa;
             if let Some(c) = &roa.certificate {
-                c.save(&out.join(format!("{method}_{}.json", e.scenario)))?;
+                roa.check = Some(save_checked(c, &out.join(format!("{method}_{}.json", e.scenario)))?);
             }
             roas.push(roa);
         }
@@ -355,6 +380,7 @@ fn report_json(
             "volume_fraction": r.volume_fraction,
             "simulation": r.simulation,
             "certificate": r.certified.then(|| format!("{}_{}.json", r.method, r.scenario)),
+            "check": r.check,
             "candidates": r.candidates,
             "attempts": r.attempts,
             "timings_s": r.timings_s,
@@ -372,6 +398,7 @@ fn report_json(
                 "volume_fraction_c1": e.volume_fraction_c1,
                 "simulation": e.simulation,
                 "certificate": format!("e_c2_{}.json", e.scenario),
+                "check": e.rechecked.last(),
             },
             "nominal_nn": neural_entry(&roas[2 * k]),
             "robust_nn": neural_entry(&roas[2 * k + 1]),

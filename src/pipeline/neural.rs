@@ -92,6 +92,8 @@ pub struct NeuralRoa {
     pub timings_s: NeuralTimings,
     #[serde(skip)]
     pub certificate: Option<Certificate>,
+    /// The certificate as re-checked from its file (set by `run` when certified).
+    pub check: Option<super::Rechecked>,
 }
 
 /// Sample `[ω_nn(x), ν(x), ω_nn(f) − ω_nn(x)]` over X_v × W.
@@ -157,6 +159,7 @@ pub fn neural_roa(
         simulation: None,
         timings_s: NeuralTimings { levels, verification: 0.0 },
         certificate: None,
+        check: None,
     };
     let Ok(c) = found else {
         roa.attempts.push(found.err().unwrap_or_default());
