@@ -135,7 +135,7 @@ impl Scratch {
     }
 }
 
-/// Samples per vector: the kernels below work on eight samples at a time.
+/// Samples per chunk: the kernels' innermost loops run over eight samples (one AVX-512 vector).
 const LANES: usize = 8;
 
 /// The `LANES` samples of chunk `c` of a unit's row (`BLOCK` samples) in `rows`.
