@@ -50,9 +50,10 @@ pub struct Ellipsoids {
     pub certificate_c1: Certificate,
     #[serde(skip)]
     pub certificate_c2: Certificate,
-    /// The two certificates as re-checked from their files (set by `ellipsoid_stage`).
+    /// E_c1's and E_c2's certificates as re-checked from their files (set by
+    /// `ellipsoid_stage`).
     #[serde(skip)]
-    pub rechecked: Vec<super::Rechecked>,
+    pub checks: Vec<super::Rechecked>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -132,7 +133,7 @@ pub fn ellipsoids(
         timings_s: EllipsoidTimings { e_c1: t_c1, e_c2: t_c2 },
         certificate_c1,
         certificate_c2: Certificate::new(&view, &subject, chain),
-        rechecked: Vec::new(),
+        checks: Vec::new(),
     })
 }
 

@@ -272,10 +272,9 @@ pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec
     let mut results = Vec::new();
     for (scenario, p) in scenarios(problem) {
         let bar = progress_bar(1, &format!("E_c2 {scenario}"));
-        let e = ellipsoids(&p, scenario, &limits, volume_points(quick))?;
+        let mut e = ellipsoids(&p, scenario, &limits, volume_points(quick))?;
         bar.finish_and_clear();
-        let mut e = e;
-        e.rechecked = vec![
+        e.checks = vec![
             save_checked(&e.certificate_c1, &out.join(format!("e_c1_{scenario}.json")))?,
             save_checked(&e.certificate_c2, &out.join(format!("e_c2_{scenario}.json")))?,
         ];
@@ -334,9 +333,8 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     for (scenario_problem, e) in scenario_problems.iter().zip(&ellipsoids) {
         for (method, net) in [("nominal_nn", &nominal.omega), ("robust_nn", &robust.omega)] {
             let bar = progress_bar(1, &format!("{method} {}", e.scenario));
-            let roa = neural::neural_roa(scenario_problem, method, net, e, &settings)?;
+            let mut roa = neural::neural_roa(scenario_problem, method, net, e, &settings)?;
             bar.finish_and_clear();
-            let mut roa = roa;
             if let Some(c) = &roa.certificate {
                 roa.check = Some(save_checked(c, &out.join(format!("{method}_{}.json", e.scenario)))?);
             }
@@ -398,7 +396,7 @@ fn report_json(
                 "volume_fraction_c1": e.volume_fraction_c1,
                 "simulation": e.simulation,
                 "certificate": format!("e_c2_{}.json", e.scenario),
-                "check": e.rechecked.last(),
+                "check": e.checks.last(),
             },
             "nominal_nn": neural_entry(&roas[2 * k]),
             "robust_nn": neural_entry(&roas[2 * k + 1]),
