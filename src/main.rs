@@ -240,7 +240,7 @@ fn print_simulation_checks(o: &pipeline::RunOutput) {
 /// One line for the certificates the run wrote, each read back and re-checked (a failure
 /// stops the run before this).
 fn print_rechecks(o: &pipeline::RunOutput) {
-    let ellipsoids = o.ellipsoids.iter().flat_map(|e| &e.checks);
+    let ellipsoids = o.ellipsoids.iter().flat_map(|e| [&e.check_c1, &e.check_c2].into_iter().flatten());
     let all: Vec<&pipeline::Rechecked> = ellipsoids.chain(o.neural.iter().filter_map(|r| r.check.as_ref())).collect();
     let leaves: usize = all.iter().map(|c| c.leaves).sum();
     let seconds: f64 = all.iter().map(|c| c.seconds).sum();

@@ -53,7 +53,9 @@ pub struct Ellipsoids {
     /// E_c1's and E_c2's certificates as re-checked from their files (set by
     /// `ellipsoid_stage`).
     #[serde(skip)]
-    pub checks: Vec<super::Rechecked>,
+    pub check_c1: Option<super::Rechecked>,
+    #[serde(skip)]
+    pub check_c2: Option<super::Rechecked>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -133,7 +135,8 @@ pub fn ellipsoids(
         timings_s: EllipsoidTimings { e_c1: t_c1, e_c2: t_c2 },
         certificate_c1,
         certificate_c2: Certificate::new(&view, &subject, chain),
-        checks: Vec::new(),
+        check_c1: None,
+        check_c2: None,
     })
 }
 

@@ -274,10 +274,8 @@ pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec
         let bar = progress_bar(1, &format!("E_c2 {scenario}"));
         let mut e = ellipsoids(&p, scenario, &limits, volume_points(quick))?;
         bar.finish_and_clear();
-        e.checks = vec![
-            save_checked(&e.certificate_c1, &out.join(format!("e_c1_{scenario}.json")))?,
-            save_checked(&e.certificate_c2, &out.join(format!("e_c2_{scenario}.json")))?,
-        ];
+        e.check_c1 = Some(save_checked(&e.certificate_c1, &out.join(format!("e_c1_{scenario}.json")))?);
+        e.check_c2 = Some(save_checked(&e.certificate_c2, &out.join(format!("e_c2_{scenario}.json")))?);
         results.push(e);
     }
     write_json(out, "ellipsoid.json", &results)?;
@@ -396,7 +394,7 @@ fn report_json(
                 "volume_fraction_c1": e.volume_fraction_c1,
                 "simulation": e.simulation,
                 "certificate": format!("e_c2_{}.json", e.scenario),
-                "check": e.checks.last(),
+                "check": e.check_c2,
             },
             "nominal_nn": neural_entry(&roas[2 * k]),
             "robust_nn": neural_entry(&roas[2 * k + 1]),
