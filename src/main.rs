@@ -544,6 +544,9 @@ fn check_file(path: &Path) -> Result<(), Failure> {
     match check(&cert) {
         Ok(r) => {
             say!("valid: {} leaves re-verified in {:.3} s", r.leaves, r.seconds);
+            if r.unhinted > 0 {
+                say!("  {} of them closed only by all the rules, not by the enclosures their hint names", r.unhinted);
+            }
             for e in &r.established {
                 say!("  proved:  {e}");
             }

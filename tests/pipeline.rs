@@ -50,6 +50,8 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
             // The run re-checked the very file it names, leaf for leaf.
             assert_eq!(m["check"]["file"], m["certificate"], "{scenario}/{method}");
             assert_eq!(m["check"]["leaves"].as_u64(), Some(checked.leaves as u64), "{scenario}/{method}");
+            // Every leaf, bisections' reused ones included, closes by what its hint names.
+            assert_eq!(checked.unhinted, 0, "{scenario}/{method}");
             let proves = |s: &str| checked.established.iter().any(|e| e.contains(s));
             assert!(proves("E_c2 = {x in X_v : nu(x) <= "), "{scenario}/{method}: {:?}", checked.established);
             if method != "ellipsoid" {

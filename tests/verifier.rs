@@ -71,7 +71,7 @@ fn a_strict_bound_that_fails_only_on_the_domain_boundary_is_refuted() {
 #[test]
 fn a_search_that_builds_on_a_lower_levels_proof_agrees_with_one_from_scratch() {
     use zubov::verify::search::{decode_leaves, domain_box, search_from, Prior};
-    use zubov::verify::{BoxStatus, Evaluator};
+    use zubov::verify::Evaluator;
     // On 0.01 ≤ x1² + x2² ≤ hi: x1 + x2 < 1.2 holds for hi < 0.72 and fails above.
     let band = |hi: f64| {
         condition(
@@ -82,23 +82,27 @@ fn a_search_that_builds_on_a_lower_levels_proof_agrees_with_one_from_scratch() {
         )
     };
     let low = band(0.3);
-    let Outcome::Proved { tree, reopenable, .. } = search(&low, Enclosure::default(), &quick_limits()) else {
+    let Outcome::Proved { tree, hints, reopenable, .. } = search(&low, Enclosure::default(), &quick_limits()) else {
         panic!("the low band holds")
     };
     assert!(!reopenable.is_empty());
-    let prior = Prior { spec: &low.spec, tree: &tree, reopenable: &reopenable };
+    let prior = Prior { spec: &low.spec, tree: &tree, hints: &hints, reopenable: &reopenable };
     for (hi, holds) in [(0.5, true), (0.7, true), (0.75, false), (0.9, false)] {
         let cond = band(hi);
         let warm = search_from(&cond, Enclosure::default(), &quick_limits(), Some(&prior));
         let cold = search(&cond, Enclosure::default(), &quick_limits());
         assert_eq!(warm.verdict(), cold.verdict(), "level {hi}");
         assert_eq!(warm.verdict(), if holds { "proved" } else { "refuted" }, "level {hi}");
-        if let Outcome::Proved { tree: warm_tree, .. } = &warm {
-            // Every leaf of the extended tree closes under the new condition, and the
-            // reused part was not judged again.
+        if let Outcome::Proved { tree: warm_tree, hints: warm_hints, .. } = &warm {
+            // Every leaf of the extended tree closes under the new condition, by the
+            // enclosures its hint names on its part's atoms alone (reused leaves keep their
+            // hints), and the reused part was not judged again.
             let mut ev = Evaluator::<2>::new(&cond, Enclosure::default());
-            for bx in decode_leaves(warm_tree, &domain_box(&cond)).unwrap() {
-                assert!(matches!(ev.judge(&bx, false), BoxStatus::Proved | BoxStatus::PremiseInfeasible { .. }));
+            for leaf in decode_leaves(warm_tree, warm_hints, &domain_box(&cond)).unwrap() {
+                assert!(ev.judge(&leaf.bx, false).closure().is_some());
+                let hint = leaf.hint.expect("a search gives every leaf a hint");
+                let mut part = Evaluator::<2>::of_part(&cond, Enclosure::default(), hint.by);
+                assert!(part.close_by(&leaf.bx, hint.form).is_some(), "{hint:?} on {:?}", leaf.bx);
             }
             assert!(warm.stats().boxes < cold.stats().boxes, "{:?} vs {:?}", warm.stats(), cold.stats());
         }
@@ -351,6 +355,25 @@ fn tampered_certificates_are_rejected() {
     c.claims[0].conditions[0].proof.tree.push('.');
     assert!(check(&c).unwrap_err().contains("extra"));
 
+    // Hints: a fresh certificate's close every leaf; wrong ones only cost the fallback to
+    // every rule (the leaves still close), and a malformed hint string is refused.
+    assert_eq!(check(&cert).unwrap().unhinted, 0);
+    let mut c = cert.clone();
+    let hints = &mut c.claims[0].conditions[0].proof.hints;
+    assert!(hints.contains('p') || hints.contains('P'), "the inclusion has premise-infeasible leaves: {hints}");
+    *hints = hints.chars().map(|h| if h.is_ascii_uppercase() { 'c' } else { 'P' }).collect();
+    let report = check(&c).unwrap();
+    assert!(report.unhinted > 0 && report.leaves == check(&cert).unwrap().leaves);
+    let mut c = cert.clone();
+    c.claims[0].conditions[0].proof.hints.pop();
+    assert!(check(&c).unwrap_err().contains("letters for"));
+    let mut c = cert.clone();
+    c.claims[0].conditions[0].proof.hints.replace_range(0..1, "x");
+    assert!(check(&c).unwrap_err().contains("bad letter"));
+    let mut c = cert.clone();
+    c.claims[0].conditions[0].proof.hints.clear();
+    assert_eq!(check(&c).unwrap().unhinted, check(&cert).unwrap().leaves, "no hints: all leaves by every rule");
+
     // The format.
     let mut c = cert;
     c.format = "zubov-certificate/0".into();
@@ -368,8 +391,9 @@ fn verdicts_and_proofs_do_not_depend_on_the_thread_count() {
         })
     };
     let (one, two) = (run(1), run(2));
-    let tree = |v: &zubov::verify::Verified| v.certificate.as_ref().unwrap().claims[0].conditions[0].proof.tree.clone();
-    assert_eq!(tree(&one), tree(&two));
+    let proof = |v: &zubov::verify::Verified| v.certificate.as_ref().unwrap().claims[0].conditions[0].proof.clone();
+    assert_eq!(proof(&one).tree, proof(&two).tree);
+    assert_eq!(proof(&one).hints, proof(&two).hints);
 }
 
 #[test]

@@ -5,8 +5,8 @@
 //! checks that the claims chain (E_c1 → E_c2 → …).
 
 use super::claims::{Claim, Function, ProblemView};
-use super::enclose::{BoxStatus, Enclosure, Evaluator};
-use super::search::{decode_leaves, domain_box, SearchStats};
+use super::enclose::{Enclosure, Evaluator, Part};
+use super::search::{decode_leaves, domain_box, Leaf, SearchStats};
 use super::{Condition, ConditionSpec, Functions, Nu, Subject};
 use crate::lyapunov::ellipsoid::{theorem, MapData};
 use crate::num::Interval;
@@ -22,6 +22,13 @@ pub struct Proof {
     /// The split tree in preorder: `.` a leaf, a base-36 digit the dimension split at its
     /// midpoint (left half first).
     pub tree: String,
+    /// How each leaf closed, one letter per leaf in preorder: `c`/`C` every conclusion holds
+    /// by the first/second-order enclosures, `p`/`P` a premise atom holds nowhere, `.`
+    /// unknown. The checker computes only the enclosures a hint names, on the part's atoms
+    /// alone, and all of them where that does not close the leaf: a wrong hint costs time,
+    /// never soundness. Absent in certificates written before hints.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub hints: String,
     /// How the search went (informational; the checker recomputes what it needs).
     pub search: SearchStats,
 }
@@ -76,6 +83,8 @@ impl Certificate {
 #[derive(Clone, Debug, Default)]
 pub struct CheckReport {
     pub leaves: usize,
+    /// Leaves that closed only by all the rules, not by their hint's (or had none).
+    pub unhinted: usize,
     pub seconds: f64,
     /// What the certificate proves, in words.
     pub established: Vec<String>,
@@ -106,7 +115,9 @@ pub fn check(cert: &Certificate) -> Result<CheckReport, String> {
                 return Err(format!("condition `{}` is not the one the claim requires", got.condition.name));
             }
             let cond = Condition::compile(want, &functions)?;
-            report.leaves += check_condition(&cond, &got.proof.tree)?;
+            let (leaves, unhinted) = check_condition(&cond, &got.proof)?;
+            report.leaves += leaves;
+            report.unhinted += unhinted;
         }
         check_chain(cert, &pc.claim, &mut chain, &mut report)?;
     }
@@ -178,34 +189,79 @@ fn check_chain(cert: &Certificate, claim: &Claim, chain: &mut Chain, report: &mu
 }
 
 /// Replay the tree and close every leaf; the first leaf that does not close is the error.
-fn check_condition(cond: &Condition, tree: &str) -> Result<usize, String> {
+fn check_condition(cond: &Condition, proof: &Proof) -> Result<(usize, usize), String> {
     if cond.dim() > crate::num::DUAL_MAX {
         return Err(format!("conditions have at most {} variables", crate::num::DUAL_MAX));
     }
-    crate::with_dual_width!(cond.dim(), check_with(cond, tree))
+    crate::with_dual_width!(cond.dim(), check_with(cond, proof))
 }
 
-fn check_with<const N: usize>(cond: &Condition, tree: &str) -> Result<usize, String> {
-    let boxes = decode_leaves(tree, &domain_box(cond))?;
-    let failures: Vec<Option<usize>> = boxes
-        .par_chunks(64)
+/// Per-thread evaluators: of the whole condition, and of each part alone for the hints.
+struct Checker<'a, const N: usize> {
+    whole: Evaluator<'a, N>,
+    premise: Evaluator<'a, N>,
+    conclusion: Evaluator<'a, N>,
+}
+
+impl<'a, const N: usize> Checker<'a, N> {
+    fn new(cond: &'a Condition) -> Self {
+        let mode = Enclosure::default();
+        Checker {
+            whole: Evaluator::new(cond, mode),
+            premise: Evaluator::of_part(cond, mode, Part::Premise),
+            conclusion: Evaluator::of_part(cond, mode, Part::Conclusion),
+        }
+    }
+
+    /// Whether `leaf` closes: `Some(true)` by the enclosures its hint names, on that
+    /// part's atoms; else `Some(false)` by every rule on all atoms; `None` if not at all.
+    fn closes(&mut self, leaf: &Leaf) -> Option<bool> {
+        let hinted = leaf.hint.and_then(|h| match h.by {
+            Part::Premise => self.premise.close_by(&leaf.bx, h.form),
+            Part::Conclusion => self.conclusion.close_by(&leaf.bx, h.form),
+        });
+        if hinted.is_some() {
+            return Some(true);
+        }
+        self.whole.judge(&leaf.bx, false).closure().map(|_| false)
+    }
+}
+
+/// Per chunk of leaves: the first that does not close, or how many closed without their hint.
+type ChunkResult = Result<usize, usize>;
+
+/// The number of leaves, and how many of them closed only without their hint.
+fn check_with<const N: usize>(cond: &Condition, proof: &Proof) -> Result<(usize, usize), String> {
+    let leaves = decode_leaves(&proof.tree, &proof.hints, &domain_box(cond))?;
+    const CHUNK: usize = 64;
+    let chunks: Vec<ChunkResult> = leaves
+        .par_chunks(CHUNK)
         .enumerate()
         .map_init(
-            || Evaluator::<N>::new(cond, Enclosure::default()),
-            |ev, (c, chunk)| {
-                chunk
-                    .iter()
-                    .position(|bx| {
-                        !matches!(ev.judge(bx, false), BoxStatus::Proved | BoxStatus::PremiseInfeasible { .. })
-                    })
-                    .map(|i| c * 64 + i)
+            || Checker::<N>::new(cond),
+            |checker, (c, chunk)| {
+                let mut unhinted = 0;
+                for (i, leaf) in chunk.iter().enumerate() {
+                    match checker.closes(leaf) {
+                        None => return Err(c * CHUNK + i),
+                        Some(hinted) => unhinted += usize::from(!hinted),
+                    }
+                }
+                Ok(unhinted)
             },
         )
         .collect();
-    if let Some(i) = failures.into_iter().flatten().next() {
-        return Err(format!("condition `{}`: leaf {i} does not close: {}", cond.spec.name, describe_box(&boxes[i])));
+    let mut unhinted = 0;
+    for chunk in chunks {
+        match chunk {
+            Ok(u) => unhinted += u,
+            Err(i) => {
+                let name = &cond.spec.name;
+                return Err(format!("condition `{name}`: leaf {i} does not close: {}", describe_box(&leaves[i].bx)));
+            }
+        }
     }
-    Ok(boxes.len())
+    Ok((leaves.len(), unhinted))
 }
 
 fn describe_box(bx: &[Interval]) -> String {

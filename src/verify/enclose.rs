@@ -20,7 +20,7 @@ macro_rules! with_dual_width {
         }
     };
 }
-use crate::problem::expr::Registers;
+use crate::problem::expr::{Registers, Tape};
 
 /// How a box's atoms are enclosed.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -56,13 +56,61 @@ impl std::str::FromStr for Enclosure {
     }
 }
 
+/// The enclosures that closed a box: those of a first-order (`Dual<Interval>`) evaluation,
+/// the natural extension and the mean-value form, or those with the second-order form too.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Form {
+    FirstOrder,
+    SecondOrder,
+}
+
+/// Which atoms a box was closed by: the premise's (one holds nowhere in the box) or the
+/// conclusions' (all hold everywhere in it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    Premise,
+    Conclusion,
+}
+
+/// How a box closed: a certificate's hint per leaf, so that the checker computes only the
+/// enclosures that closed it (and falls back to all of them where the hint is wrong).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Closure {
+    pub by: Part,
+    pub form: Form,
+}
+
+impl Closure {
+    /// The hint's letter: `c`/`C` the conclusions by the first/second-order enclosures,
+    /// `p`/`P` the premise.
+    pub fn letter(self) -> char {
+        match (self.by, self.form) {
+            (Part::Conclusion, Form::FirstOrder) => 'c',
+            (Part::Conclusion, Form::SecondOrder) => 'C',
+            (Part::Premise, Form::FirstOrder) => 'p',
+            (Part::Premise, Form::SecondOrder) => 'P',
+        }
+    }
+
+    pub fn from_letter(c: char) -> Option<Closure> {
+        let (by, form) = match c {
+            'c' => (Part::Conclusion, Form::FirstOrder),
+            'C' => (Part::Conclusion, Form::SecondOrder),
+            'p' => (Part::Premise, Form::FirstOrder),
+            'P' => (Part::Premise, Form::SecondOrder),
+            _ => return None,
+        };
+        Some(Closure { by, form })
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub enum BoxStatus {
     /// Some premise atom holds nowhere in the box; `above` when only because a premise
     /// value lies above its upper bound everywhere (a higher bound may reopen the box).
-    PremiseInfeasible { above: bool },
+    PremiseInfeasible { above: bool, form: Form },
     /// Every conclusion atom holds on the whole box.
-    Proved,
+    Proved { form: Form },
     /// A point where the premise holds and a conclusion fails, confirmed by interval and
     /// f64 evaluation at the point.
     Counterexample(Vec<f64>),
@@ -70,6 +118,17 @@ pub enum BoxStatus {
     Split(usize),
     /// Undecided and too small to split.
     Stuck,
+}
+
+impl BoxStatus {
+    /// How the box closed, if it did.
+    pub fn closure(&self) -> Option<Closure> {
+        match *self {
+            BoxStatus::PremiseInfeasible { form, .. } => Some(Closure { by: Part::Premise, form }),
+            BoxStatus::Proved { form } => Some(Closure { by: Part::Conclusion, form }),
+            _ => None,
+        }
+    }
 }
 
 /// How an enclosure relates to an atom's bounds.
@@ -114,6 +173,13 @@ const MIN_RELATIVE_WIDTH: f64 = 1e-13;
 /// Per-thread scratch for judging boxes of one condition.
 pub struct Evaluator<'a, const N: usize> {
     cond: &'a Condition,
+    /// The atoms judged (all of the condition's, or one part's) and their tape.
+    tape: &'a Tape,
+    atoms: &'a [Atom],
+    /// How many of `atoms` are premise atoms (they come first).
+    n_premise: usize,
+    /// Whether the conclusions are among `atoms`, so that a box can be proved.
+    concludes: bool,
     mode: Enclosure,
     iv_regs: Registers<Interval>,
     iv_out: Vec<Interval>,
@@ -135,12 +201,38 @@ pub struct Evaluator<'a, const N: usize> {
 }
 
 impl<'a, const N: usize> Evaluator<'a, N> {
+    /// An evaluator of all of `cond`'s atoms.
     pub fn new(cond: &'a Condition, mode: Enclosure) -> Self {
-        let k = cond.atoms.len();
+        Self::judging(cond, mode, cond.tape(), &cond.atoms, cond.n_premise, true)
+    }
+
+    /// An evaluator of one part of `cond` only, on its own tape: for the checker, which
+    /// knows from a hint which part closes a leaf.
+    pub fn of_part(cond: &'a Condition, mode: Enclosure, part: Part) -> Self {
+        let np = cond.n_premise;
+        match part {
+            Part::Premise => Self::judging(cond, mode, &cond.premise_tape, &cond.atoms[..np], np, false),
+            Part::Conclusion => Self::judging(cond, mode, &cond.conclusion_tape, &cond.atoms[np..], 0, true),
+        }
+    }
+
+    fn judging(
+        cond: &'a Condition,
+        mode: Enclosure,
+        tape: &'a Tape,
+        atoms: &'a [Atom],
+        n_premise: usize,
+        concludes: bool,
+    ) -> Self {
+        let k = atoms.len();
         assert!(cond.dim() <= N || mode == Enclosure::Natural, "dual width {N} below the dimension");
-        let second_order = mode == Enclosure::SecondOrder && cond.tape().is_twice_differentiable();
+        let second_order = mode == Enclosure::SecondOrder && tape.is_twice_differentiable();
         Evaluator {
             cond,
+            tape,
+            atoms,
+            n_premise,
+            concludes,
             mode,
             hyper_regs: Registers::new(),
             hyper_out: vec![Dual::from_f64(0.0); k],
@@ -164,7 +256,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     pub fn enclose(&mut self, bx: &[Interval]) -> Vec<Interval> {
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
         if self.mode == Enclosure::Natural {
-            self.cond.tape().eval(bx, &mut self.iv_regs, &mut self.enclosures);
+            self.tape.eval(bx, &mut self.iv_regs, &mut self.enclosures);
         } else if self.second_order {
             self.eval_hyper(bx);
             self.first_order_forms(bx, &centre);
@@ -179,13 +271,14 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// Decide `bx`. With `search` false (the checker), only closing is attempted: no
     /// counterexample search, and any undecided box is `Stuck`.
     pub fn judge(&mut self, bx: &[Interval], search: bool) -> BoxStatus {
-        let tape = self.cond.tape();
+        let tape = self.tape;
         // A separate natural pass before the dual one was measured not to pay for itself on
         // the peer benchmark (it rarely closes what the mean-value form would not).
         if self.mode == Enclosure::Natural {
             tape.eval(bx, &mut self.iv_regs, &mut self.iv_out);
             self.enclosures.copy_from_slice(&self.iv_out);
-            if let Some(closed) = self.closed() {
+            // (A first-order evaluation's value part is this natural extension.)
+            if let Some(closed) = self.closed(Form::FirstOrder) {
                 return closed;
             }
         }
@@ -198,12 +291,15 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                 // first-order one: the same enclosures, one dual evaluation fewer.
                 self.eval_hyper(bx);
                 self.first_order_forms(bx, &centre);
+                if let Some(closed) = self.closed(Form::FirstOrder) {
+                    return closed;
+                }
                 self.second_order_form(bx, &centre);
             } else {
                 self.first_order_tries += 1;
                 self.eval_duals(bx);
                 self.first_order_forms(bx, &centre);
-                if let Some(closed) = self.closed() {
+                if let Some(closed) = self.closed(Form::FirstOrder) {
                     self.first_order_closes += 1;
                     return closed;
                 }
@@ -214,7 +310,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                     self.second_order_form(bx, &centre);
                 }
             }
-            if let Some(closed) = self.closed() {
+            if let Some(closed) = self.closed(Form::SecondOrder) {
                 return closed;
             }
         }
@@ -223,7 +319,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         }
         if !gradients_known {
             let point: Vec<Interval> = centre.iter().map(|&c| Interval::point(c)).collect();
-            self.cond.tape().eval(&point, &mut self.iv_regs, &mut self.point_out);
+            self.tape.eval(&point, &mut self.iv_regs, &mut self.point_out);
         }
         if self.violated_at_centre(&centre) {
             return BoxStatus::Counterexample(centre);
@@ -235,6 +331,22 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             Some(d) => BoxStatus::Split(d),
             None => BoxStatus::Stuck,
         }
+    }
+
+    /// Close `bx` with the enclosures of `form` alone (the checker, following a hint): the
+    /// closed status, or `None` where they leave it undecided. Not for natural mode.
+    pub fn close_by(&mut self, bx: &[Interval], form: Form) -> Option<BoxStatus> {
+        debug_assert!(self.mode != Enclosure::Natural, "a hint names dual evaluations");
+        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
+        if form == Form::SecondOrder && self.second_order {
+            self.eval_hyper(bx);
+            self.first_order_forms(bx, &centre);
+            self.second_order_form(bx, &centre);
+        } else {
+            self.eval_duals(bx);
+            self.first_order_forms(bx, &centre);
+        }
+        self.closed(form)
     }
 
     /// Whether to try the first-order forms alone before the second-order one: while they
@@ -252,7 +364,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     fn eval_duals(&mut self, bx: &[Interval]) {
         let duals: Vec<Dual<Interval, N>> =
             bx.iter().enumerate().map(|(i, &b)| Dual::variable(b, i, bx.len())).collect();
-        self.cond.tape().eval(&duals, &mut self.dual_regs, &mut self.dual_out);
+        self.tape.eval(&duals, &mut self.dual_regs, &mut self.dual_out);
     }
 
     /// h, its Jacobian and its Hessian over `bx` (`Dual<Dual<Interval>>`) into
@@ -267,7 +379,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                 Dual { v: Dual::variable(bx[i], i, n), d }
             })
             .collect();
-        self.cond.tape().eval(&over_box, &mut self.hyper_regs, &mut self.hyper_out);
+        self.tape.eval(&over_box, &mut self.hyper_regs, &mut self.hyper_out);
         for (d, h) in self.dual_out.iter_mut().zip(&self.hyper_out) {
             *d = h.v;
         }
@@ -279,7 +391,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     fn first_order_forms(&mut self, bx: &[Interval], centre: &[f64]) {
         let n = bx.len();
         let point: Vec<Interval> = centre.iter().map(|&c| Interval::point(c)).collect();
-        self.cond.tape().eval(&point, &mut self.iv_regs, &mut self.point_out);
+        self.tape.eval(&point, &mut self.iv_regs, &mut self.point_out);
         for (j, e) in self.enclosures.iter_mut().enumerate() {
             let d = &self.dual_out[j];
             let mv = mean_value_form(self.point_out[j], &d.d[..n], bx, centre);
@@ -294,7 +406,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// and one first-order dual evaluation at the centre (h(c), ∇h(c)), intersected with
     /// the enclosures `first_order_forms` left for the same box.
     fn second_order_form(&mut self, bx: &[Interval], centre: &[f64]) {
-        let tape = self.cond.tape();
+        let tape = self.tape;
         let n = bx.len();
         let at_centre: Vec<Dual<Interval, N>> =
             centre.iter().enumerate().map(|(i, &c)| Dual::variable(Interval::point(c), i, n)).collect();
@@ -317,17 +429,18 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         }
     }
 
-    /// Closed if some premise atom is impossible or every conclusion holds.
-    fn closed(&self) -> Option<BoxStatus> {
-        let np = self.cond.n_premise;
-        let atoms = &self.cond.atoms;
+    /// Closed, by the enclosures of `form`, if some premise atom is impossible or every
+    /// conclusion holds.
+    fn closed(&self, form: Form) -> Option<BoxStatus> {
+        let np = self.n_premise;
+        let atoms = self.atoms;
         if (0..np).any(|j| relation(&atoms[j], self.enclosures[j]) == Relation::Outside) {
             // (An atom below its lower bound is one of the outside ones.)
             let above = !(0..np).any(|j| below_lower_bound(&atoms[j], self.enclosures[j]));
-            return Some(BoxStatus::PremiseInfeasible { above });
+            return Some(BoxStatus::PremiseInfeasible { above, form });
         }
-        if (np..atoms.len()).all(|j| relation(&atoms[j], self.enclosures[j]) == Relation::Inside) {
-            return Some(BoxStatus::Proved);
+        if self.concludes && (np..atoms.len()).all(|j| relation(&atoms[j], self.enclosures[j]) == Relation::Inside) {
+            return Some(BoxStatus::Proved { form });
         }
         None
     }
@@ -358,10 +471,10 @@ impl<'a, const N: usize> Evaluator<'a, N> {
 
     /// Whether `point` is a counterexample: a quick f64 screen, then the full check.
     pub fn refutes(&mut self, point: &[f64]) -> bool {
-        let tape = self.cond.tape();
+        let tape = self.tape;
         tape.eval(point, &mut self.f64_regs, &mut self.f64_out);
-        let np = self.cond.n_premise;
-        let atoms = &self.cond.atoms;
+        let np = self.n_premise;
+        let atoms = &self.atoms;
         let candidate = (0..np).all(|j| holds_f64(&atoms[j], self.f64_out[j]))
             && (np..atoms.len()).any(|j| !holds_f64(&atoms[j], self.f64_out[j]));
         if !candidate {
@@ -375,14 +488,14 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// At the centre: the premise holds and some conclusion fails, both by the interval
     /// evaluation at the point (`point_out`) and by plain f64 evaluation.
     fn violated_at_centre(&mut self, centre: &[f64]) -> bool {
-        let np = self.cond.n_premise;
-        let atoms = &self.cond.atoms;
+        let np = self.n_premise;
+        let atoms = &self.atoms;
         let premise = (0..np).all(|j| relation(&atoms[j], self.point_out[j]) == Relation::Inside);
         let fails = (np..atoms.len()).any(|j| relation(&atoms[j], self.point_out[j]) == Relation::Outside);
         if !(premise && fails) {
             return false;
         }
-        self.cond.tape().eval(centre, &mut self.f64_regs, &mut self.f64_out);
+        self.tape.eval(centre, &mut self.f64_regs, &mut self.f64_out);
         let premise_f64 = (0..np).all(|j| holds_f64(&atoms[j], self.f64_out[j]));
         let fails_f64 = (np..atoms.len()).any(|j| !holds_f64(&atoms[j], self.f64_out[j]));
         premise_f64 && fails_f64
@@ -392,8 +505,8 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// relative width without gradients). `None` when nothing is wide enough to split.
     fn split_dimension(&self, bx: &[Interval], gradients: bool) -> Option<usize> {
         let domain = &self.cond.spec.domain;
-        let undecided: Vec<usize> = (0..self.cond.atoms.len())
-            .filter(|&j| relation(&self.cond.atoms[j], self.enclosures[j]) != Relation::Inside)
+        let undecided: Vec<usize> = (0..self.atoms.len())
+            .filter(|&j| relation(&self.atoms[j], self.enclosures[j]) != Relation::Inside)
             .collect();
         // Score: (width × slope of the undecided atoms, relative width), compared in order.
         let mut best: Option<(usize, (f64, f64))> = None;

@@ -10,7 +10,7 @@ mod enclose;
 pub mod search;
 pub mod smt2;
 
-pub use enclose::{BoxStatus, Enclosure, Evaluator};
+pub use enclose::{BoxStatus, Closure, Enclosure, Evaluator, Form, Part};
 pub use search::{search, Limits, Outcome, SearchStats};
 
 use crate::nn::Mlp;
@@ -187,6 +187,10 @@ impl Functions {
 pub struct Condition {
     pub spec: ConditionSpec,
     tape: Tape,
+    /// The premise atoms alone, and the conclusions alone: the checker evaluates only the
+    /// part that a leaf's hint says closes it.
+    premise_tape: Tape,
+    conclusion_tape: Tape,
     /// Each atom's bounds, in tape-output order.
     atoms: Vec<Atom>,
     n_premise: usize,
@@ -218,8 +222,15 @@ impl Condition {
                     .map_err(|e| format!("condition `{}`: `{}`: {e}", spec.name, a.expr))
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let tape = Tape::compile(&exprs, spec.variables.len());
-        Ok(Condition { n_premise: spec.premise.len(), tape, atoms, spec })
+        let (n, np) = (spec.variables.len(), spec.premise.len());
+        Ok(Condition {
+            tape: Tape::compile(&exprs, n),
+            premise_tape: Tape::compile(&exprs[..np], n),
+            conclusion_tape: Tape::compile(&exprs[np..], n),
+            n_premise: np,
+            atoms,
+            spec,
+        })
     }
 
     pub fn dim(&self) -> usize {
@@ -347,10 +358,10 @@ fn verify_claim_from(
         let cond = Condition::compile(spec.clone(), &functions)?;
         let outcome = search::search_from(&cond, mode, limits, prior);
         let done = !matches!(outcome, Outcome::Proved { .. });
-        if let Outcome::Proved { tree, stats, .. } = &outcome {
+        if let Outcome::Proved { tree, hints, stats, .. } = &outcome {
             proved.push(certificate::ProvedCondition {
                 condition: spec,
-                proof: certificate::Proof { tree: tree.clone(), search: stats.clone() },
+                proof: certificate::Proof { tree: tree.clone(), hints: hints.clone(), search: stats.clone() },
             });
         }
         outcomes.push((cond, outcome));
@@ -403,8 +414,8 @@ pub fn largest_decrease(
         let claim = claims::Claim::Decrease { function, lo, hi, epsilon };
         // Each level above the best proved one builds on that proof's tree.
         let prior = proved.as_ref().and_then(|v| match v.outcomes.last() {
-            Some((cond, Outcome::Proved { tree, reopenable, .. })) => {
-                Some(search::Prior { spec: &cond.spec, tree, reopenable })
+            Some((cond, Outcome::Proved { tree, hints, reopenable, .. })) => {
+                Some(search::Prior { spec: &cond.spec, tree, hints, reopenable })
             }
             _ => None,
         });

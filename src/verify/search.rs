@@ -2,7 +2,7 @@
 //! splits is the proof; levels are processed in a fixed order, so the verdict and the tree
 //! do not depend on the thread count (only a time limit can make a run end earlier).
 
-use super::enclose::{BoxStatus, Enclosure, Evaluator};
+use super::enclose::{BoxStatus, Closure, Enclosure, Evaluator};
 use super::Condition;
 use crate::num::Interval;
 use crate::sim::halton_points;
@@ -55,10 +55,10 @@ impl SearchStats {
 
 #[derive(Clone, Debug)]
 pub enum Outcome {
-    /// Every leaf closed. `tree` is the split tree in preorder (see `encode`);
-    /// `reopenable` the preorder indices of the leaves closed only because a premise value
-    /// lay above its upper bound (see `Prior`).
-    Proved { tree: String, reopenable: Vec<usize>, stats: SearchStats },
+    /// Every leaf closed. `tree` is the split tree in preorder and `hints` how each leaf
+    /// closed (see `encode`); `reopenable` the preorder indices of the leaves closed only
+    /// because a premise value lay above its upper bound (see `Prior`).
+    Proved { tree: String, hints: String, reopenable: Vec<usize>, stats: SearchStats },
     /// A point where the premise holds and a conclusion fails.
     Refuted { point: Vec<f64>, stats: SearchStats },
     /// A limit was reached, or a box could not be decided nor split.
@@ -104,6 +104,7 @@ pub fn domain_box(cond: &Condition) -> Vec<Interval> {
 pub struct Prior<'a> {
     pub spec: &'a super::ConditionSpec,
     pub tree: &'a str,
+    pub hints: &'a str,
     pub reopenable: &'a [usize],
 }
 
@@ -132,12 +133,19 @@ impl Prior<'_> {
 /// Boxes of a tree, each with its node index.
 type Leaves = Vec<(usize, Vec<Interval>)>;
 
+/// A leaf of a decoded tree: its box, and how it closed if the certificate says.
+pub struct Leaf {
+    pub bx: Vec<Interval>,
+    pub hint: Option<Closure>,
+}
+
 #[derive(Clone, Copy)]
 enum Node {
     Open,
-    /// Closed; `reopenable` as in `Outcome::Proved`.
+    /// Closed, as `hint` says where known; `reopenable` as in `Outcome::Proved`.
     Leaf {
         reopenable: bool,
+        hint: Option<Closure>,
     },
     /// Split along `dim`; the children are nodes `left` and `left + 1`.
     Split {
@@ -168,7 +176,7 @@ fn starting_tree(cond: &Condition, prior: Option<&Prior>) -> (Vec<Node>, Leaves)
     let Some(prior) = prior else {
         return (vec![Node::Open], vec![(0, domain)]);
     };
-    let Ok((mut nodes, leaves)) = decode_nodes(prior.tree, &domain) else {
+    let Ok((mut nodes, leaves)) = decode_nodes(prior.tree, prior.hints, &domain) else {
         return (vec![Node::Open], vec![(0, domain)]);
     };
     let mut frontier = Vec::with_capacity(prior.reopenable.len());
@@ -242,27 +250,29 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
                 next.push((left, l));
                 next.push((left + 1, r));
             } else {
-                nodes[node] = Node::Leaf { reopenable: status == BoxStatus::PremiseInfeasible { above: true } };
+                let reopenable = matches!(status, BoxStatus::PremiseInfeasible { above: true, .. });
+                nodes[node] = Node::Leaf { reopenable, hint: status.closure() };
             }
         }
         frontier = next;
         depth += 1;
     }
-    let (tree, reopenable) = encode(&nodes);
-    stats.leaves = tree.chars().filter(|&c| c == '.').count();
-    Outcome::Proved { tree, reopenable, stats: finish(stats) }
+    let (tree, hints, reopenable) = encode(&nodes);
+    stats.leaves = hints.len();
+    Outcome::Proved { tree, hints, reopenable, stats: finish(stats) }
 }
 
 fn unknown(reason: String, stats: SearchStats) -> Outcome {
     Outcome::Unknown { reason, stats }
 }
 
-/// Preorder: `.` for a leaf, the split dimension as a base-36 digit otherwise; and the
-/// preorder indices of the reopenable leaves.
-fn encode(nodes: &[Node]) -> (String, Vec<usize>) {
+/// The tree in preorder: `.` for a leaf, the split dimension as a base-36 digit otherwise;
+/// the hints, one letter per leaf in preorder (`Closure::letter`, `.` where unknown); and
+/// the preorder indices of the reopenable leaves.
+fn encode(nodes: &[Node]) -> (String, String, Vec<usize>) {
     let mut out = String::with_capacity(nodes.len());
+    let mut hints = String::with_capacity(nodes.len() / 2 + 1);
     let mut reopenable = Vec::new();
-    let mut leaves = 0;
     let mut stack = vec![0usize];
     while let Some(i) = stack.pop() {
         match nodes[i] {
@@ -272,26 +282,49 @@ fn encode(nodes: &[Node]) -> (String, Vec<usize>) {
                 stack.push(left);
             }
             leaf => {
-                if matches!(leaf, Node::Leaf { reopenable: true }) {
-                    reopenable.push(leaves);
+                if let Node::Leaf { reopenable: true, .. } = leaf {
+                    reopenable.push(hints.len());
                 }
-                leaves += 1;
+                let hint = if let Node::Leaf { hint: Some(h), .. } = leaf { h.letter() } else { '.' };
+                hints.push(hint);
                 out.push('.');
             }
         }
     }
-    (out, reopenable)
+    (out, hints, reopenable)
 }
 
-/// The leaf boxes of an encoded tree over `domain`, in preorder; an error if the text is
-/// not exactly one complete tree.
-pub fn decode_leaves(tree: &str, domain: &[Interval]) -> Result<Vec<Vec<Interval>>, String> {
-    Ok(decode_nodes(tree, domain)?.1.into_iter().map(|(_, bx)| bx).collect())
+/// The leaves of an encoded tree over `domain` with their hints (`hints` empty: none), in
+/// preorder; an error if the text is not exactly one complete tree, or the hints are not
+/// one known letter per leaf.
+pub fn decode_leaves(tree: &str, hints: &str, domain: &[Interval]) -> Result<Vec<Leaf>, String> {
+    let (nodes, leaves) = decode_nodes(tree, hints, domain)?;
+    let hint = |node: usize| if let Node::Leaf { hint, .. } = nodes[node] { hint } else { None };
+    Ok(leaves.into_iter().map(|(node, bx)| Leaf { hint: hint(node), bx }).collect())
 }
 
-/// The nodes of an encoded tree (leaves closed, not reopenable) and its leaves in
-/// preorder, each with its node index and box.
-fn decode_nodes(tree: &str, domain: &[Interval]) -> Result<(Vec<Node>, Leaves), String> {
+/// Each leaf's hint from its letter (`.` unknown), `None` for all where `hints` is empty.
+fn parse_hints(hints: &str, leaves: usize) -> Result<Vec<Option<Closure>>, String> {
+    if hints.is_empty() {
+        return Ok(vec![None; leaves]);
+    }
+    if hints.chars().count() != leaves {
+        return Err(format!("hints: {} letters for {leaves} leaves", hints.chars().count()));
+    }
+    hints
+        .chars()
+        .enumerate()
+        .map(|(k, c)| match (c, Closure::from_letter(c)) {
+            ('.', _) => Ok(None),
+            (_, Some(h)) => Ok(Some(h)),
+            _ => Err(format!("hints: bad letter `{c}` at {k}")),
+        })
+        .collect()
+}
+
+/// The nodes of an encoded tree (leaves closed, not reopenable, with their hints) and its
+/// leaves in preorder, each with its node index and box.
+fn decode_nodes(tree: &str, hints: &str, domain: &[Interval]) -> Result<(Vec<Node>, Leaves), String> {
     let mut nodes = vec![Node::Open];
     let mut leaves = Vec::new();
     let mut stack = vec![(0usize, domain.to_vec())];
@@ -300,7 +333,7 @@ fn decode_nodes(tree: &str, domain: &[Interval]) -> Result<(Vec<Node>, Leaves), 
             return Err(format!("split tree: extra entries after the tree ends (at {k})"));
         };
         if c == '.' {
-            nodes[node] = Node::Leaf { reopenable: false };
+            nodes[node] = Node::Leaf { reopenable: false, hint: None };
             leaves.push((node, bx));
             continue;
         }
@@ -317,6 +350,9 @@ fn decode_nodes(tree: &str, domain: &[Interval]) -> Result<(Vec<Node>, Leaves), 
     }
     if !stack.is_empty() {
         return Err("split tree: the tree is incomplete".into());
+    }
+    for ((node, _), hint) in leaves.iter().zip(parse_hints(hints, leaves.len())?) {
+        nodes[*node] = Node::Leaf { reopenable: false, hint };
     }
     Ok((nodes, leaves))
 }
