@@ -208,6 +208,37 @@ proptest! {
     }
 }
 
+proptest! {
+    /// `Dual2<Interval>` over a box: its Hessian encloses the symbolic second derivatives at
+    /// points of the box, and its value and gradient are bit for bit `Dual<Interval>`'s.
+    #[test]
+    fn dual2_interval_hessians_enclose_point_second_derivatives(
+        e in expr_strategy(),
+        a in -2.0f64..2.0, b in -2.0f64..2.0, c in -2.0f64..2.0, d in -2.0f64..2.0,
+        s in 0.0f64..=1.0, t in 0.0f64..=1.0,
+    ) {
+        use zubov::num::{Dual, Dual2};
+        let tape = Tape::compile(std::slice::from_ref(&e), 2);
+        if !tape.is_twice_differentiable() {
+            return Ok(());
+        }
+        let ((x, px), (y, py)) = (interval_and_point(a, b, s), interval_and_point(c, d, t));
+        let second = tape.eval_one(&[Dual2::<Interval, 2>::variable(x, 0, 2), Dual2::variable(y, 1, 2)]);
+        let first = tape.eval_one(&[Dual::<Interval, 2>::variable(x, 0, 2), Dual::variable(y, 1, 2)]);
+        prop_assert_eq!(second.v, first.v);
+        prop_assert_eq!(second.g, first.d);
+        for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+            let exact: f64 = Tape::compile(&[e.derivative(i).derivative(j)], 2).eval_one(&[px, py]);
+            let encl = second.hessian(i, j);
+            if exact.is_finite() {
+                // As for the Jacobians: f64 is not exact, so a relative slack.
+                let slack = 1e-9 * (1.0 + exact.abs());
+                prop_assert!(encl.lo - slack <= exact && exact <= encl.hi + slack, "H{i}{j}: {exact} outside {encl:?}");
+            }
+        }
+    }
+}
+
 /// Σ c_k x_k as an expression (the tape makes one `Linear` operation of it).
 fn weighted_sum(coefficients: &[f64]) -> Expr {
     let terms = coefficients.iter().enumerate().map(|(k, &c)| Expr::mul(Expr::num(c), var(k)));

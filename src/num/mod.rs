@@ -1,13 +1,16 @@
 //! Numbers: the `Scalar` trait that the one generic tape evaluator runs over, and its
-//! implementations — `f64`, the outward-rounded `Interval`, the forward-mode `Dual<S>` and
-//! the lane pack `Pack<N>` used to run many trajectories in lockstep.
+//! implementations — `f64`, the outward-rounded `Interval`, the forward-mode `Dual<S>`, the
+//! second-order `Dual2<S>` and the lane pack `Pack<N>` used to run many trajectories in
+//! lockstep.
 
 mod dual;
+mod dual2;
 pub mod fast;
 mod interval;
 mod pack;
 
 pub use dual::{Dual, DUAL_MAX};
+pub use dual2::Dual2;
 pub use interval::Interval;
 pub use pack::Pack;
 

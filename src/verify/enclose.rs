@@ -3,7 +3,7 @@
 //! that produced it (but from the certificate's text alone).
 
 use super::{Atom, Condition};
-use crate::num::{Dual, Interval, Scalar};
+use crate::num::{Dual, Dual2, Interval, Scalar};
 
 /// Call `$f::<N>(args)` with `N` the smallest supported dual width for dimension `$dim`, so
 /// dual numbers carry no unused derivatives.
@@ -185,8 +185,8 @@ pub struct Evaluator<'a, const N: usize> {
     iv_out: Vec<Interval>,
     dual_regs: Registers<Dual<Interval, N>>,
     dual_out: Vec<Dual<Interval, N>>,
-    hyper_regs: Registers<Dual<Dual<Interval, N>, N>>,
-    hyper_out: Vec<Dual<Dual<Interval, N>, N>>,
+    hyper_regs: Registers<Dual2<Interval, N>>,
+    hyper_out: Vec<Dual2<Interval, N>>,
     /// Whether the second-order form applies (`SecondOrder` on a smooth tape).
     second_order: bool,
     /// Boxes judged, and how often the first-order forms were tried alone and closed
@@ -235,7 +235,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             concludes,
             mode,
             hyper_regs: Registers::new(),
-            hyper_out: vec![Dual::from_f64(0.0); k],
+            hyper_out: vec![Dual2::from_f64(0.0); k],
             second_order,
             judged: 0,
             first_order_tries: 0,
@@ -367,21 +367,15 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         self.tape.eval(&duals, &mut self.dual_regs, &mut self.dual_out);
     }
 
-    /// h, its Jacobian and its Hessian over `bx` (`Dual<Dual<Interval>>`) into
-    /// `hyper_out`, and their value parts — bit for bit what `eval_duals` computes, since
-    /// a dual's value part follows its scalar's operations — into `dual_out`.
+    /// h, its Jacobian and its Hessian over `bx` (`Dual2<Interval>`) into `hyper_out`, and
+    /// their first-order parts — bit for bit what `eval_duals` computes, since `Dual2`'s
+    /// value and gradient follow `Dual`'s operations — into `dual_out`.
     fn eval_hyper(&mut self, bx: &[Interval]) {
         let n = bx.len();
-        let over_box: Vec<Dual<Dual<Interval, N>, N>> = (0..n)
-            .map(|i| {
-                let mut d = [Dual::from_f64(0.0); N];
-                d[i] = Dual::from_f64(1.0);
-                Dual { v: Dual::variable(bx[i], i, n), d }
-            })
-            .collect();
+        let over_box: Vec<Dual2<Interval, N>> = (0..n).map(|i| Dual2::variable(bx[i], i, n)).collect();
         self.tape.eval(&over_box, &mut self.hyper_regs, &mut self.hyper_out);
         for (d, h) in self.dual_out.iter_mut().zip(&self.hyper_out) {
-            *d = h.v;
+            *d = h.first_order();
         }
     }
 
@@ -419,10 +413,9 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             // ½ δᵀ H δ: the diagonal as ½ H_kk δ_k² (δ_k² ≥ 0), each off-diagonal pair once.
             let mut t = (0..n).fold(c.v, |acc, k| acc + c.d[k] * delta[k]);
             for k in 0..n {
-                t = t + h.d[k].d[k].scale(0.5) * delta[k].powi(2);
+                t = t + h.hessian(k, k).scale(0.5) * delta[k].powi(2);
                 for i in 0..k {
-                    let h_ki = h.d[k].d[i].intersect(h.d[i].d[k]).unwrap_or(h.d[k].d[i]);
-                    t = t + h_ki * (delta[k] * delta[i]);
+                    t = t + h.hessian(k, i) * (delta[k] * delta[i]);
                 }
             }
             *e = t.intersect(*e).unwrap_or(t);
