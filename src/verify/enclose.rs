@@ -185,6 +185,8 @@ pub struct Evaluator<'a, const N: usize> {
     iv_out: Vec<Interval>,
     dual_regs: Registers<Dual<Interval, N>>,
     dual_out: Vec<Dual<Interval, N>>,
+    /// h(c) and ∇h(c) at the box's centre, for the second-order form.
+    at_centre: Vec<Dual<Interval, N>>,
     hyper_regs: Registers<Dual2<Interval, N>>,
     hyper_out: Vec<Dual2<Interval, N>>,
     /// Whether the second-order form applies (`SecondOrder` on a smooth tape).
@@ -244,6 +246,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             iv_out: vec![Interval::ZERO; k],
             dual_regs: Registers::new(),
             dual_out: vec![Dual::from_f64(0.0); k],
+            at_centre: vec![Dual::from_f64(0.0); k],
             point_out: vec![Interval::ZERO; k],
             enclosures: vec![Interval::ZERO; k],
             f64_regs: Registers::new(),
@@ -259,10 +262,12 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             self.tape.eval(bx, &mut self.iv_regs, &mut self.enclosures);
         } else if self.second_order {
             self.eval_hyper(bx);
+            self.centre_duals(&centre);
             self.first_order_forms(bx, &centre);
             self.second_order_form(bx, &centre);
         } else {
             self.eval_duals(bx);
+            self.centre_values(&centre);
             self.first_order_forms(bx, &centre);
         }
         self.enclosures.clone()
@@ -290,6 +295,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                 // Straight to the second-order evaluation, whose value part is the
                 // first-order one: the same enclosures, one dual evaluation fewer.
                 self.eval_hyper(bx);
+                self.centre_duals(&centre);
                 self.first_order_forms(bx, &centre);
                 if let Some(closed) = self.closed(Form::FirstOrder) {
                     return closed;
@@ -298,6 +304,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             } else {
                 self.first_order_tries += 1;
                 self.eval_duals(bx);
+                self.centre_values(&centre);
                 self.first_order_forms(bx, &centre);
                 if let Some(closed) = self.closed(Form::FirstOrder) {
                     self.first_order_closes += 1;
@@ -307,6 +314,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                 // about N + 1 times as much.
                 if self.second_order {
                     self.eval_hyper(bx);
+                    self.centre_duals(&centre);
                     self.second_order_form(bx, &centre);
                 }
             }
@@ -340,10 +348,12 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
         if form == Form::SecondOrder && self.second_order {
             self.eval_hyper(bx);
+            self.centre_duals(&centre);
             self.first_order_forms(bx, &centre);
             self.second_order_form(bx, &centre);
         } else {
             self.eval_duals(bx);
+            self.centre_values(&centre);
             self.first_order_forms(bx, &centre);
         }
         self.closed(form)
@@ -379,13 +389,30 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         }
     }
 
-    /// h(c) + Σ J_i (B_i − c_i) for every atom from `dual_out`, intersected with the
-    /// natural enclosure (the dual's value part) unless the mode is pure mean-value. Leaves
-    /// h(c) in `point_out`.
-    fn first_order_forms(&mut self, bx: &[Interval], centre: &[f64]) {
-        let n = bx.len();
+    /// h(c) by interval evaluation at the centre, into `point_out`.
+    fn centre_values(&mut self, centre: &[f64]) {
         let point: Vec<Interval> = centre.iter().map(|&c| Interval::point(c)).collect();
         self.tape.eval(&point, &mut self.iv_regs, &mut self.point_out);
+    }
+
+    /// h(c) and ∇h(c) by a first-order dual evaluation at the centre, into `at_centre`, and
+    /// h(c) into `point_out` too: the dual's value part is bit for bit `centre_values`'s,
+    /// so the second-order path need not evaluate the centre twice.
+    fn centre_duals(&mut self, centre: &[f64]) {
+        let n = centre.len();
+        let point: Vec<Dual<Interval, N>> =
+            centre.iter().enumerate().map(|(i, &c)| Dual::variable(Interval::point(c), i, n)).collect();
+        self.tape.eval(&point, &mut self.dual_regs, &mut self.at_centre);
+        for (p, d) in self.point_out.iter_mut().zip(&self.at_centre) {
+            *p = d.v;
+        }
+    }
+
+    /// h(c) + Σ J_i (B_i − c_i) for every atom from `dual_out` and `point_out` (h(c)),
+    /// intersected with the natural enclosure (the dual's value part) unless the mode is
+    /// pure mean-value.
+    fn first_order_forms(&mut self, bx: &[Interval], centre: &[f64]) {
+        let n = bx.len();
         for (j, e) in self.enclosures.iter_mut().enumerate() {
             let d = &self.dual_out[j];
             let mv = mean_value_form(self.point_out[j], &d.d[..n], bx, centre);
@@ -397,19 +424,14 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     }
 
     /// The second-order Taylor form from `hyper_out` (the Hessian enclosure over the box)
-    /// and one first-order dual evaluation at the centre (h(c), ∇h(c)), intersected with
-    /// the enclosures `first_order_forms` left for the same box.
+    /// and `at_centre` (h(c), ∇h(c)), intersected with the enclosures `first_order_forms`
+    /// left for the same box.
     fn second_order_form(&mut self, bx: &[Interval], centre: &[f64]) {
-        let tape = self.tape;
         let n = bx.len();
-        let at_centre: Vec<Dual<Interval, N>> =
-            centre.iter().enumerate().map(|(i, &c)| Dual::variable(Interval::point(c), i, n)).collect();
-        let mut at_c = vec![Dual::from_f64(0.0); self.enclosures.len()];
-        tape.eval(&at_centre, &mut self.dual_regs, &mut at_c);
         let delta: Vec<Interval> = bx.iter().zip(centre).map(|(&b, &c)| b - Interval::point(c)).collect();
         for (j, e) in self.enclosures.iter_mut().enumerate() {
             let h = &self.hyper_out[j];
-            let c = &at_c[j];
+            let c = &self.at_centre[j];
             // ½ δᵀ H δ: the diagonal as ½ H_kk δ_k² (δ_k² ≥ 0), each off-diagonal pair once.
             let mut t = (0..n).fold(c.v, |acc, k| acc + c.d[k] * delta[k]);
             for k in 0..n {
