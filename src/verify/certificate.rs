@@ -227,14 +227,13 @@ impl<'a, const N: usize> Checker<'a, N> {
     }
 }
 
-/// Per chunk of leaves: the first that does not close, or how many closed without their hint.
-type ChunkResult = Result<usize, usize>;
-
 /// The number of leaves, and how many of them closed only without their hint.
 fn check_with<const N: usize>(cond: &Condition, proof: &Proof) -> Result<(usize, usize), String> {
     let leaves = decode_leaves(&proof.tree, &proof.hints, &domain_box(cond))?;
     const CHUNK: usize = 64;
-    let chunks: Vec<ChunkResult> = leaves
+    // Per chunk: how many leaves closed only without their hint, or the first that did not
+    // close at all.
+    let chunks: Vec<Result<usize, usize>> = leaves
         .par_chunks(CHUNK)
         .enumerate()
         .map_init(
@@ -251,17 +250,10 @@ fn check_with<const N: usize>(cond: &Condition, proof: &Proof) -> Result<(usize,
             },
         )
         .collect();
-    let mut unhinted = 0;
-    for chunk in chunks {
-        match chunk {
-            Ok(u) => unhinted += u,
-            Err(i) => {
-                let name = &cond.spec.name;
-                return Err(format!("condition `{name}`: leaf {i} does not close: {}", describe_box(&leaves[i].bx)));
-            }
-        }
-    }
-    Ok((leaves.len(), unhinted))
+    let unhinted: Vec<usize> = chunks.into_iter().collect::<Result<_, _>>().map_err(|i| {
+        format!("condition `{}`: leaf {i} does not close: {}", cond.spec.name, describe_box(&leaves[i].bx))
+    })?;
+    Ok((leaves.len(), unhinted.iter().sum()))
 }
 
 fn describe_box(bx: &[Interval]) -> String {

@@ -260,15 +260,8 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
         if self.mode == Enclosure::Natural {
             self.tape.eval(bx, &mut self.iv_regs, &mut self.enclosures);
-        } else if self.second_order {
-            self.eval_hyper(bx);
-            self.centre_duals(&centre);
-            self.first_order_forms(bx, &centre);
-            self.second_order_form(bx, &centre);
         } else {
-            self.eval_duals(bx);
-            self.centre_values(&centre);
-            self.first_order_forms(bx, &centre);
+            self.enclose_by(bx, &centre, Form::SecondOrder);
         }
         self.enclosures.clone()
     }
@@ -346,17 +339,23 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     pub fn close_by(&mut self, bx: &[Interval], form: Form) -> Option<BoxStatus> {
         debug_assert!(self.mode != Enclosure::Natural, "a hint names dual evaluations");
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
+        self.enclose_by(bx, &centre, form);
+        self.closed(form)
+    }
+
+    /// The enclosures of `form` into `enclosures`: the first-order forms, intersected with
+    /// the second-order one for `SecondOrder` where the tape is twice differentiable.
+    fn enclose_by(&mut self, bx: &[Interval], centre: &[f64], form: Form) {
         if form == Form::SecondOrder && self.second_order {
             self.eval_hyper(bx);
-            self.centre_duals(&centre);
-            self.first_order_forms(bx, &centre);
-            self.second_order_form(bx, &centre);
+            self.centre_duals(centre);
+            self.first_order_forms(bx, centre);
+            self.second_order_form(bx, centre);
         } else {
             self.eval_duals(bx);
-            self.centre_values(&centre);
-            self.first_order_forms(bx, &centre);
+            self.centre_values(centre);
+            self.first_order_forms(bx, centre);
         }
-        self.closed(form)
     }
 
     /// Whether to try the first-order forms alone before the second-order one: while they
