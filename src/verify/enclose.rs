@@ -360,9 +360,9 @@ impl<'a, const N: usize> Evaluator<'a, N> {
 
     /// Whether to try the first-order forms alone before the second-order one: while they
     /// close at least one box in eight (or too few boxes were seen to tell), and on every
-    /// 32nd box to keep the estimate current. Either way a box gets the same enclosures if
-    /// it reaches the second-order form, and a box the first-order forms close is closed by
-    /// their intersection with it too, so the proof does not depend on this choice.
+    /// 32nd box to keep the estimate current. Either way a box gets the same enclosures, and
+    /// both paths test the first-order ones before adding the second-order form, so neither
+    /// the proof nor its hints depend on this choice (which depends on the thread count).
     fn first_order_pays(&self) -> bool {
         self.first_order_tries < 64
             || 8 * self.first_order_closes >= self.first_order_tries
