@@ -2,7 +2,7 @@
 //! `Dual2<Interval>` over a box encloses the Hessian there, for the verifier's second-order
 //! Taylor form. A `Dual<Dual<S>>` would compute the same derivatives, but it carries the
 //! gradient twice and every mixed partial twice: (N + 1)² parts where 1 + N + N(N + 1)/2
-//! are distinct, and 81 products of parts for one product at N = 4 where this type takes 49.
+//! are distinct, and 81 products of parts for one product at N = 4 where this type takes 45.
 //!
 //! The value and gradient follow `Dual`'s formulas operation for operation, so they are bit
 //! for bit what a first-order `Dual` evaluation computes (the verifier relies on it).
