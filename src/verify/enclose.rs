@@ -92,15 +92,10 @@ impl Closure {
         }
     }
 
+    /// The closure whose `letter` is `c`, if any (the table is `letter`'s alone).
     pub fn from_letter(c: char) -> Option<Closure> {
-        let (by, form) = match c {
-            'c' => (Part::Conclusion, Form::FirstOrder),
-            'C' => (Part::Conclusion, Form::SecondOrder),
-            'p' => (Part::Premise, Form::FirstOrder),
-            'P' => (Part::Premise, Form::SecondOrder),
-            _ => return None,
-        };
-        Some(Closure { by, form })
+        let forms = |by| [Form::FirstOrder, Form::SecondOrder].map(|form| Closure { by, form });
+        [Part::Conclusion, Part::Premise].into_iter().flat_map(forms).find(|h| h.letter() == c)
     }
 }
 
