@@ -68,7 +68,16 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
     for file in ["report.md", "roa_nominal.png", "roa_robust.svg", "network_robust.json", "omega_nominal.json"] {
         assert!(dir.join(file).exists(), "{file}");
     }
+    svg_text_is_escaped(&std::fs::read_to_string(dir.join("roa_robust.svg")).unwrap());
     neural
+}
+
+/// Every `<` of the SVG opens a tag: the legend's "g(x) < 1" must be written `&lt;`.
+fn svg_text_is_escaped(svg: &str) {
+    for (i, _) in svg.match_indices('<') {
+        let next = svg[i + 1..].chars().next();
+        assert!(next.is_some_and(|c| c.is_ascii_alphabetic() || c == '/'), "bare < at {i}: {}", &svg[i..i + 20]);
+    }
 }
 
 /// V' = ω1 + ω2 − V maps the band [ω1, ω2] onto itself and turns every proved decrease into

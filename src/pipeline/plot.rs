@@ -13,7 +13,11 @@ use std::path::Path;
 
 const PX: usize = 400;
 const GAP: usize = 12;
-const LEGEND: usize = 28;
+/// Below the panels: a line of axis text (the font at scale 1), then the legend in rows of
+/// `LEGEND_ROW` pixels and columns of `LEGEND_COLUMN` (labels at scale 2).
+const AXIS_LINE: usize = 14;
+const LEGEND_ROW: usize = 18;
+const LEGEND_COLUMN: usize = 206;
 
 /// What one scenario's plot shows.
 pub struct RoaSets<'a> {
@@ -32,34 +36,40 @@ const ENTRIES: [(&str, Rgb); 6] = [
     ("safe set X", [220, 30, 30]),
     ("E_c1", [240, 150, 20]),
     ("E_c2", [0, 0, 0]),
-    ("nominal NN W_omega2", [30, 90, 220]),
-    ("robust NN W_omega2", [200, 0, 200]),
+    ("nominal NN W_ω2", [30, 90, 220]),
+    ("robust NN W_ω2", [200, 0, 200]),
 ];
 
 pub fn write_roa_plots(out: &Path, sets: &RoaSets, quick: bool) -> Result<(), String> {
     let p = sets.problem;
     let pairs: Vec<(usize, usize)> = (0..p.n()).flat_map(|i| (i + 1..p.n()).map(move |j| (i, j))).collect();
     let width = pairs.len() * (PX + GAP) + GAP;
-    let mut img = Raster::new(width, PX + 2 * GAP + LEGEND, [255, 255, 255]);
+    let columns = ((width - GAP) / LEGEND_COLUMN).max(1);
+    let legend_top = GAP + PX + AXIS_LINE;
+    let height = legend_top + ENTRIES.len().div_ceil(columns) * LEGEND_ROW + GAP;
+    let mut img = Raster::new(width, height, [255, 255, 255]);
     for (k, &axes) in pairs.iter().enumerate() {
-        draw_panel(&mut img, GAP + k * (PX + GAP), GAP, sets, axes, quick)?;
+        let x0 = GAP + k * (PX + GAP);
+        draw_panel(&mut img, x0, GAP, sets, axes, quick)?;
+        img.text(x0, GAP + PX + 4, &axis_note(p, axes), [60, 60, 60], 1);
     }
-    for (k, (_, colour)) in ENTRIES.iter().enumerate() {
-        let x0 = GAP + k * 40;
-        for y in PX + 2 * GAP..PX + 2 * GAP + 12 {
-            (x0..x0 + 28).for_each(|x| img.set(x, y, *colour));
+    for (k, (label, colour)) in ENTRIES.iter().enumerate() {
+        let (x0, y0) = (GAP + (k % columns) * LEGEND_COLUMN, legend_top + (k / columns) * LEGEND_ROW);
+        for y in y0 + 1..y0 + 13 {
+            (x0..x0 + 20).for_each(|x| img.set(x, y, *colour));
         }
+        img.text(x0 + 26, y0, label, [0, 0, 0], 2);
     }
     let name = format!("roa_{}", sets.ellipsoid.scenario);
     let png = out.join(format!("{name}.png"));
     img.save_png(&png).map_err(super::write_error(out))?;
     let bytes = std::fs::read(&png).map_err(super::write_error(out))?;
-    super::write_text(out, &format!("{name}.svg"), &svg(sets, &pairs, img.width, img.height, &bytes))
+    super::write_text(out, &format!("{name}.svg"), &svg(sets, img.width, img.height, &bytes))
 }
 
-/// The raster embedded, with axis labels and a text legend.
-fn svg(sets: &RoaSets, pairs: &[(usize, usize)], w: usize, h: usize, png: &[u8]) -> String {
-    let p = sets.problem;
+/// The raster embedded (its axis lines and legend included), and below it each legend
+/// entry again in text with what it stands for: the levels and volumes.
+fn svg(sets: &RoaSets, w: usize, h: usize, png: &[u8]) -> String {
     let legend_h = 20 * ENTRIES.len() + 10;
     let mut s = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{}\" font-family=\"sans-serif\" font-size=\"13\">\n",
@@ -69,18 +79,6 @@ fn svg(sets: &RoaSets, pairs: &[(usize, usize)], w: usize, h: usize, png: &[u8])
         "<image x=\"0\" y=\"0\" width=\"{w}\" height=\"{h}\" href=\"data:image/png;base64,{}\"/>\n",
         crate::report::base64(png)
     ));
-    for (k, (i, j)) in pairs.iter().enumerate() {
-        let x0 = GAP + k * (PX + GAP);
-        let [a, b] = p.verify[*i];
-        let [c, d] = p.verify[*j];
-        s.push_str(&format!(
-            "<text x=\"{}\" y=\"{}\">{} ∈ [{a:.3}, {b:.3}] →, {} ∈ [{c:.3}, {d:.3}] ↑</text>\n",
-            x0,
-            GAP + PX + GAP - 2,
-            p.states[*i],
-            p.states[*j]
-        ));
-    }
     let (e, n) = (sets.ellipsoid, sets.neural);
     let level = |r: &NeuralRoa| match r.omega2 {
         Some(w) if r.certified => format!("ω2 = {w:.4e}, {:.4} of X_v", r.volume_fraction.value),
@@ -97,10 +95,22 @@ fn svg(sets: &RoaSets, pairs: &[(usize, usize)], w: usize, h: usize, png: &[u8])
     for (k, ((label, [r, g, b]), note)) in ENTRIES.iter().zip(&notes).enumerate() {
         let y = h + 10 + 20 * k;
         s.push_str(&format!("<rect x=\"{GAP}\" y=\"{y}\" width=\"28\" height=\"12\" fill=\"rgb({r},{g},{b})\"/>\n"));
-        s.push_str(&format!("<text x=\"{}\" y=\"{}\">{label}: {note}</text>\n", GAP + 36, y + 11));
+        let text = xml_text(&format!("{label}: {note}"));
+        s.push_str(&format!("<text x=\"{}\" y=\"{}\">{text}</text>\n", GAP + 36, y + 11));
     }
     s.push_str("</svg>\n");
     s
+}
+
+/// `text` with the characters XML reserves escaped ("g(x) < 1" would end the SVG's text).
+fn xml_text(text: &str) -> String {
+    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// What a panel's axes show, e.g. "x1 in [-3.000, 3.000] (right), x2 in [-3.000, 3.000] (up)".
+fn axis_note(p: &Problem, (i, j): (usize, usize)) -> String {
+    let range = |k: usize| format!("{} in [{:.3}, {:.3}]", p.states[k], p.verify[k][0], p.verify[k][1]);
+    format!("{} (right), {} (up)", range(i), range(j))
 }
 
 /// One panel at (x0, y0): axes (i, j) of X_v, the other coordinates 0.

@@ -1,5 +1,6 @@
 //! Output files: CSV, JSON, PNG.
 
+pub mod font;
 pub mod raster;
 
 use crate::nn::train::CurvePoint;
@@ -23,10 +24,12 @@ pub fn write_value_csv(path: &Path, problem: &Problem, points: &[Vec<f64>], valu
 /// Heat-map panel size in pixels, and the colour bar's width.
 const PX: usize = 512;
 const BAR: usize = 24;
+/// Room right of the colour bar for its labels.
+const BAR_LABELS: usize = 22;
 
 /// A 2-D heat map of values on a `side × side` grid over `bx` (row 0 at the bottom), with
 /// the unsafe region greyed and the boundary of the safe set drawn in red. A colour bar
-/// (0 at the bottom, 1 at the top) runs down the right edge.
+/// (0 at the bottom, 1 at the top, labelled) runs down the right edge.
 pub fn write_heat_map(
     path: &Path,
     problem: &Problem,
@@ -34,7 +37,7 @@ pub fn write_heat_map(
     side: usize,
     grid_values: &[f64],
 ) -> std::io::Result<()> {
-    let mut img = Raster::new(PX + BAR + 8, PX, [255, 255, 255]);
+    let mut img = Raster::new(PX + BAR + 8 + BAR_LABELS, PX, [255, 255, 255]);
     draw_panel(&mut img, 0, problem, bx, side, grid_values, &[]);
     draw_colour_bar(&mut img, PX + 8);
     img.save_png(path)
@@ -50,7 +53,7 @@ pub fn write_level_sets(
     network: &[f64],
 ) -> std::io::Result<()> {
     let levels: Vec<f64> = (1..10).map(|k| k as f64 / 10.0).collect();
-    let mut img = Raster::new(2 * PX + 16 + BAR, PX, [255, 255, 255]);
+    let mut img = Raster::new(2 * PX + 16 + BAR + BAR_LABELS, PX, [255, 255, 255]);
     draw_panel(&mut img, 0, problem, &problem.learn, side, truth, &levels);
     draw_panel(&mut img, PX + 8, problem, &problem.learn, side, network, &levels);
     draw_colour_bar(&mut img, 2 * PX + 16);
@@ -116,12 +119,17 @@ fn interpolate(values: &[f64], side: usize, px: usize, py: usize) -> f64 {
     (1.0 - b) * ((1.0 - a) * at(i, j) + a * at(i + 1, j)) + b * ((1.0 - a) * at(i, j + 1) + a * at(i + 1, j + 1))
 }
 
+/// The colour scale from 0 (bottom) to 1 (top), labelled at 0, 0.5 and 1.
 fn draw_colour_bar(img: &mut Raster, x0: usize) {
     for py in 0..PX {
         let c = viridis(1.0 - py as f64 / (PX - 1) as f64);
         for bxp in 0..BAR {
             img.set(x0 + bxp, py, c);
         }
+    }
+    let labels = [("1", 0), ("0.5", (PX - font::HEIGHT) / 2), ("0", PX - font::HEIGHT)];
+    for (text, y) in labels {
+        img.text(x0 + BAR + 3, y, text, [0, 0, 0], 1);
     }
 }
 
@@ -137,11 +145,14 @@ pub fn write_loss_csv(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()> 
 }
 
 /// The loss curve on a log scale: total (black), data term (blue), physics term (orange),
-/// one grey line per decade, a dashed line where Adam hands over to L-BFGS.
+/// one grey line per decade (labelled at the left), a dashed line where Adam hands over to
+/// L-BFGS, and a legend.
 pub fn write_loss_plot(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()> {
     const W: usize = 720;
     const H: usize = 400;
     const M: usize = 20;
+    /// The left margin, wide enough for a decade's label ("1e-10").
+    const LEFT: usize = 40;
     let mut img = Raster::new(W, H, [255, 255, 255]);
     type Series = (fn(&CurvePoint) -> f64, Rgb);
     let series: [Series; 3] =
@@ -152,17 +163,31 @@ pub fn write_loss_plot(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()>
         return img.save_png(path);
     }
     let (lo, hi) = (lo.floor(), hi.ceil().max(lo.floor() + 1.0));
-    let x_of = |k: usize| M + (W - 2 * M) * k / curve.len().max(2).saturating_sub(1);
+    let x_of = |k: usize| LEFT + (W - LEFT - M) * k / curve.len().max(2).saturating_sub(1);
     let y_of = |v: f64| {
         let t = ((v.max(1e-300).log10() - lo) / (hi - lo)).clamp(0.0, 1.0);
         (H - M) as f64 - t * (H - 2 * M) as f64
     };
+    let grey = [150, 150, 150];
     for d in 0..=(hi - lo) as usize {
         let y = y_of(10f64.powf(lo + d as f64)).round() as usize;
-        (M..W - M).for_each(|x| img.set(x, y, [210, 210, 210]));
+        (LEFT..W - M).for_each(|x| img.set(x, y, [210, 210, 210]));
+        img.text(4, y.saturating_sub(3), &format!("1e{}", lo as i64 + d as i64), grey, 1);
     }
     if let Some(k) = curve.iter().position(|c| c.optimiser == "lbfgs") {
-        (M..H - M).filter(|y| y % 8 < 4).for_each(|y| img.set(x_of(k), y, [150, 150, 150]));
+        (M..H - M).filter(|y| y % 8 < 4).for_each(|y| img.set(x_of(k), y, grey));
+        let label = "Adam | L-BFGS";
+        img.text(x_of(k).saturating_sub(font::ADVANCE * label.len() / 2).max(LEFT), 6, label, grey, 1);
+    }
+    img.text(LEFT, H - M + 4, "0", grey, 1);
+    img.text((W - "iteration".len() * font::ADVANCE) / 2, H - M + 4, "iteration", grey, 1);
+    let last = format!("{}", curve.last().map_or(0, |c| c.iteration));
+    img.text(W - M - font::ADVANCE * last.len(), H - M + 4, &last, grey, 1);
+    let names = ["L_d (data)", "L_pi (physics)", "total"];
+    for (k, ((_, colour), name)) in series.iter().zip(names).enumerate() {
+        let (x, y) = (W - M - 130, 4 + 12 * k);
+        (x..x + 16).for_each(|x| img.set(x, y + 3, *colour));
+        img.text(x + 22, y, name, [0, 0, 0], 1);
     }
     for (f, colour) in series {
         for (k, pair) in curve.windows(2).enumerate() {

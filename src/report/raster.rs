@@ -1,6 +1,7 @@
 //! A minimal RGB raster written as PNG (pure Rust `png` crate): enough for heat maps and
 //! region plots without a plotting stack or system fonts.
 
+use super::font;
 use std::io::BufWriter;
 use std::path::Path;
 
@@ -50,6 +51,20 @@ impl Raster {
         }
     }
 
+    /// `text` in the 5×7 font (`font`), each pixel a `scale` × `scale` square, its top left
+    /// at (x, y); the width it takes.
+    pub fn text(&mut self, x: usize, y: usize, text: &str, c: Rgb, scale: usize) -> usize {
+        let step = font::ADVANCE * scale;
+        for (k, ch) in text.chars().enumerate() {
+            for (gx, gy) in font::pixels(ch) {
+                for (dx, dy) in (0..scale).flat_map(|dx| (0..scale).map(move |dy| (dx, dy))) {
+                    self.set(x + k * step + gx * scale + dx, y + gy * scale + dy, c);
+                }
+            }
+        }
+        text.chars().count() * step
+    }
+
     pub fn save_png(&self, path: &Path) -> std::io::Result<()> {
         let file = std::fs::File::create(path)?;
         let mut enc = png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
@@ -79,4 +94,36 @@ pub fn viridis(t: f64) -> Rgb {
     let (a, b) = (STOPS[i], STOPS[i + 1]);
     let mix = |x: u8, y: u8| (x as f64 + (y as f64 - x as f64) * f).round() as u8;
     [mix(a[0], b[0]), mix(a[1], b[1]), mix(a[2], b[2])]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Text sets pixels only inside the width it reports and the glyphs' scaled height, and
+    /// the scaled glyph has scale² times the pixels.
+    #[test]
+    fn text_stays_in_its_box_and_scales() {
+        let set_pixels = |scale: usize| {
+            let mut img = Raster::new(200, 40, [255, 255, 255]);
+            let width = img.text(3, 5, "W_ω2 < 1", [0, 0, 0], scale);
+            assert_eq!(width, 8 * font::ADVANCE * scale);
+            let mut count = 0;
+            for y in 0..40 {
+                for x in 0..200 {
+                    if img.get(x, y) == [0, 0, 0] {
+                        assert!(
+                            (3..3 + width).contains(&x) && (5..5 + font::HEIGHT * scale).contains(&y),
+                            "({x}, {y})"
+                        );
+                        count += 1;
+                    }
+                }
+            }
+            count
+        };
+        let one = set_pixels(1);
+        assert!(one > 0);
+        assert_eq!(set_pixels(2), 4 * one);
+    }
 }
