@@ -130,13 +130,11 @@ impl Interval {
     /// `x^n` for `x >= 0`, each multiplication rounded down (`round_up = false`) or up.
     fn pow_nonneg(x: f64, n: u32, round_up: bool) -> f64 {
         let round = |a: f64, b: f64| {
-            let p = a * b;
-            if exact_product(a, b, p) {
-                p
-            } else if round_up {
-                up(p)
+            let (lo, hi) = product_bounds(a, b);
+            if round_up {
+                hi
             } else {
-                down(p).max(0.0)
+                lo.max(0.0)
             }
         };
         let (mut result, mut base, mut k) = (1.0_f64, x, n);
