@@ -92,6 +92,11 @@ const GLYPHS: &[(char, &str)] = &[
     ('|', "..#.. ..#.. ..#.. ..#.. ..#.. ..#.. ..#.."),
 ];
 
+/// The width `text` takes at `scale`: one advance per character.
+pub fn text_width(text: &str, scale: usize) -> usize {
+    text.chars().count() * ADVANCE * scale
+}
+
 /// The glyph for a character without one: a hollow box.
 const MISSING: &str = "##### #...# #...# #...# #...# #...# #####";
 

@@ -177,12 +177,13 @@ pub fn write_loss_plot(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()>
     if let Some(k) = curve.iter().position(|c| c.optimiser == "lbfgs") {
         (M..H - M).filter(|y| y % 8 < 4).for_each(|y| img.set(x_of(k), y, grey));
         let label = "Adam | L-BFGS";
-        img.text(x_of(k).saturating_sub(font::ADVANCE * label.len() / 2).max(LEFT), 6, label, grey, 1);
+        img.text(x_of(k).saturating_sub(font::text_width(label, 1) / 2).max(LEFT), 6, label, grey, 1);
     }
-    img.text(LEFT, H - M + 4, "0", grey, 1);
-    img.text((W - "iteration".len() * font::ADVANCE) / 2, H - M + 4, "iteration", grey, 1);
-    let last = format!("{}", curve.last().map_or(0, |c| c.iteration));
-    img.text(W - M - font::ADVANCE * last.len(), H - M + 4, &last, grey, 1);
+    // The first and last iteration under the ends of the curve, "iteration" between them.
+    let (first, last) = (curve[0].iteration.to_string(), curve[curve.len() - 1].iteration.to_string());
+    img.text(LEFT, H - M + 4, &first, grey, 1);
+    img.text((W - font::text_width("iteration", 1)) / 2, H - M + 4, "iteration", grey, 1);
+    img.text(W - M - font::text_width(&last, 1), H - M + 4, &last, grey, 1);
     let names = ["L_d (data)", "L_pi (physics)", "total"];
     for (k, ((_, colour), name)) in series.iter().zip(names).enumerate() {
         let (x, y) = (W - M - 130, 4 + 12 * k);

@@ -62,7 +62,7 @@ impl Raster {
                 }
             }
         }
-        text.chars().count() * step
+        font::text_width(text, scale)
     }
 
     pub fn save_png(&self, path: &Path) -> std::io::Result<()> {
