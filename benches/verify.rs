@@ -7,7 +7,8 @@
 //!    Lyapunov function, W = [0.25, 0.75], and for a 2×30 network on the rigid rod;
 //! 4. `zubov check` on each certificate against the search that produced it.
 //!
-//! `ZUBOV_BENCH_ONLY=peer|two_machine|rigid_rod` runs one part.
+//! `ZUBOV_BENCH_ONLY=peer|two_machine|rigid_rod` runs one part; `ZUBOV_BENCH_SAVE=DIR`
+//! writes each certificate there (to profile `zubov check` on it alone).
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -61,6 +62,12 @@ fn report(label: &str, seconds: f64, v: &Verified) {
         s.depth
     );
     if let Some(cert) = &v.certificate {
+        if let Ok(dir) = std::env::var("ZUBOV_BENCH_SAVE") {
+            let name: String = label.trim().chars().map(|c| if c.is_alphanumeric() { c } else { '_' }).collect();
+            let path = Path::new(&dir).join(format!("{name}.json"));
+            cert.save(&path).expect("the certificate is written");
+            println!("{:<44} certificate written to {}", "", path.display());
+        }
         let mut times = Vec::new();
         for _ in 0..runs() {
             let r = check(cert).expect("the certificate checks");

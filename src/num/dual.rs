@@ -106,16 +106,29 @@ impl<S: Scalar, const N: usize> Scalar for Dual<S, N> {
     fn constant(value: f64, exact: bool) -> Self {
         Dual { v: S::constant(value, exact), d: [S::from_f64(0.0); N] }
     }
-    /// The value and each partial derivative are the same weighted sum of the operands'.
+    /// The value and each partial derivative are the same weighted sum of the operands'
+    /// parts, all accumulated in one pass (see `Scalar::linear`).
+    type Sum = Dual<S::Sum, N>;
+    #[inline(always)]
+    fn sum_start() -> Self::Sum {
+        Dual { v: S::sum_start(), d: [S::sum_start(); N] }
+    }
+    #[inline(always)]
+    fn sum_add(sum: &mut Self::Sum, c: f64, x: &Self) {
+        // Parts by reference: copying a whole operand (400 bytes for a second-order dual of
+        // dimension 4) to read one of them dominated the network's Hessians.
+        S::sum_add(&mut sum.v, c, &x.v);
+        for (s, d) in sum.d.iter_mut().zip(&x.d) {
+            S::sum_add(s, c, d);
+        }
+    }
     #[inline]
-    fn linear<'a>(terms: &[(u32, f64)], x: impl Fn(u32) -> &'a Self) -> Self
+    fn sum_finish<'a>(sum: Self::Sum, terms: &[(u32, f64)], x: impl Fn(u32) -> &'a Self) -> Self
     where
         Self: 'a,
     {
-        // Components by reference: copying a whole operand (400 bytes for a second-order
-        // dual of dimension 4) to read one of them dominated the network's Hessians.
-        let v = S::linear(terms, |j| &x(j).v);
-        let d = std::array::from_fn(|i| S::linear(terms, |j| &x(j).d[i]));
+        let v = S::sum_finish(sum.v, terms, |j| &x(j).v);
+        let d = std::array::from_fn(|i| S::sum_finish(sum.d[i], terms, |j| &x(j).d[i]));
         Dual { v, d }
     }
     #[inline(always)]

@@ -162,18 +162,34 @@ impl<S: Scalar, const N: usize> Scalar for Dual2<S, N> {
     fn constant(value: f64, exact: bool) -> Self {
         Self::constant(S::constant(value, exact))
     }
-    /// Every part is the same weighted sum of the operands' parts (read by reference, as in
-    /// `Dual::linear`).
+    /// Every part is the same weighted sum of the operands' parts, all accumulated in one
+    /// pass (see `Scalar::linear`); the Hessian's upper triangle only.
+    type Sum = Dual2<S::Sum, N>;
+    #[inline(always)]
+    fn sum_start() -> Self::Sum {
+        let zero = S::sum_start();
+        Dual2 { v: zero, g: [zero; N], h: [[zero; N]; N] }
+    }
+    #[inline(always)]
+    fn sum_add(sum: &mut Self::Sum, c: f64, x: &Self) {
+        S::sum_add(&mut sum.v, c, &x.v);
+        for i in 0..N {
+            S::sum_add(&mut sum.g[i], c, &x.g[i]);
+            for k in i..N {
+                S::sum_add(&mut sum.h[i][k], c, &x.h[i][k]);
+            }
+        }
+    }
     #[inline]
-    fn linear<'a>(terms: &[(u32, f64)], x: impl Fn(u32) -> &'a Self) -> Self
+    fn sum_finish<'a>(sum: Self::Sum, terms: &[(u32, f64)], x: impl Fn(u32) -> &'a Self) -> Self
     where
         Self: 'a,
     {
-        let mut out = Self::constant(S::linear(terms, |j| &x(j).v));
+        let mut out = Self::constant(S::sum_finish(sum.v, terms, |j| &x(j).v));
         for i in 0..N {
-            out.g[i] = S::linear(terms, |j| &x(j).g[i]);
+            out.g[i] = S::sum_finish(sum.g[i], terms, |j| &x(j).g[i]);
             for k in i..N {
-                out.h[i][k] = S::linear(terms, |j| &x(j).h[i][k]);
+                out.h[i][k] = S::sum_finish(sum.h[i][k], terms, |j| &x(j).h[i][k]);
             }
         }
         out

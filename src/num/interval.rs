@@ -304,6 +304,23 @@ impl Div for Interval {
     }
 }
 
+/// A weighted sum of intervals in midpoint and radius (`Scalar::linear`): with m_k, r_k
+/// those of operand k, the exact range of Σ c_k x_k is Σ c_k m_k ± Σ |c_k| r_k. Both sums
+/// are formed in round-to-nearest, then widened by four times a bound on all their rounding
+/// errors: a recursive sum of n products errs by at most about n·u·Σ|terms| plus n·η where
+/// products underflow (Higham, *Accuracy and Stability of Numerical Algorithms*, §3.1), and
+/// each radius by 2u relative. One pass and two outward roundings instead of a rounded
+/// product and sum per term.
+#[derive(Clone, Copy, Debug)]
+pub struct MidRadSum {
+    centre: f64,
+    /// Σ |c_k m_k|, for the rounding-error bound.
+    magnitude: f64,
+    radius: f64,
+    /// Every operand so far is exactly zero.
+    all_zero: bool,
+}
+
 impl Scalar for Interval {
     fn constant(value: f64, exact: bool) -> Self {
         if exact {
@@ -321,30 +338,30 @@ impl Scalar for Interval {
         Interval::checked(lo, hi)
     }
 
-    /// Midpoint and radius: with m_k, r_k those of operand k, the exact range of Σ c_k x_k
-    /// is Σ c_k m_k ± Σ |c_k| r_k. Both sums are formed in round-to-nearest, then widened by
-    /// four times a bound on all their rounding errors: a recursive sum of n products errs by
-    /// at most about n·u·Σ|terms| plus n·η where products underflow (Higham, *Accuracy and
-    /// Stability of Numerical Algorithms*, §3.1), and each radius by 2u relative. One pass
-    /// and two outward roundings instead of a rounded product and sum per term; operands
-    /// with an infinite bound take the term-by-term path.
-    #[inline]
-    fn linear<'a>(terms: &[(u32, f64)], x: impl Fn(u32) -> &'a Self) -> Self
-    where
-        Self: 'a,
-    {
-        let (mut centre, mut magnitude, mut radius) = (0.0f64, 0.0f64, 0.0f64);
-        let mut all_zero = true;
-        for &(j, c) in terms {
-            let v = x(j);
-            all_zero &= v.lo == 0.0 && v.hi == 0.0;
-            let m = 0.5 * v.lo + 0.5 * v.hi;
-            let r = (v.hi - m).max(m - v.lo);
-            let cm = c * m;
-            centre += cm;
-            magnitude += cm.abs();
-            radius += c.abs() * r;
+    type Sum = MidRadSum;
+    #[inline(always)]
+    fn sum_start() -> MidRadSum {
+        MidRadSum { centre: 0.0, magnitude: 0.0, radius: 0.0, all_zero: true }
+    }
+    #[inline(always)]
+    fn sum_add(sum: &mut MidRadSum, c: f64, v: &Interval) {
+        // An exact zero adds nothing (it is a derivative that does not depend on a variable:
+        // the disturbance's parts of V(x) in a decrease, half of the network evaluations).
+        if v.lo == 0.0 && v.hi == 0.0 {
+            return;
         }
+        sum.all_zero = false;
+        let m = 0.5 * v.lo + 0.5 * v.hi;
+        let r = (v.hi - m).max(m - v.lo);
+        let cm = c * m;
+        sum.centre += cm;
+        sum.magnitude += cm.abs();
+        sum.radius += c.abs() * r;
+    }
+    /// See `MidRadSum`; operands with an infinite bound take the term-by-term path.
+    #[inline]
+    fn sum_finish<'a>(sum: MidRadSum, terms: &[(u32, f64)], x: impl Fn(u32) -> &'a Interval) -> Interval {
+        let MidRadSum { centre, magnitude, radius, all_zero } = sum;
         if all_zero {
             // Exact zeros stay zero (derivatives that do not depend on a variable).
             return Interval::ZERO;

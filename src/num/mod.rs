@@ -40,15 +40,32 @@ pub trait Scalar:
     fn scale(self, c: f64) -> Self {
         self * Self::constant(c, true)
     }
+    /// A running weighted sum for `linear`: what one pass over the terms accumulates (for
+    /// intervals a midpoint and a radius; for dual numbers one such sum per part).
+    type Sum: Copy;
+    /// The sum of no terms.
+    fn sum_start() -> Self::Sum;
+    /// `sum += c · x`.
+    fn sum_add(sum: &mut Self::Sum, c: f64, x: &Self);
+    /// The value of `sum`, the sum of `terms` (which `x` reads): types whose running sum
+    /// can fail (an interval with an infinite bound) evaluate the terms again instead.
+    fn sum_finish<'a>(sum: Self::Sum, terms: &[(u32, f64)], x: impl Fn(u32) -> &'a Self) -> Self
+    where
+        Self: 'a;
     /// Σ c_k · x(r_k) over the (register, coefficient) `terms` of a `Linear` operation,
-    /// summed left to right. Types override it where one pass over the terms is cheaper than
-    /// a chain of scaled additions (intervals: midpoint and radius).
+    /// summed left to right in one pass. A dual number accumulates all of its parts in that
+    /// pass: their sums are independent, so the processor overlaps them, where one pass per
+    /// part waits on each addition of its single sum.
     #[inline]
     fn linear<'a>(terms: &[(u32, f64)], x: impl Fn(u32) -> &'a Self) -> Self
     where
         Self: 'a,
     {
-        scaled_sum(terms, x)
+        let mut sum = Self::sum_start();
+        for &(j, c) in terms {
+            Self::sum_add(&mut sum, c, x(j));
+        }
+        Self::sum_finish(sum, terms, x)
     }
     fn sin(self) -> Self;
     fn cos(self) -> Self;
@@ -77,6 +94,20 @@ pub trait Scalar:
 impl Scalar for f64 {
     fn constant(value: f64, _exact: bool) -> Self {
         value
+    }
+    type Sum = f64;
+    /// −0 so that the first addition returns its term bit for bit (as `scaled_sum` does).
+    #[inline(always)]
+    fn sum_start() -> f64 {
+        -0.0
+    }
+    #[inline(always)]
+    fn sum_add(sum: &mut f64, c: f64, x: &f64) {
+        *sum += c * x;
+    }
+    #[inline(always)]
+    fn sum_finish<'a>(sum: f64, _: &[(u32, f64)], _: impl Fn(u32) -> &'a f64) -> f64 {
+        sum
     }
     fn sin(self) -> Self {
         f64::sin(self)
@@ -122,7 +153,8 @@ impl Scalar for f64 {
     }
 }
 
-/// Σ c_k · x(r_k), left to right, one scaled addition per term (±1 without a product).
+/// Σ c_k · x(r_k), left to right, one scaled addition per term (±1 without a product): the
+/// term-by-term sum, where an interval's running sum cannot be trusted (an infinite bound).
 #[inline]
 pub fn scaled_sum<'a, S: Scalar + 'a>(terms: &[(u32, f64)], x: impl Fn(u32) -> &'a S) -> S {
     let term = |(j, c): (u32, f64)| {

@@ -118,6 +118,20 @@ impl<const N: usize> Scalar for Pack<N> {
     fn constant(value: f64, _exact: bool) -> Self {
         Pack::splat(value)
     }
+    type Sum = Self;
+    /// −0 in every lane, as `f64`'s.
+    #[inline(always)]
+    fn sum_start() -> Self {
+        Pack::splat(-0.0)
+    }
+    #[inline(always)]
+    fn sum_add(sum: &mut Self, c: f64, x: &Self) {
+        *sum = *sum + *x * Pack::splat(c);
+    }
+    #[inline(always)]
+    fn sum_finish<'a>(sum: Self, _: &[(u32, f64)], _: impl Fn(u32) -> &'a Self) -> Self {
+        sum
+    }
     #[inline]
     fn sin(self) -> Self {
         self.sin_cos(0, f64::sin)
