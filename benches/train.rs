@@ -65,12 +65,14 @@ fn main() {
             continue;
         }
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("examples/{name}.toml"));
-        let problem = Problem::from_file(&path).expect("example");
+        let mut problem = Problem::from_file(&path).expect("example");
+        // One network's training: restarts repeat it from other initialisations.
+        problem.train.restarts = 1;
         let nu = Mode::Robust.nu(&problem).expect("ν");
         let s = &problem.train;
         let data = value_data_for(&problem, &nu, uniform_points(&problem.learn, s.data_points, s.seed), "value data");
         let data_seconds = data.seconds;
-        let t = train(&problem, Mode::Robust, &nu, Some(data)).expect("training");
+        let t = train(&problem, Mode::Robust, &nu, Some(data), None).expect("training");
         let reached = t.curve.iter().find(|c| c.loss.total <= seed_loss).map(|c| c.seconds);
         let m = &t.summary;
         println!(

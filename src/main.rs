@@ -295,8 +295,7 @@ fn simulate(path: &Path, out: Option<PathBuf>, quick: bool) -> Result<(), Failur
 fn train(path: &Path, mode: pipeline::train::Mode, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
     let problem = load(Some(path), quick)?;
     let dir = out_dir(out, &problem);
-    let nu = mode.nu(&problem)?;
-    let t = pipeline::train::train_stage(&problem, mode, &nu, None, &dir, quick)?;
+    let t = pipeline::train_alone(&problem, mode, &dir, quick)?;
     let s = &t.summary;
     say!(
         "{} ({}): {} embedding, L = {}, hidden {:?}",
@@ -325,6 +324,10 @@ fn train(path: &Path, mode: pipeline::train::Mode, out: Option<PathBuf>, quick: 
         s.held_out.max_abs_error,
         s.held_out.points
     );
+    if !s.restarts.is_empty() {
+        let scores: Vec<String> = s.restarts.iter().map(|r| format!("seed {} {:.4}", r.seed, r.score)).collect();
+        say!("  restarts scored (sampled volume below ω̄2): {}; kept seed {}", scores.join(", "), s.seed);
+    }
     say!(
         "  times: value data {:.2} s, embedding {:.2} s, training {:.2} s, total {:.2} s",
         s.timings_s.value_data,

@@ -100,6 +100,17 @@ fn two_machine_end_to_end() {
     // Scenario 1: the nominal network certifies (seed §VII: its home ground).
     assert_eq!(report["scenarios"]["nominal"]["nominal_nn"]["certified"], true);
     assert!(neural >= 1);
+    // The file's two restarts (kept at --quick): both networks of each mode are reported,
+    // and the kept one is the better scored.
+    for training in report["training"].as_array().unwrap() {
+        let runs = training["restarts"].as_array().unwrap_or_else(|| panic!("{training}"));
+        assert_eq!(runs.iter().map(|r| r["seed"].as_u64().unwrap()).collect::<Vec<_>>(), [1, 2]);
+        let score = |r: &Value| r["score"].as_f64().unwrap();
+        // The first of the best (min_by keeps the first of equals; max_by the last).
+        let best = runs.iter().min_by(|a, b| score(b).total_cmp(&score(a))).unwrap();
+        assert_eq!(training["seed"], best["seed"], "{training}");
+        assert!(runs.iter().all(|r| (0.0..=1.0).contains(&score(r))), "{training}");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -105,6 +105,7 @@ fn other_mistakes_are_errors() {
         11,
         "`lbfgs_memory` must be a positive integer",
     );
+    expect_error("[domain]\n", "[train]\nrestarts = 0\n[domain]\n", 11, "`restarts` must be a positive integer");
     expect_error("name = \"t\"", "name = \"t", 1, "");
     expect_error("[domain]\n", "[initial]\nmethod = \"given\"\n[domain]\n", 10, "needs both `nu` and `c1`");
     expect_error("[domain]\n", "[control]\ngain = [[1, 2]]\n[domain]\n", 10, "declares no `input`");

@@ -112,12 +112,12 @@ fn max_error(net: &Mlp, exact: impl Fn(f64) -> f64) -> f64 {
 #[test]
 fn training_recovers_the_closed_form_value_functions() {
     let p = problem(LINEAR);
-    let t = train(&p, Mode::Robust, &Mode::Robust.nu(&p).unwrap(), None).unwrap();
+    let t = train(&p, Mode::Robust, &Mode::Robust.nu(&p).unwrap(), None, None).unwrap();
     let err = max_error(&t.omega, linear_exact);
     assert!(err <= 1e-3, "linear: max error {err}, loss {:?}", t.summary.loss);
 
     let p = problem(PARAMETRIC);
-    let t = train(&p, Mode::Robust, &Mode::Robust.nu(&p).unwrap(), None).unwrap();
+    let t = train(&p, Mode::Robust, &Mode::Robust.nu(&p).unwrap(), None, None).unwrap();
     assert_eq!(t.network.inputs(), 2);
     let err = max_error(&t.omega, |x| parametric_exact(&[x, 0.0]));
     assert!(err <= 1e-3, "parametric: max error {err}, loss {:?}", t.summary.loss);
@@ -131,11 +131,40 @@ fn training_recovers_the_closed_form_value_functions() {
 #[test]
 fn the_nominal_mode_trains_on_the_centre_of_w() {
     let p = problem(PARAMETRIC);
-    let t = train(&p, Mode::Nominal, &Mode::Nominal.nu(&p).unwrap(), None).unwrap();
+    let t = train(&p, Mode::Nominal, &Mode::Nominal.nu(&p).unwrap(), None, None).unwrap();
     assert_eq!((t.summary.trajectories, t.network.inputs()), (1, 1));
     // Nominal W: w = 0.5 always, V = x²/(1 − 0.25); the robust one would be larger.
     let err = max_error(&t.omega, linear_exact);
     assert!(err <= 2e-3, "nominal: max error {err}");
+}
+
+#[test]
+fn restarts_keep_the_network_the_score_rates_highest() {
+    let mut p = problem(LINEAR);
+    p.train.lbfgs_iterations = 200;
+    let nu = Mode::Robust.nu(&p).unwrap();
+    let single = train(&p, Mode::Robust, &nu, None, None).unwrap();
+    assert_eq!((single.summary.seed, single.summary.restarts.len()), (1, 0));
+    p.train.restarts = 3;
+    let missing = train(&p, Mode::Robust, &nu, None, None).err().unwrap_or_default();
+    assert!(missing.contains("need a score"), "{missing}");
+    // A score that differs between initialisations: the value at 0.9.
+    let score = |omega: &Mlp| Ok(omega.forward(&[0.9]));
+    let t = train(&p, Mode::Robust, &nu, None, Some(&score)).unwrap();
+    let runs = &t.summary.restarts;
+    assert_eq!(runs.iter().map(|r| r.seed).collect::<Vec<_>>(), [1, 2, 3]);
+    // The first of the best (min_by keeps the first of equals; max_by the last).
+    let best = runs.iter().min_by(|a, b| b.score.total_cmp(&a.score)).unwrap();
+    assert!(runs.iter().any(|r| r.score != best.score), "the initialisations should differ: {runs:?}");
+    assert_eq!(t.summary.seed, best.seed);
+    assert_eq!(t.omega.forward(&[0.9]), best.score);
+    assert_eq!(t.summary.loss.total, best.loss);
+    // The first restart is the single run, bit for bit.
+    assert_eq!(runs[0].score, single.omega.forward(&[0.9]));
+    // Lowest instead of highest: another network is kept.
+    let lowest = |omega: &Mlp| Ok(-omega.forward(&[0.9]));
+    let t_low = train(&p, Mode::Robust, &nu, None, Some(&lowest)).unwrap();
+    assert_ne!(t_low.summary.seed, t.summary.seed);
 }
 
 fn zubov() -> Command {

@@ -11,6 +11,7 @@ pub mod train;
 pub use ellipsoid::{ellipsoids, Ellipsoids};
 
 use crate::lyapunov::initial_nu;
+use crate::nn::Mlp;
 use crate::problem::expr::Expr;
 use crate::problem::Problem;
 use crate::report;
@@ -316,18 +317,57 @@ pub struct RunOutput {
 /// `zubov run`: E_c1 and E_c2 (both scenarios), the value data and the empirical DOA, the
 /// nominal and the robust network, their levels and verification under both scenarios;
 /// writes the certificates, `report.json`, `report.md` and the ROA plots into `out`.
+/// `zubov train`: the training stage alone. With `[train] restarts` > 1 the networks are
+/// compared as `run` compares them, against this mode's E_c2, which is computed for that
+/// (and not written).
+pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool) -> Result<train::Trained, String> {
+    if problem.train.restarts == 1 {
+        return train::train_stage(problem, mode, &mode.nu(problem)?, None, None, out, quick);
+    }
+    let (name, scenario) = scenarios(problem).into_iter().nth(mode.scenario()).expect("two scenarios");
+    let bar = progress_bar(1, &format!("E_c2 {name}"));
+    let e = ellipsoids(&scenario, name, &crate::verify::Limits::default(), volume_points(quick))?;
+    bar.finish_and_clear();
+    let settings = neural::NeuralSettings::new(quick);
+    let score = |omega: &Mlp| neural::sampled_volume(&scenario, omega, &e, &settings);
+    train::train_stage(problem, mode, &e.nu.expr(&problem.states)?, None, Some(&score), out, quick)
+}
+
 pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, String> {
     let start = Instant::now();
     let mut ellipsoids = ellipsoid_stage(problem, out, quick)?;
     let nu_of = |e: &Ellipsoids| e.nu.expr(&problem.states);
     // The robust ν of the ellipsoid stage is the ν that `alpha` names: no second LMI.
     let (sim, values) = simulate_with_nu(problem, &nu_of(&ellipsoids[1])?, out, quick)?;
-    let robust = train::train_stage(problem, train::Mode::Robust, &nu_of(&ellipsoids[1])?, Some(values), out, quick)?;
-    let nominal = train::train_stage(problem, train::Mode::Nominal, &nu_of(&ellipsoids[0])?, None, out, quick)?;
-
     let settings = neural::NeuralSettings::new(quick);
-    let mut roas = Vec::new();
     let scenario_problems = scenarios(problem).map(|(_, p)| p);
+    // Restarts are compared under the mode's own scenario.
+    let score_for = |mode: train::Mode| {
+        let k = mode.scenario();
+        let (p, e, s) = (&scenario_problems[k], &ellipsoids[k], &settings);
+        move |omega: &Mlp| neural::sampled_volume(p, omega, e, s)
+    };
+    let (robust_score, nominal_score) = (score_for(train::Mode::Robust), score_for(train::Mode::Nominal));
+    let robust = train::train_stage(
+        problem,
+        train::Mode::Robust,
+        &nu_of(&ellipsoids[1])?,
+        Some(values),
+        Some(&robust_score),
+        out,
+        quick,
+    )?;
+    let nominal = train::train_stage(
+        problem,
+        train::Mode::Nominal,
+        &nu_of(&ellipsoids[0])?,
+        None,
+        Some(&nominal_score),
+        out,
+        quick,
+    )?;
+
+    let mut roas = Vec::new();
     for (scenario_problem, e) in scenario_problems.iter().zip(&ellipsoids) {
         for (method, net) in [("nominal_nn", &nominal.omega), ("robust_nn", &robust.omega)] {
             let bar = progress_bar(1, &format!("{method} {}", e.scenario));

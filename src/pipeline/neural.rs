@@ -9,7 +9,10 @@ use crate::problem::Problem;
 use crate::sim::{halton_points, Fraction};
 use crate::verify::certificate::Certificate;
 use crate::verify::claims::{decrease, Claim, Function, ProblemView};
-use crate::verify::{largest_decrease, verify_claim, Atom, Band, Condition, ConditionSpec, Enclosure, Limits, Subject};
+use crate::verify::{
+    decrease_candidate, largest_decrease, verify_claim, Atom, Band, Condition, ConditionSpec, Enclosure, Limits,
+    Subject,
+};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
@@ -128,6 +131,32 @@ fn candidates(cond: &Condition, rows: &[Vec<f64>], c2: f64) -> Result<Candidates
     let omega1 = omega1_underline + OMEGA1_DELTA * (omega1_bar - omega1_underline);
     Ok(Candidates { omega1_bar, omega1_underline, omega1, omega2_bar: f64::NAN, samples: rows.len() })
 }
+
+/// The score of a restart (`[train] restarts`): the sampled volume fraction of
+/// {x ∈ X_v : ω_nn(x) ≤ ω̄2}, with ω1 and ω̄2 the candidate levels of §VI-C.4 sampled under
+/// `problem` and `e` — where the verification would start, before any of it runs; 0 where
+/// there is no candidate ω1.
+pub fn sampled_volume(
+    problem: &Problem,
+    omega: &Mlp,
+    e: &Ellipsoids,
+    settings: &NeuralSettings,
+) -> Result<f64, String> {
+    let view = ProblemView::of(problem);
+    let subject = Subject { network: Some(omega.clone()), nu: Some(e.nu.clone()) };
+    let (cond, rows) = sampled_rows(&view, &subject, settings.samples)?;
+    let Ok(c) = candidates(&cond, &rows, e.c2) else {
+        return Ok(0.0);
+    };
+    let functions = subject.functions(&view.states)?;
+    let omega2_bar = decrease_candidate(&view, &functions, Function::V, c.omega1, DW_EPSILON, settings.samples)?;
+    let points = halton_points(&problem.verify, settings.volume_points.min(SCORE_VOLUME_POINTS));
+    let inside = points.par_iter().filter(|x| omega.forward(x) <= omega2_bar).count();
+    Ok(inside as f64 / points.len() as f64)
+}
+
+/// Halton points for a restart's score: its volume only ranks networks.
+const SCORE_VOLUME_POINTS: usize = 200_000;
 
 /// Levels and verification for `omega` under `scenario` (the problem as that scenario sees
 /// it, and its E_c2).

@@ -45,6 +45,15 @@ impl Mode {
         crate::lyapunov::initial_nu(&self.problem(problem))
     }
 
+    /// The scenario this mode trains for, as `pipeline::scenarios` orders them (Scenario 1,
+    /// W's centre, for the nominal mode; Scenario 2, the full W, for the robust one).
+    pub fn scenario(self) -> usize {
+        match self {
+            Mode::Nominal => 0,
+            Mode::Robust => 1,
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Mode::Robust => "robust",
@@ -101,6 +110,11 @@ pub struct TrainSummary {
     pub collocation_points: usize,
     pub trajectories: usize,
     pub weights: [f64; 2],
+    /// The initialisation of the network kept.
+    pub seed: u64,
+    /// With `[train] restarts` > 1, every network trained (the kept one is `seed`'s).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub restarts: Vec<Restart>,
     pub adam_epochs: usize,
     pub lbfgs_iterations: usize,
     /// Passes over all samples (loss + gradient), and their mean cost.
@@ -132,11 +146,46 @@ pub fn state_network(network: &Mlp, n: usize) -> Mlp {
     omega
 }
 
-/// Train in `mode`, from value data at N_d points (computed when `data` is `None`).
-pub fn train(problem: &Problem, mode: Mode, nu: &Expr, data: Option<ValueData>) -> Result<Trained, String> {
+/// How a restart's network is judged (`[train] restarts`): the larger the better.
+pub type Score<'a> = &'a dyn Fn(&Mlp) -> Result<f64, String>;
+
+/// One network of the restarts: its initialisation, loss, score and training time.
+#[derive(Clone, Debug, Serialize)]
+pub struct Restart {
+    pub seed: u64,
+    pub loss: f64,
+    pub score: f64,
+    pub seconds: f64,
+}
+
+/// A network trained from one initialisation.
+struct Candidate {
+    seed: u64,
+    network: Mlp,
+    omega: Mlp,
+    loss: Loss,
+    done: crate::nn::train::Optimised,
+}
+
+/// Train in `mode`, from value data at N_d points (computed when `data` is `None`). With
+/// `[train] restarts` = k > 1, k networks are trained on the same samples from the
+/// initialisations seed, seed + 1, …, and the one `score` rates highest is kept (the first
+/// on a tie); `score` is needed then.
+pub fn train(
+    problem: &Problem,
+    mode: Mode,
+    nu: &Expr,
+    data: Option<ValueData>,
+    score: Option<Score>,
+) -> Result<Trained, String> {
     let start = Instant::now();
     let p = mode.problem(problem);
     let settings = &p.train;
+    let score = match (settings.restarts, score) {
+        (1, _) => None,
+        (_, Some(score)) => Some(score),
+        (k, None) => return Err(format!("{k} restarts need a score to choose between their networks")),
+    };
     let embedder = Embedder::new(&p, mode.embedding(&p))?;
     let mut timings = TrainTimings::default();
 
@@ -159,6 +208,8 @@ pub fn train(problem: &Problem, mode: Mode, nu: &Expr, data: Option<ValueData>) 
     let normalisation = Normalisation::of(&samples);
     let normalised = normalisation.apply(&samples);
     let objective = Objective { shape: &shape, samples: &normalised, weights };
+    // The loss of a network as written (folding rounds), on the raw samples.
+    let raw = Objective { shape: &shape, samples: &samples, weights };
     let schedule = Schedule {
         adam_epochs: settings.adam_epochs,
         lr: settings.learning_rate,
@@ -167,20 +218,39 @@ pub fn train(problem: &Problem, mode: Mode, nu: &Expr, data: Option<ValueData>) 
         time_limit: settings.time_limit,
         ..Schedule::default()
     };
-    let bar = progress_bar(settings.adam_epochs + settings.lbfgs_iterations, &format!("train {}", mode.name()));
+    let train_from = |seed: u64, label: &str| {
+        let bar = progress_bar(settings.adam_epochs + settings.lbfgs_iterations, label);
+        let done = optimise(&objective, parameters(&initial_network(&widths, seed)), &schedule, &mut |c| {
+            bar.set_position((c.iteration + 1) as u64);
+            bar.set_message(format!("loss {:.3e}", c.loss.total));
+        });
+        bar.finish_and_clear();
+        let network = normalisation.fold(&shape.to_mlp(&done.theta));
+        let loss = raw.evaluate(&parameters(&network), &mut vec![0.0; shape.n_params()]);
+        let omega = state_network(&network, p.n());
+        Candidate { seed, network, omega, loss, done }
+    };
     let t = Instant::now();
-    let done = optimise(&objective, parameters(&initial_network(&widths, settings.seed)), &schedule, &mut |c| {
-        bar.set_position((c.iteration + 1) as u64);
-        bar.set_message(format!("loss {:.3e}", c.loss.total));
-    });
-    bar.finish_and_clear();
+    let mut restarts = Vec::new();
+    let mut best: Option<(f64, Candidate)> = None;
+    for r in 0..settings.restarts {
+        let label = match settings.restarts {
+            1 => format!("train {}", mode.name()),
+            k => format!("train {} {}/{k}", mode.name(), r + 1),
+        };
+        let candidate = train_from(settings.seed.wrapping_add(r as u64), &label);
+        let rating = match score {
+            Some(score) => score(&candidate.omega)?,
+            None => 0.0,
+        };
+        let Candidate { seed, loss, done, .. } = &candidate;
+        restarts.push(Restart { seed: *seed, loss: loss.total, score: rating, seconds: done.seconds });
+        if best.as_ref().is_none_or(|(top, _)| rating > *top) {
+            best = Some((rating, candidate));
+        }
+    }
     timings.training = t.elapsed().as_secs_f64();
-
-    let network = normalisation.fold(&shape.to_mlp(&done.theta));
-    // The loss of the network as written (folding rounds), on the raw samples.
-    let raw = Objective { shape: &shape, samples: &samples, weights };
-    let loss = raw.evaluate(&parameters(&network), &mut vec![0.0; shape.n_params()]);
-    let omega = state_network(&network, p.n());
+    let (_, Candidate { seed, network, omega, loss, done }) = best.expect("at least one restart");
     let held_out = held_out_error(&omega, &held);
     timings.total = start.elapsed().as_secs_f64();
     let summary = TrainSummary {
@@ -194,6 +264,8 @@ pub fn train(problem: &Problem, mode: Mode, nu: &Expr, data: Option<ValueData>) 
         collocation_points: samples.xi.len(),
         trajectories: p.value.trajectories,
         weights: [weights.data, weights.physics],
+        seed,
+        restarts: if restarts.len() > 1 { restarts } else { Vec::new() },
         adam_epochs: done.adam_epochs,
         lbfgs_iterations: done.lbfgs_iterations,
         evaluations: done.evaluations,
@@ -250,12 +322,13 @@ pub fn train_stage(
     mode: Mode,
     nu: &Expr,
     known: Option<Simulated>,
+    score: Option<Score>,
     out: &Path,
     quick: bool,
 ) -> Result<Trained, String> {
     create_out(out)?;
     let (data, grid) = known.map_or((None, None), |k| (Some(k.data), k.grid));
-    let trained = train(problem, mode, nu, data)?;
+    let trained = train(problem, mode, nu, data, score)?;
     let m = mode.name();
     let file = NetworkFile {
         network: &trained.network,

@@ -534,6 +534,7 @@ fn train_settings(ctx: &Ctx, spec: &FileSpec) -> Result<TrainSettings> {
         data_weight,
         physics_weight,
         seed: t.seed.as_ref().map(|s| *s.get_ref() as u64).unwrap_or(d.seed),
+        restarts: positive(ctx, &t.restarts, d.restarts, "restarts")?,
         adam_epochs: non_negative(ctx, &t.adam_epochs, d.adam_epochs, "adam_epochs")?,
         learning_rate: positive_real(ctx, &t.learning_rate, d.learning_rate, "learning_rate")?,
         lbfgs_iterations: non_negative(ctx, &t.lbfgs_iterations, d.lbfgs_iterations, "lbfgs_iterations")?,

@@ -69,6 +69,9 @@ pub struct TrainSettings {
     pub data_weight: f64,
     pub physics_weight: f64,
     pub seed: u64,
+    /// Networks trained from the initialisations `seed`, `seed + 1`, …; the one whose
+    /// sampled candidate levels promise the largest set is kept (`pipeline::train`).
+    pub restarts: usize,
     /// Adam epochs, its initial learning rate, then L-BFGS iterations; wall-clock budget (s).
     pub adam_epochs: usize,
     pub learning_rate: f64,
@@ -87,6 +90,7 @@ impl Default for TrainSettings {
             data_weight: 0.1,
             physics_weight: 1.0,
             seed: 1,
+            restarts: 1,
             adam_epochs: 100,
             learning_rate: 1e-2,
             lbfgs_iterations: 20_000,
@@ -199,13 +203,15 @@ impl Problem {
     }
 
     /// Sizes reduced for `--quick` runs (tests, smoke checks): a tenth of the points and
-    /// trajectories, with floors that keep the results meaningful.
+    /// trajectories, with floors that keep the results meaningful; at most 1 500 L-BFGS
+    /// iterations and two restarts.
     pub fn quick(mut self) -> Problem {
         self.value.trajectories = (self.value.trajectories / 10).max(10);
         self.train.data_points = (self.train.data_points / 10).max(200);
         self.train.collocation_points = (self.train.collocation_points / 10).max(200);
         self.train.adam_epochs = self.train.adam_epochs.min(300);
         self.train.lbfgs_iterations = self.train.lbfgs_iterations.min(1500);
+        self.train.restarts = self.train.restarts.min(2);
         self.doa.points = (self.doa.points / 10).max(1000);
         self.doa.signals = (self.doa.signals / 4).max(8);
         self

@@ -97,6 +97,7 @@ pub struct TrainSpec {
     pub collocation_points: Option<Spanned<i64>>,
     pub loss_weights: Option<Spanned<LossWeightsSpec>>,
     pub seed: Option<Spanned<i64>>,
+    pub restarts: Option<Spanned<i64>>,
     pub adam_epochs: Option<Spanned<i64>>,
     pub learning_rate: Option<Spanned<f64>>,
     pub lbfgs_iterations: Option<Spanned<i64>>,
