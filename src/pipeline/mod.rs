@@ -507,11 +507,22 @@ fn report_markdown(problem: &Problem, report: &serde_json::Value) -> String {
         t["total"].as_f64().unwrap_or(0.0)
     ));
     md.push_str(
-        "\n| mode | embedding | loss | L_d | L_pi | held-out RMSE | training (s) |\n|---|---|---|---|---|---|---|\n",
+        "\n| mode | embedding | seed (restarts: seed score) | loss | L_d | L_pi | held-out RMSE | training (s) |\n|---|---|---|---|---|---|---|---|\n",
     );
     for tr in report["training"].as_array().into_iter().flatten() {
+        let restarts: Vec<String> = tr["restarts"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|r| format!("{} {:.4}", r["seed"], r["score"].as_f64().unwrap_or(f64::NAN)))
+            .collect();
+        let seed = if restarts.is_empty() {
+            tr["seed"].to_string()
+        } else {
+            format!("{} ({})", tr["seed"], restarts.join(", "))
+        };
         md.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {:.1} |\n",
+            "| {} | {} | {seed} | {} | {} | {} | {} | {:.1} |\n",
             tr["mode"].as_str().unwrap_or(""),
             tr["embedding"].as_str().unwrap_or(""),
             num(&tr["loss"]["total"]),
