@@ -5,7 +5,7 @@
 use astro_float::{BigFloat, Consts, RoundingMode};
 use proptest::prelude::*;
 use std::cell::RefCell;
-use zubov::num::{Interval, Scalar};
+use zubov::num::{Dual2, Interval, Scalar};
 use zubov::problem::expr::{Expr, Func, Tape};
 
 const P: usize = 256;
@@ -278,7 +278,39 @@ proptest! {
         let magnitude: f64 = ivs.iter().zip(&coefficients).map(|(x, c)| c.abs() * x.lo.abs().max(x.hi.abs())).sum();
         let slack = 8.0 * (ivs.len() as f64 + 2.0) * f64::EPSILON * magnitude + 1e-300;
         prop_assert!(fast.lo >= slow.lo - slack && fast.hi <= slow.hi + slack, "{fast:?} looser than {slow:?}");
+        parts_sum_as_intervals_do(&tape, &ivs)?;
     }
+}
+
+/// A second-order dual number's weighted sum, all parts in one pass, gives each part bit for
+/// bit the interval weighted sum of that part of the operands (operands whose parts are
+/// rotations of `ivs`, with exact zeros: a part no operand has, and parts every other
+/// operand has).
+fn parts_sum_as_intervals_do(tape: &Tape, ivs: &[Interval]) -> Result<(), TestCaseError> {
+    let n = ivs.len();
+    let part = |shift: usize, every_other: bool| -> Vec<Interval> {
+        (0..n).map(|k| if every_other && k % 2 == 1 { Interval::ZERO } else { ivs[(k + shift) % n] }).collect()
+    };
+    let (value, g0, h00, h01, h11) = (part(0, false), part(1, false), part(2, true), part(3, false), part(4, true));
+    let operands: Vec<Dual2<Interval, 2>> = (0..n)
+        .map(|k| Dual2 { v: value[k], g: [g0[k], Interval::ZERO], h: [[h00[k], h01[k]], [Interval::ZERO, h11[k]]] })
+        .collect();
+    let sum: Dual2<Interval, 2> = tape.eval_one(&operands);
+    let alone = |inputs: &[Interval]| -> Interval { tape.eval_one(inputs) };
+    let same = |a: Interval, b: Interval| a.lo.to_bits() == b.lo.to_bits() && a.hi.to_bits() == b.hi.to_bits();
+    for (name, got, want) in [
+        ("value", sum.v, alone(&value)),
+        ("g0", sum.g[0], alone(&g0)),
+        // (Exactly zero where the sum is one `Linear` operation; a short sum is a chain of
+        // additions, which round even 0 + 0 outward.)
+        ("g1", sum.g[1], alone(&vec![Interval::ZERO; n])),
+        ("h00", sum.h[0][0], alone(&h00)),
+        ("h01", sum.h[0][1], alone(&h01)),
+        ("h11", sum.h[1][1], alone(&h11)),
+    ] {
+        prop_assert!(same(got, want), "{name}: {got:?} against {want:?}");
+    }
+    Ok(())
 }
 
 proptest! {
