@@ -821,6 +821,25 @@ mod tests {
         }
     }
 
+    /// A network of `widths` initialised from `seed`, its shape, and `n` samples of its
+    /// input dimension, for the objective with the default weights.
+    struct Fixture {
+        net: Mlp,
+        shape: Shape,
+        samples: Samples,
+    }
+
+    impl Fixture {
+        fn new(widths: &[usize], seed: u64, n: usize) -> Fixture {
+            let net = initial_network(widths, seed);
+            Fixture { shape: Shape::of(&net), samples: samples(widths[0], n), net }
+        }
+
+        fn objective(&self) -> Objective<'_> {
+            Objective { shape: &self.shape, samples: &self.samples, weights: Weights { data: 0.1, physics: 1.0 } }
+        }
+    }
+
     #[test]
     fn batched_forward_matches_the_generic_network() {
         let net = initial_network(&[3, 7, 5, 1], 2);
@@ -840,11 +859,9 @@ mod tests {
 
     #[test]
     fn gradient_matches_finite_differences() {
-        let net = initial_network(&[3, 6, 4, 1], 9);
-        let shape = Shape::of(&net);
-        let s = samples(3, 90); // two data blocks and two physics blocks, partial ones too
-        let objective = Objective { shape: &shape, samples: &s, weights: Weights { data: 0.1, physics: 1.0 } };
-        let theta = parameters(&net);
+        let f = Fixture::new(&[3, 6, 4, 1], 9, 90); // two data and two physics blocks, partial ones too
+        let objective = f.objective();
+        let theta = parameters(&f.net);
         let mut grad = vec![0.0; theta.len()];
         objective.evaluate(&theta, &mut grad);
         let mut scratch = vec![0.0; theta.len()];
@@ -864,12 +881,10 @@ mod tests {
     fn the_fused_vector_build_computes_the_plain_one_bit_for_bit() {
         // `with_fma` runs the AVX-512/AVX2 build where the processor has it; the plain build
         // (here, the test's own) does the same fused roundings in software.
-        let net = initial_network(&[4, 7, 5, 1], 9);
-        let shape = Shape::of(&net);
-        let s = samples(4, 150);
-        let objective = Objective { shape: &shape, samples: &s, weights: Weights { data: 0.1, physics: 1.0 } };
-        let theta = parameters(&net);
-        let mut scratch = [Scratch::new(&shape), Scratch::new(&shape)];
+        let f = Fixture::new(&[4, 7, 5, 1], 9, 150);
+        let objective = f.objective();
+        let theta = parameters(&f.net);
+        let mut scratch = [Scratch::new(&f.shape), Scratch::new(&f.shape)];
         for job in [Job::Data(0), Job::Data(2), Job::Physics(0), Job::Physics(2)] {
             let (d, p, g) = objective.dispatch(&mut scratch, &theta, job);
             let (d0, p0, g0) = objective.job(&mut scratch, &theta, job);
@@ -884,14 +899,12 @@ mod tests {
 
     #[test]
     fn the_loss_is_the_same_for_any_thread_count() {
-        let net = initial_network(&[3, 8, 8, 1], 4);
-        let shape = Shape::of(&net);
-        let s = samples(3, 500);
-        let objective = Objective { shape: &shape, samples: &s, weights: Weights { data: 0.1, physics: 1.0 } };
+        let f = Fixture::new(&[3, 8, 8, 1], 4, 500);
+        let objective = f.objective();
         let schedule = Schedule { adam_epochs: 20, lbfgs_iterations: 20, ..Schedule::default() };
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            pool.install(|| optimise(&objective, parameters(&net), &schedule, &mut |_| {}))
+            pool.install(|| optimise(&objective, parameters(&f.net), &schedule, &mut |_| {}))
         };
         let (one, two) = (run(1), run(2));
         assert_eq!(one.theta, two.theta);
