@@ -314,9 +314,6 @@ pub struct RunOutput {
     pub total_seconds: f64,
 }
 
-/// `zubov run`: E_c1 and E_c2 (both scenarios), the value data and the empirical DOA, the
-/// nominal and the robust network, their levels and verification under both scenarios;
-/// writes the certificates, `report.json`, `report.md` and the ROA plots into `out`.
 /// `zubov train`: the training stage alone. With `[train] restarts` > 1 the networks are
 /// compared as `run` compares them, against this mode's E_c2, which is computed for that
 /// (and not written).
@@ -333,6 +330,9 @@ pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool
     train::train_stage(problem, mode, &e.nu.expr(&problem.states)?, None, Some(&score), out, quick)
 }
 
+/// `zubov run`: E_c1 and E_c2 (both scenarios), the value data and the empirical DOA, the
+/// nominal and the robust network, their levels and verification under both scenarios;
+/// writes the certificates, `report.json`, `report.md` and the ROA plots into `out`.
 pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, String> {
     let start = Instant::now();
     let mut ellipsoids = ellipsoid_stage(problem, out, quick)?;

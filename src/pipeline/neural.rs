@@ -132,6 +132,22 @@ fn candidates(cond: &Condition, rows: &[Vec<f64>], c2: f64) -> Result<Candidates
     Ok(Candidates { omega1_bar, omega1_underline, omega1, omega2_bar: f64::NAN, samples: rows.len() })
 }
 
+/// The candidates of `omega` under `problem` and `e` (an error where there are none), with
+/// the view and the subject they were sampled for.
+struct Sampled {
+    view: ProblemView,
+    subject: Subject,
+    found: Result<Candidates, String>,
+}
+
+fn sample_candidates(problem: &Problem, omega: &Mlp, e: &Ellipsoids, samples: usize) -> Result<Sampled, String> {
+    let view = ProblemView::of(problem);
+    let subject = Subject { network: Some(omega.clone()), nu: Some(e.nu.clone()) };
+    let (cond, rows) = sampled_rows(&view, &subject, samples)?;
+    let found = candidates(&cond, &rows, e.c2);
+    Ok(Sampled { view, subject, found })
+}
+
 /// The score of a restart (`[train] restarts`): the sampled volume fraction of
 /// {x ∈ X_v : ω_nn(x) ≤ ω̄2}, with ω1 and ω̄2 the candidate levels of §VI-C.4 sampled under
 /// `problem` and `e` — where the verification would start, before any of it runs; 0 where
@@ -142,10 +158,8 @@ pub fn sampled_volume(
     e: &Ellipsoids,
     settings: &NeuralSettings,
 ) -> Result<f64, String> {
-    let view = ProblemView::of(problem);
-    let subject = Subject { network: Some(omega.clone()), nu: Some(e.nu.clone()) };
-    let (cond, rows) = sampled_rows(&view, &subject, settings.samples)?;
-    let Ok(c) = candidates(&cond, &rows, e.c2) else {
+    let Sampled { view, subject, found } = sample_candidates(problem, omega, e, settings.samples)?;
+    let Ok(c) = found else {
         return Ok(0.0);
     };
     let functions = subject.functions(&view.states)?;
@@ -167,12 +181,9 @@ pub fn neural_roa(
     e: &Ellipsoids,
     settings: &NeuralSettings,
 ) -> Result<NeuralRoa, String> {
-    let (samples, volume_points) = (settings.samples, settings.volume_points);
-    let view = ProblemView::of(problem);
-    let subject = Subject { network: Some(omega.clone()), nu: Some(e.nu.clone()) };
+    let volume_points = settings.volume_points;
     let t = Instant::now();
-    let (cond, rows) = sampled_rows(&view, &subject, samples)?;
-    let found = candidates(&cond, &rows, e.c2);
+    let Sampled { view, subject, found } = sample_candidates(problem, omega, e, settings.samples)?;
     let levels = t.elapsed().as_secs_f64();
     let mut roa = NeuralRoa {
         scenario: e.scenario.clone(),
