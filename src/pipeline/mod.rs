@@ -325,9 +325,23 @@ pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool
     let bar = progress_bar(1, &format!("E_c2 {name}"));
     let e = ellipsoids(&scenario, name, &crate::verify::Limits::default(), volume_points(quick))?;
     bar.finish_and_clear();
+    train_scored(problem, mode, &scenario, &e, None, out, quick)
+}
+
+/// The training stage of `mode`, with α from `e`'s ν and restarts scored against `e` under
+/// `scenario` (the mode's own).
+fn train_scored(
+    problem: &Problem,
+    mode: train::Mode,
+    scenario: &Problem,
+    e: &Ellipsoids,
+    known: Option<Simulated>,
+    out: &Path,
+    quick: bool,
+) -> Result<train::Trained, String> {
     let settings = neural::NeuralSettings::new(quick);
-    let score = |omega: &Mlp| neural::sampled_volume(&scenario, omega, &e, &settings);
-    train::train_stage(problem, mode, &e.nu.expr(&problem.states)?, None, Some(&score), out, quick)
+    let score = |omega: &Mlp| neural::sampled_volume(scenario, omega, e, &settings);
+    train::train_stage(problem, mode, &e.nu.expr(&problem.states)?, known, Some(&score), out, quick)
 }
 
 /// `zubov run`: E_c1 and E_c2 (both scenarios), the value data and the empirical DOA, the
@@ -339,34 +353,16 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     let nu_of = |e: &Ellipsoids| e.nu.expr(&problem.states);
     // The robust ν of the ellipsoid stage is the ν that `alpha` names: no second LMI.
     let (sim, values) = simulate_with_nu(problem, &nu_of(&ellipsoids[1])?, out, quick)?;
-    let settings = neural::NeuralSettings::new(quick);
     let scenario_problems = scenarios(problem).map(|(_, p)| p);
-    // Restarts are compared under the mode's own scenario.
-    let score_for = |mode: train::Mode| {
+    // Each network trains with its own scenario's ν, and its restarts are compared there.
+    let train_mode = |mode: train::Mode, known| {
         let k = mode.scenario();
-        let (p, e, s) = (&scenario_problems[k], &ellipsoids[k], &settings);
-        move |omega: &Mlp| neural::sampled_volume(p, omega, e, s)
+        train_scored(problem, mode, &scenario_problems[k], &ellipsoids[k], known, out, quick)
     };
-    let (robust_score, nominal_score) = (score_for(train::Mode::Robust), score_for(train::Mode::Nominal));
-    let robust = train::train_stage(
-        problem,
-        train::Mode::Robust,
-        &nu_of(&ellipsoids[1])?,
-        Some(values),
-        Some(&robust_score),
-        out,
-        quick,
-    )?;
-    let nominal = train::train_stage(
-        problem,
-        train::Mode::Nominal,
-        &nu_of(&ellipsoids[0])?,
-        None,
-        Some(&nominal_score),
-        out,
-        quick,
-    )?;
+    let robust = train_mode(train::Mode::Robust, Some(values))?;
+    let nominal = train_mode(train::Mode::Nominal, None)?;
 
+    let settings = neural::NeuralSettings::new(quick);
     let mut roas = Vec::new();
     for (scenario_problem, e) in scenario_problems.iter().zip(&ellipsoids) {
         for (method, net) in [("nominal_nn", &nominal.omega), ("robust_nn", &robust.omega)] {
