@@ -189,7 +189,7 @@ fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
     let claim = Claim::Decrease { function: Function::V, lo, hi, epsilon: 0.0 };
     for mode in [Enclosure::Both, Enclosure::SecondOrder] {
         let (t, v) = timed(&view, &subject, &claim, mode, &limits);
-        report(&format!("  decrease (dW shape), {mode:?}"), t, &v);
+        report(&format!("  {name} decrease (dW shape), {mode:?}"), t, &v);
         if let Some((_, Outcome::Refuted { .. } | Outcome::Unknown { .. })) = v.outcomes.last() {
             println!("  (not proved at 98 % of the band)");
         }

@@ -317,12 +317,15 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(300))]
 
     /// Every enclosure form of the verifier (natural, mean-value, both, second-order Taylor)
-    /// contains the exact value of random expressions at points of random boxes.
+    /// contains the exact value of random expressions at points of random boxes, and so
+    /// does each form over a sub-box around the point from the derivatives bounded over
+    /// the whole box (as the checker bounds them once for a subtree of leaves).
     #[test]
     fn every_enclosure_form_contains_the_exact_value(
         e in expr_strategy(),
         a in -2.0f64..2.0, b in -2.0f64..2.0, c in -2.0f64..2.0, d in -2.0f64..2.0,
         s in 0.0f64..=1.0, t in 0.0f64..=1.0,
+        shrink in proptest::array::uniform4(0.0f64..=1.0),
     ) {
         use zubov::verify::{Atom, Condition, ConditionSpec, Enclosure, Evaluator, Functions};
         let bx = [interval_and_point(a, b, s), interval_and_point(c, d, t)];
@@ -338,9 +341,18 @@ proptest! {
         let point: Vec<BigFloat> = bx.iter().map(|b| big(b.1)).collect();
         let Some(v) = exact(&e, &point) else { return Ok(()) };
         let ivs: Vec<Interval> = bx.iter().map(|b| b.0).collect();
+        // A sub-box that still holds the point: each side moved towards it by a fraction.
+        let sub: Vec<Interval> = bx
+            .iter()
+            .zip(shrink.chunks(2))
+            .map(|(&(iv, p), f)| Interval::new(iv.lo + f[0] * (p - iv.lo), p + f[1] * (iv.hi - p)))
+            .collect();
         for mode in [Enclosure::Natural, Enclosure::MeanValue, Enclosure::Both, Enclosure::SecondOrder] {
-            let enclosure = Evaluator::<2>::new(&cond, mode).enclose(&ivs)[0];
+            let mut ev = Evaluator::<2>::new(&cond, mode);
+            let enclosure = ev.enclose(&ivs)[0];
             prop_assert!(inside(&v, enclosure), "{mode:?}: {e}: exact {v} outside {enclosure:?} at {bx:?}");
+            let within = ev.enclose_within(&ivs, &sub)[0];
+            prop_assert!(inside(&v, within), "{mode:?}: {e}: exact {v} outside {within:?} on {sub:?} in {bx:?}");
         }
     }
 }

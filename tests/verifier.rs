@@ -121,6 +121,47 @@ fn a_search_that_builds_on_a_lower_levels_proof_agrees_with_one_from_scratch() {
 }
 
 #[test]
+fn families_cover_every_leaf_once_each_inside_its_box() {
+    use zubov::verify::search::{decode_families, decode_leaves, domain_box};
+    let cond = condition(
+        vec![Atom::between("x1^2 + x2^2", 0.01, 0.6, false)],
+        vec![Atom::at_most("x1 + x2 + 0.3*sin(3*x1*x2)", 1.45, true)],
+        &["x1", "x2"],
+        vec![[-1.0, 1.0], [-1.0, 1.0]],
+    );
+    let Outcome::Proved { tree, hints, .. } = search(&cond, Enclosure::default(), &quick_limits()) else {
+        panic!("the band holds")
+    };
+    let domain = domain_box(&cond);
+    let (leaves, families) = decode_families(&tree, &hints, &domain).unwrap();
+    let alone = decode_leaves(&tree, &hints, &domain).unwrap();
+    assert_eq!(leaves.len(), alone.len());
+    let mut next = 0;
+    let mut pairs = 0;
+    for f in &families {
+        assert_eq!(f.leaves.start, next, "families in preorder, without gaps");
+        next = f.leaves.end;
+        let members = &leaves[f.leaves.clone()];
+        for leaf in members {
+            assert!(leaf.bx.iter().zip(&f.outer).all(|(b, o)| o.lo <= b.lo && b.hi <= o.hi));
+        }
+        match members {
+            [one] => assert_eq!(one.bx, f.outer),
+            [a, b] => {
+                // Two halves of the parent: they meet and span it.
+                pairs += 1;
+                let hull: Vec<Interval> = a.bx.iter().zip(&b.bx).map(|(p, q)| p.hull(*q)).collect();
+                assert_eq!(hull, f.outer);
+                assert_ne!(a.bx, b.bx);
+            }
+            _ => panic!("a family of {} leaves", members.len()),
+        }
+    }
+    assert_eq!(next, leaves.len());
+    assert!(pairs > 0 && pairs < families.len(), "{pairs} sibling pairs in {} families", families.len());
+}
+
+#[test]
 fn a_robust_decrease_over_a_disturbance_is_proved() {
     // x+ = w x with w in [0.2, 0.6]: nu(f) - nu = (w^2 - 1) x^2 <= -0.64 x^2 <= -0.0064 on x^2 >= 0.01.
     let cond = condition(

@@ -5,8 +5,8 @@
 //! checks that the claims chain (E_c1 → E_c2 → …).
 
 use super::claims::{Claim, Function, ProblemView};
-use super::enclose::{Enclosure, Evaluator, Part};
-use super::search::{decode_leaves, domain_box, Leaf, SearchStats};
+use super::enclose::{Enclosure, Evaluator, Form, Part};
+use super::search::{decode_families, domain_box, Family, Leaf, SearchStats};
 use super::{Condition, ConditionSpec, Functions, Nu, Subject};
 use crate::lyapunov::ellipsoid::{theorem, MapData};
 use crate::num::Interval;
@@ -213,13 +213,49 @@ impl<'a, const N: usize> Checker<'a, N> {
         }
     }
 
+    fn part(&mut self, part: Part) -> &mut Evaluator<'a, N> {
+        match part {
+            Part::Premise => &mut self.premise,
+            Part::Conclusion => &mut self.conclusion,
+        }
+    }
+
+    /// Close a family's leaves: two with the same second-order hint by the derivatives
+    /// bounded once over the parent's box (sound for both, since both lie inside it), the
+    /// rest, and any that this leaves undecided, one by one. The number of leaves that
+    /// closed only without their hint, or the index of the first that did not close.
+    ///
+    /// Only the second-order form is shared: its Hessian costs several times the centre's
+    /// values and gradient, and a sibling's Taylor form closes with the parent's Hessian
+    /// about four times in five on the benchmarks. A first-order form from the parent's
+    /// Jacobian closed under half of the sibling leaves of the peer proof, which made
+    /// sharing it cost more than it saved.
+    fn close_family(&mut self, family: &Family, leaves: &[Leaf]) -> Result<usize, usize> {
+        let members = &leaves[family.leaves.clone()];
+        let mut closed = vec![false; members.len()];
+        if let [Leaf { hint: Some(a), .. }, Leaf { hint: Some(b), .. }] = members {
+            if a == b && a.form == Form::SecondOrder {
+                let ev = self.part(a.by);
+                ev.bound_over(&family.outer, a.form);
+                for (done, leaf) in closed.iter_mut().zip(members) {
+                    *done = ev.close_within(&leaf.bx, a.form).is_some();
+                }
+            }
+        }
+        let mut unhinted = 0;
+        for (i, leaf) in members.iter().enumerate().filter(|&(i, _)| !closed[i]) {
+            match self.closes(leaf) {
+                None => return Err(family.leaves.start + i),
+                Some(hinted) => unhinted += usize::from(!hinted),
+            }
+        }
+        Ok(unhinted)
+    }
+
     /// Whether `leaf` closes: `Some(true)` by the enclosures its hint names, on that
     /// part's atoms; else `Some(false)` by every rule on all atoms; `None` if not at all.
     fn closes(&mut self, leaf: &Leaf) -> Option<bool> {
-        let hinted = leaf.hint.and_then(|h| match h.by {
-            Part::Premise => self.premise.close_by(&leaf.bx, h.form),
-            Part::Conclusion => self.conclusion.close_by(&leaf.bx, h.form),
-        });
+        let hinted = leaf.hint.and_then(|h| self.part(h.by).close_by(&leaf.bx, h.form));
         if hinted.is_some() {
             return Some(true);
         }
@@ -229,28 +265,14 @@ impl<'a, const N: usize> Checker<'a, N> {
 
 /// The number of leaves, and how many of them closed only without their hint.
 fn check_with<const N: usize>(cond: &Condition, proof: &Proof) -> Result<(usize, usize), String> {
-    let leaves = decode_leaves(&proof.tree, &proof.hints, &domain_box(cond))?;
-    const CHUNK: usize = 64;
-    // Per chunk: how many leaves closed only without their hint, or the first that did not
-    // close at all.
-    let chunks: Vec<Result<usize, usize>> = leaves
-        .par_chunks(CHUNK)
-        .enumerate()
-        .map_init(
-            || Checker::<N>::new(cond),
-            |checker, (c, chunk)| {
-                let mut unhinted = 0;
-                for (i, leaf) in chunk.iter().enumerate() {
-                    match checker.closes(leaf) {
-                        None => return Err(c * CHUNK + i),
-                        Some(hinted) => unhinted += usize::from(!hinted),
-                    }
-                }
-                Ok(unhinted)
-            },
-        )
+    let (leaves, families) = decode_families(&proof.tree, &proof.hints, &domain_box(cond))?;
+    // Per family: how many leaves closed only without their hint, or the first that did
+    // not close at all.
+    let results: Vec<Result<usize, usize>> = families
+        .par_iter()
+        .map_init(|| Checker::<N>::new(cond), |checker, family| checker.close_family(family, &leaves))
         .collect();
-    let unhinted: Vec<usize> = chunks.into_iter().collect::<Result<_, _>>().map_err(|i| {
+    let unhinted: Vec<usize> = results.into_iter().collect::<Result<_, _>>().map_err(|i| {
         format!("condition `{}`: leaf {i} does not close: {}", cond.spec.name, describe_box(&leaves[i].bx))
     })?;
     Ok((leaves.len(), unhinted.iter().sum()))

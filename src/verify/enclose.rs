@@ -191,6 +191,10 @@ pub struct Evaluator<'a, const N: usize> {
     judged: u32,
     first_order_tries: u32,
     first_order_closes: u32,
+    /// What `dual_out` and `hyper_out` hold after `bound_over`: the bounds for this form,
+    /// over this box (`None` once any other evaluation overwrote them).
+    bounded: Option<Form>,
+    bounded_over: Vec<Interval>,
     point_out: Vec<Interval>,
     enclosures: Vec<Interval>,
     f64_regs: Registers<f64>,
@@ -237,6 +241,8 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             judged: 0,
             first_order_tries: 0,
             first_order_closes: 0,
+            bounded: None,
+            bounded_over: Vec::new(),
             iv_regs: Registers::new(),
             iv_out: vec![Interval::ZERO; k],
             dual_regs: Registers::new(),
@@ -252,11 +258,19 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// The enclosure of every atom over `bx` that this evaluator's mode computes (all of its
     /// forms, intersected), premise atoms first: for testing the forms' soundness.
     pub fn enclose(&mut self, bx: &[Interval]) -> Vec<Interval> {
+        self.enclose_within(bx, bx)
+    }
+
+    /// As `enclose`, with the derivatives bounded over `outer` (`bound_over`), a box that
+    /// contains `bx`: for testing that enclosures from an enclosing box's bounds are sound.
+    pub fn enclose_within(&mut self, outer: &[Interval], bx: &[Interval]) -> Vec<Interval> {
+        assert!(bx.iter().zip(outer).all(|(b, o)| o.lo <= b.lo && b.hi <= o.hi), "the box lies inside `outer`");
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
         if self.mode == Enclosure::Natural {
             self.tape.eval(bx, &mut self.iv_regs, &mut self.enclosures);
         } else {
-            self.enclose_by(bx, &centre, Form::SecondOrder);
+            self.bound_over(outer, Form::SecondOrder);
+            self.forms_from_bounds(bx, &centre, Form::SecondOrder);
         }
         self.enclosures.clone()
     }
@@ -332,22 +346,52 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// Close `bx` with the enclosures of `form` alone (the checker, following a hint): the
     /// closed status, or `None` where they leave it undecided. Not for natural mode.
     pub fn close_by(&mut self, bx: &[Interval], form: Form) -> Option<BoxStatus> {
+        self.bound_over(bx, form);
+        self.close_within(bx, form)
+    }
+
+    /// Bound, over `outer`, the derivatives that the enclosures of `form` take over a box
+    /// (the interval Jacobian and the natural enclosure, with the Hessian for `SecondOrder`),
+    /// for `close_within` on boxes inside `outer`. A derivative's enclosure over `outer`
+    /// encloses it over every box inside, so the mean-value and Taylor forms built from it
+    /// stay sound there, if looser: the checker bounds them once for a subtree of leaves
+    /// instead of once per leaf. Not for natural mode.
+    pub fn bound_over(&mut self, outer: &[Interval], form: Form) {
         debug_assert!(self.mode != Enclosure::Natural, "a hint names dual evaluations");
+        if form == Form::SecondOrder && self.second_order {
+            self.eval_hyper(outer);
+        } else {
+            self.eval_duals(outer);
+        }
+        self.bounded = Some(form);
+        self.bounded_over.clear();
+        self.bounded_over.extend_from_slice(outer);
+    }
+
+    /// Close `bx` with the enclosures of `form`, from its centre's values and the
+    /// derivative bounds of the last `bound_over`: `None` where they leave it undecided, or
+    /// where that bound was not of `form` over a box containing `bx`.
+    pub fn close_within(&mut self, bx: &[Interval], form: Form) -> Option<BoxStatus> {
+        let inside = bx.len() == self.bounded_over.len()
+            && bx.iter().zip(&self.bounded_over).all(|(b, o)| o.lo <= b.lo && b.hi <= o.hi);
+        if self.bounded != Some(form) || !inside {
+            return None;
+        }
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
-        self.enclose_by(bx, &centre, form);
+        self.forms_from_bounds(bx, &centre, form);
         self.closed(form)
     }
 
-    /// The enclosures of `form` into `enclosures`: the first-order forms, intersected with
-    /// the second-order one for `SecondOrder` where the tape is twice differentiable.
-    fn enclose_by(&mut self, bx: &[Interval], centre: &[f64], form: Form) {
+    /// The enclosures of `form` over `bx` into `enclosures`, from the derivative bounds in
+    /// `dual_out` (and `hyper_out`) over a box containing `bx`: the first-order forms,
+    /// intersected with the second-order one for `SecondOrder` where the tape is twice
+    /// differentiable.
+    fn forms_from_bounds(&mut self, bx: &[Interval], centre: &[f64], form: Form) {
         if form == Form::SecondOrder && self.second_order {
-            self.eval_hyper(bx);
             self.centre_duals(centre);
             self.first_order_forms(bx, centre);
             self.second_order_form(bx, centre);
         } else {
-            self.eval_duals(bx);
             self.centre_values(centre);
             self.first_order_forms(bx, centre);
         }
@@ -366,6 +410,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
 
     /// h and its interval Jacobian over `bx` (`Dual<Interval>`) into `dual_out`.
     fn eval_duals(&mut self, bx: &[Interval]) {
+        self.bounded = None;
         let duals: Vec<Dual<Interval, N>> =
             bx.iter().enumerate().map(|(i, &b)| Dual::variable(b, i, bx.len())).collect();
         self.tape.eval(&duals, &mut self.dual_regs, &mut self.dual_out);
@@ -375,6 +420,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// their first-order parts — bit for bit what `eval_duals` computes, since `Dual2`'s
     /// value and gradient follow `Dual`'s operations — into `dual_out`.
     fn eval_hyper(&mut self, bx: &[Interval]) {
+        self.bounded = None;
         let n = bx.len();
         let over_box: Vec<Dual2<Interval, N>> = (0..n).map(|i| Dual2::variable(bx[i], i, n)).collect();
         self.tape.eval(&over_box, &mut self.hyper_regs, &mut self.hyper_out);
@@ -584,5 +630,30 @@ mod tests {
                 assert_eq!(a.d, b.d);
             }
         }
+    }
+
+    /// Bounds over an enclosing box close only boxes inside it, only for the form they were
+    /// taken for, and only until another evaluation overwrites them.
+    #[test]
+    fn bounds_over_a_box_close_only_boxes_inside_it() {
+        let spec = ConditionSpec {
+            name: "t".into(),
+            variables: vec!["x".into(), "y".into()],
+            domain: vec![[-1.0, 1.0], [-1.0, 1.0]],
+            premise: vec![],
+            conclusion: vec![Atom::at_most("x^2 + y^2 + 0.1*x*y", 2.5, false)],
+        };
+        let cond = Condition::compile(spec, &Functions::default()).unwrap();
+        let mut ev = Evaluator::<2>::new(&cond, Enclosure::SecondOrder);
+        let outer = [Interval::new(0.0, 1.0), Interval::new(0.0, 1.0)];
+        let (left, right) = crate::verify::search::split_box(&outer, 0);
+        let beside = [Interval::new(0.5, 1.5), Interval::new(0.0, 1.0)];
+        ev.bound_over(&outer, Form::SecondOrder);
+        assert!(ev.close_within(&left, Form::SecondOrder).is_some());
+        assert!(ev.close_within(&right, Form::SecondOrder).is_some());
+        assert!(ev.close_within(&beside, Form::SecondOrder).is_none(), "a box reaching outside");
+        assert!(ev.close_within(&left, Form::FirstOrder).is_none(), "another form");
+        ev.judge(&beside, false);
+        assert!(ev.close_within(&left, Form::SecondOrder).is_none(), "bounds overwritten");
     }
 }

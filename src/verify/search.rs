@@ -298,9 +298,41 @@ fn encode(nodes: &[Node]) -> (String, String, Vec<usize>) {
 /// preorder; an error if the text is not exactly one complete tree, or the hints are not
 /// one known letter per leaf.
 pub fn decode_leaves(tree: &str, hints: &str, domain: &[Interval]) -> Result<Vec<Leaf>, String> {
+    decode_families(tree, hints, domain).map(|(leaves, _)| leaves)
+}
+
+/// Leaves of a decoded tree that share a parent box, for the checker: two sibling leaves
+/// with their parent's box, or a leaf whose sibling is split further, with its own box.
+pub struct Family {
+    pub outer: Vec<Interval>,
+    /// A range of the preorder leaves.
+    pub leaves: std::ops::Range<usize>,
+}
+
+/// The leaves of an encoded tree as `decode_leaves` gives them, and their families in
+/// preorder: every leaf lies in one family and inside its box.
+pub fn decode_families(tree: &str, hints: &str, domain: &[Interval]) -> Result<(Vec<Leaf>, Vec<Family>), String> {
     let (nodes, leaves) = decode_nodes(tree, hints, domain)?;
+    let is_leaf = |node: usize| matches!(nodes[node], Node::Leaf { .. });
+    let mut families: Vec<Family> = Vec::new();
+    let mut stack = vec![(0usize, domain.to_vec())];
+    while let Some((node, bx)) = stack.pop() {
+        // Preorder: the family's leaves are the next ones.
+        let first = families.last().map_or(0, |f| f.leaves.end);
+        match nodes[node] {
+            Node::Split { left, .. } if is_leaf(left) && is_leaf(left + 1) => {
+                families.push(Family { outer: bx, leaves: first..first + 2 });
+            }
+            Node::Split { dim, left } => {
+                let (l, r) = split_box(&bx, dim);
+                stack.push((left + 1, r));
+                stack.push((left, l));
+            }
+            _ => families.push(Family { outer: bx, leaves: first..first + 1 }),
+        }
+    }
     let hint = |node: usize| if let Node::Leaf { hint, .. } = nodes[node] { hint } else { None };
-    Ok(leaves.into_iter().map(|(node, bx)| Leaf { hint: hint(node), bx }).collect())
+    Ok((leaves.into_iter().map(|(node, bx)| Leaf { hint: hint(node), bx }).collect(), families))
 }
 
 /// Each leaf's hint from its letter (`.` unknown), `None` for all where `hints` is empty.
