@@ -95,6 +95,18 @@ impl Embedder {
         }
     }
 
+    /// For each feature of an embedded set, the state whose coordinate it is in: the
+    /// centre's features their own, a box's radius i and a zonotope's generators of row i
+    /// state i (extents of the set along that state's axis).
+    pub fn feature_states(&self) -> Vec<usize> {
+        let extents: Vec<usize> = match self.kind {
+            EmbedKind::Point => vec![],
+            EmbedKind::Box => (0..self.n).collect(),
+            EmbedKind::Zonotope => (0..self.n).flat_map(|i| std::iter::repeat_n(i, self.m)).collect(),
+        };
+        (0..self.n).chain(extents).collect()
+    }
+
     /// How `box` hulls are computed, for reports.
     pub fn hull_method(&self) -> &'static str {
         match (self.kind, self.affine) {
@@ -320,6 +332,28 @@ mod tests {
             for i in 0..2 {
                 let z = t[i] + (0..2).map(|j| s[j] * t[2 + 2 * i + j]).sum::<f64>();
                 assert!((z - fx[i]).abs() < 1e-14, "{z} vs {}", fx[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn extents_are_in_the_coordinates_of_their_states() {
+        // Only x2's update depends on the disturbances: every extent in x1's coordinate is 0.
+        let p = problem(
+            "name='e'\n[system]\nstate=['x1','x2']\ndisturbance={a=[0.2,0.6],b=[-0.1,0.3]}\n\
+             map=['0.5*x1 + 0.1*x2', '0.5*x2 - b*x1 + a*x2^2']\n[domain]\nlearn=[[-1,1],[-1,1]]\nverify=[[-1,1],[-1,1]]",
+        );
+        for (kind, states) in [
+            (Embedding::Box, vec![0, 1, 0, 1]),
+            (Embedding::Zonotope, vec![0, 1, 0, 0, 1, 1]),
+            (Embedding::Point, vec![0, 1]),
+        ] {
+            let nominal = p.nominal();
+            let e = Embedder::new(if kind == Embedding::Point { &nominal } else { &p }, kind).unwrap();
+            assert_eq!(e.feature_states(), states, "{kind:?}");
+            let image = e.image(&[0.4, -0.7]);
+            for (k, &i) in states.iter().enumerate().skip(2) {
+                assert_eq!(image[k] == 0.0, i == 0, "{kind:?}: feature {k} = {}", image[k]);
             }
         }
     }

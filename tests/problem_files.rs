@@ -106,9 +106,31 @@ fn other_mistakes_are_errors() {
         "`lbfgs_memory` must be a positive integer",
     );
     expect_error("[domain]\n", "[train]\nrestarts = 0\n[domain]\n", 11, "`restarts` must be a positive integer");
+    expect_error(
+        "[domain]\n",
+        "[train]\nrestarts = { robust = 0 }\n[domain]\n",
+        11,
+        "`restarts.robust` must be a positive integer",
+    );
+    expect_error("[domain]\n", "[train]\nrestarts = { all = 2 }\n[domain]\n", 11, "{ nominal = k, robust = k }");
+    expect_error("[domain]\n", "[train]\nrestarts = \"two\"\n[domain]\n", 11, "a positive integer, or a table");
     expect_error("name = \"t\"", "name = \"t", 1, "");
     expect_error("[domain]\n", "[initial]\nmethod = \"given\"\n[domain]\n", 10, "needs both `nu` and `c1`");
     expect_error("[domain]\n", "[control]\ngain = [[1, 2]]\n[domain]\n", 10, "declares no `input`");
+}
+
+#[test]
+fn restarts_are_one_count_or_one_per_mode() {
+    use zubov::problem::Restarts;
+    let with = |line: &str| {
+        Problem::from_str(&BASE.replacen("[domain]\n", &format!("[train]\n{line}\n[domain]\n"), 1), "r.toml")
+    };
+    assert_eq!(Problem::from_str(BASE, "r.toml").unwrap().train.restarts, Restarts { nominal: 1, robust: 1 });
+    assert_eq!(with("restarts = 3").unwrap().train.restarts, Restarts { nominal: 3, robust: 3 });
+    assert_eq!(with("restarts = { robust = 2 }").unwrap().train.restarts, Restarts { nominal: 1, robust: 2 });
+    let both = with("restarts = { nominal = 4, robust = 2 }").unwrap();
+    assert_eq!(both.train.restarts, Restarts { nominal: 4, robust: 2 });
+    assert_eq!(both.quick().train.restarts, Restarts { nominal: 2, robust: 2 });
 }
 
 #[test]

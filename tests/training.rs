@@ -145,7 +145,7 @@ fn restarts_keep_the_network_the_score_rates_highest() {
     let nu = Mode::Robust.nu(&p).unwrap();
     let single = train(&p, Mode::Robust, &nu, None, None).unwrap();
     assert_eq!((single.summary.seed, single.summary.restarts.len()), (1, 0));
-    p.train.restarts = 3;
+    p.train.restarts = zubov::problem::Restarts { nominal: 1, robust: 3 };
     let missing = train(&p, Mode::Robust, &nu, None, None).err().unwrap_or_default();
     assert!(missing.contains("need a score"), "{missing}");
     // A score that differs between initialisations: the value at 0.9.

@@ -285,9 +285,9 @@ pub struct Samples {
     pub xi: Vec<f64>,
 }
 
-/// An affine change of the inputs, u = (t − centre)/scale per feature, that puts every
-/// feature on a unit scale for training (the radii of a box embedding are a hundred times
-/// smaller than the states); `fold` moves it into the first layer afterwards.
+/// An affine change of the inputs, u = (t − centre)/scale per feature, that puts the states
+/// on a unit scale for training, and the extents of an embedded set (a box's radii) on
+/// their states' scales; `fold` moves it into the first layer afterwards.
 #[derive(Clone, Debug)]
 pub struct Normalisation {
     pub centre: Vec<f64>,
@@ -295,8 +295,28 @@ pub struct Normalisation {
 }
 
 impl Normalisation {
+    /// Centre and half-range of each feature over every row of `samples`, except that a
+    /// feature in the coordinate of another (`states[k] != k`: an extent of the embedded
+    /// set along that state's axis, such as a box's radius) is not shifted and is scaled as
+    /// that state is.
+    ///
+    /// Why: the value functions are defined on compact sets under the Hausdorff distance
+    /// (seed §II, §V), in which a radius is a length in its state's units. Scaled to [−1, 1] by its
+    /// own range (radii ≤ 7.5e-4 on the rational example) it made the network about 10³
+    /// times as sensitive to a box's radius as to its centre, so that the Zubov residual at
+    /// the thin images F({x}) could be met through the radius instead of through the change
+    /// of ω_nn along the flow, which is what the verifier needs.
+    pub fn of(samples: &Samples, states: &[usize]) -> Normalisation {
+        let mut n = Normalisation::of_each(samples);
+        for (k, &i) in states.iter().enumerate().filter(|&(k, &i)| i != k) {
+            n.centre[k] = 0.0;
+            n.scale[k] = n.scale[i];
+        }
+        n
+    }
+
     /// Centre and half-range of each feature over every row of `samples`.
-    pub fn of(samples: &Samples) -> Normalisation {
+    fn of_each(samples: &Samples) -> Normalisation {
         let dim = samples.dim;
         let mut lo = vec![f64::INFINITY; dim];
         let mut hi = vec![f64::NEG_INFINITY; dim];
@@ -819,6 +839,30 @@ mod tests {
             images: (0..n + 3).flat_map(|k| row(k, 2.0)).collect(),
             xi: (0..n + 3).map(|k| 0.5 + 0.4 * (k as f64).sin()).collect(),
         }
+    }
+
+    /// States keep their centre and half-range; an extent is not shifted and takes its
+    /// state's scale, so that 0 (a point) stays 0 and a length keeps its state's units.
+    #[test]
+    fn extents_are_scaled_as_their_states() {
+        let mut s = samples(4, 20);
+        for rows in [&mut s.data, &mut s.singletons, &mut s.images] {
+            for row in rows.chunks_mut(4) {
+                row[0] = 3.0 * row[0] + 1.0;
+                row[2] = 1e-3 * row[2].abs();
+                row[3] = 1e-4 * row[3].abs();
+            }
+        }
+        let own = Normalisation::of(&s, &[0, 1, 2, 3]);
+        let n = Normalisation::of(&s, &[0, 1, 0, 1]);
+        assert_eq!(
+            (n.centre[..2].to_vec(), n.scale[..2].to_vec()),
+            (own.centre[..2].to_vec(), own.scale[..2].to_vec())
+        );
+        assert!(own.scale[0] > 2.0 && own.centre[0] > 0.5, "{own:?}");
+        assert_eq!((n.centre[2], n.scale[2]), (0.0, own.scale[0]));
+        assert_eq!((n.centre[3], n.scale[3]), (0.0, own.scale[1]));
+        assert!(own.scale[2] < 1e-3 && own.centre[2] > 0.0);
     }
 
     /// A network of `widths` initialised from `seed`, its shape, and `n` samples of its

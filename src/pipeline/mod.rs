@@ -318,7 +318,7 @@ pub struct RunOutput {
 /// compared as `run` compares them, against this mode's E_c2, which is computed for that
 /// (and not written).
 pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool) -> Result<train::Trained, String> {
-    if problem.train.restarts == 1 {
+    if mode.restarts(problem) == 1 {
         return train::train_stage(problem, mode, &mode.nu(problem)?, None, None, out, quick);
     }
     let (name, scenario) = scenarios(problem).into_iter().nth(mode.scenario()).expect("two scenarios");

@@ -73,6 +73,14 @@ impl Mode {
         }
     }
 
+    /// How many networks this mode trains (`[train] restarts`).
+    pub fn restarts(self, problem: &Problem) -> usize {
+        match self {
+            Mode::Nominal => problem.train.restarts.nominal,
+            Mode::Robust => problem.train.restarts.robust,
+        }
+    }
+
     fn embedding(self, problem: &Problem) -> Embedding {
         match self {
             Mode::Robust => problem.value.embedding,
@@ -181,7 +189,8 @@ pub fn train(
     let start = Instant::now();
     let p = mode.problem(problem);
     let settings = &p.train;
-    let score = match (settings.restarts, score) {
+    let count = mode.restarts(&p);
+    let score = match (count, score) {
         (1, _) => None,
         (_, Some(score)) => Some(score),
         (k, None) => return Err(format!("{k} restarts need a score to choose between their networks")),
@@ -205,7 +214,7 @@ pub fn train(
     widths.push(1);
     let shape = Shape { widths: widths.clone() };
     let weights = Weights { data: settings.data_weight, physics: settings.physics_weight };
-    let normalisation = Normalisation::of(&samples);
+    let normalisation = Normalisation::of(&samples, &embedder.feature_states());
     let normalised = normalisation.apply(&samples);
     let objective = Objective { shape: &shape, samples: &normalised, weights };
     // The loss of a network as written (folding rounds), on the raw samples.
@@ -233,8 +242,8 @@ pub fn train(
     let t = Instant::now();
     let mut restarts = Vec::new();
     let mut best: Option<(f64, Candidate)> = None;
-    for r in 0..settings.restarts {
-        let label = match settings.restarts {
+    for r in 0..count {
+        let label = match count {
             1 => format!("train {}", mode.name()),
             k => format!("train {} {}/{k}", mode.name(), r + 1),
         };

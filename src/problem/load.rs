@@ -4,7 +4,7 @@
 use super::control::{self, Control, ControlGain};
 use super::expr::{parse, parse_literal, Expr, Tape};
 use super::spec::*;
-use super::{DoaSettings, Embedding, GammaMode, Initial, Problem, SignalKind, TrainSettings, ValueSettings};
+use super::{DoaSettings, Embedding, GammaMode, Initial, Problem, Restarts, SignalKind, TrainSettings, ValueSettings};
 use crate::num::Interval;
 use std::collections::HashMap;
 use std::fmt;
@@ -448,6 +448,28 @@ fn positive(ctx: &Ctx, v: &Option<Spanned<i64>>, default: usize, what: &str) -> 
     }
 }
 
+/// `restarts`: one count for both networks or one per mode, each a positive integer
+/// (1 where a mode is not named).
+fn restarts(ctx: &Ctx, spec: &Option<Spanned<RestartsSpec>>) -> Result<Restarts> {
+    let Some(spec) = spec else {
+        return Ok(Restarts { nominal: 1, robust: 1 });
+    };
+    let count = |k: Option<i64>, what: &str| match k {
+        None => Ok(1),
+        Some(k) if k >= 1 => Ok(k as usize),
+        Some(_) => ctx.fail(spec.span(), format!("`{what}` must be a positive integer")),
+    };
+    match spec.get_ref() {
+        RestartsSpec::Both(k) => {
+            let k = count(Some(*k), "restarts")?;
+            Ok(Restarts { nominal: k, robust: k })
+        }
+        RestartsSpec::PerMode(m) => {
+            Ok(Restarts { nominal: count(m.nominal, "restarts.nominal")?, robust: count(m.robust, "restarts.robust")? })
+        }
+    }
+}
+
 /// A non-negative integer setting, or its default.
 fn non_negative(ctx: &Ctx, v: &Option<Spanned<i64>>, default: usize, what: &str) -> Result<usize> {
     match v {
@@ -534,7 +556,7 @@ fn train_settings(ctx: &Ctx, spec: &FileSpec) -> Result<TrainSettings> {
         data_weight,
         physics_weight,
         seed: t.seed.as_ref().map(|s| *s.get_ref() as u64).unwrap_or(d.seed),
-        restarts: positive(ctx, &t.restarts, d.restarts, "restarts")?,
+        restarts: restarts(ctx, &t.restarts)?,
         adam_epochs: non_negative(ctx, &t.adam_epochs, d.adam_epochs, "adam_epochs")?,
         learning_rate: positive_real(ctx, &t.learning_rate, d.learning_rate, "learning_rate")?,
         lbfgs_iterations: non_negative(ctx, &t.lbfgs_iterations, d.lbfgs_iterations, "lbfgs_iterations")?,

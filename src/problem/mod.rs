@@ -71,7 +71,7 @@ pub struct TrainSettings {
     pub seed: u64,
     /// Networks trained from the initialisations `seed`, `seed + 1`, …; the one whose
     /// sampled candidate levels promise the largest set is kept (`pipeline::train`).
-    pub restarts: usize,
+    pub restarts: Restarts,
     /// Adam epochs, its initial learning rate, then L-BFGS iterations; wall-clock budget (s).
     pub adam_epochs: usize,
     pub learning_rate: f64,
@@ -79,6 +79,13 @@ pub struct TrainSettings {
     /// L-BFGS correction pairs kept.
     pub lbfgs_memory: usize,
     pub time_limit: f64,
+}
+
+/// Restarts of the nominal and of the robust network.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Restarts {
+    pub nominal: usize,
+    pub robust: usize,
 }
 
 impl Default for TrainSettings {
@@ -90,7 +97,7 @@ impl Default for TrainSettings {
             data_weight: 0.1,
             physics_weight: 1.0,
             seed: 1,
-            restarts: 1,
+            restarts: Restarts { nominal: 1, robust: 1 },
             adam_epochs: 100,
             learning_rate: 1e-2,
             lbfgs_iterations: 20_000,
@@ -211,7 +218,8 @@ impl Problem {
         self.train.collocation_points = (self.train.collocation_points / 10).max(200);
         self.train.adam_epochs = self.train.adam_epochs.min(300);
         self.train.lbfgs_iterations = self.train.lbfgs_iterations.min(1500);
-        self.train.restarts = self.train.restarts.min(2);
+        let r = &mut self.train.restarts;
+        (r.nominal, r.robust) = (r.nominal.min(2), r.robust.min(2));
         self.doa.points = (self.doa.points / 10).max(1000);
         self.doa.signals = (self.doa.signals / 4).max(8);
         self

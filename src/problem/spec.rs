@@ -97,12 +97,27 @@ pub struct TrainSpec {
     pub collocation_points: Option<Spanned<i64>>,
     pub loss_weights: Option<Spanned<LossWeightsSpec>>,
     pub seed: Option<Spanned<i64>>,
-    pub restarts: Option<Spanned<i64>>,
+    pub restarts: Option<Spanned<RestartsSpec>>,
     pub adam_epochs: Option<Spanned<i64>>,
     pub learning_rate: Option<Spanned<f64>>,
     pub lbfgs_iterations: Option<Spanned<i64>>,
     pub lbfgs_memory: Option<Spanned<i64>>,
     pub time_limit: Option<Spanned<f64>>,
+}
+
+/// `restarts = k` for both networks, or `restarts = { nominal = k, robust = k }`.
+#[derive(Deserialize)]
+#[serde(untagged, expecting = "a positive integer, or a table { nominal = k, robust = k }")]
+pub enum RestartsSpec {
+    Both(i64),
+    PerMode(PerModeRestartsSpec),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerModeRestartsSpec {
+    pub nominal: Option<i64>,
+    pub robust: Option<i64>,
 }
 
 #[derive(Deserialize)]

@@ -354,8 +354,8 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// (the interval Jacobian and the natural enclosure, with the Hessian for `SecondOrder`),
     /// for `close_within` on boxes inside `outer`. A derivative's enclosure over `outer`
     /// encloses it over every box inside, so the mean-value and Taylor forms built from it
-    /// stay sound there, if looser: the checker bounds them once for a subtree of leaves
-    /// instead of once per leaf. Not for natural mode.
+    /// stay sound there, if looser: the checker bounds them once over the parent of two
+    /// sibling leaves instead of once per leaf. Not for natural mode.
     pub fn bound_over(&mut self, outer: &[Interval], form: Form) {
         debug_assert!(self.mode != Enclosure::Natural, "a hint names dual evaluations");
         if form == Form::SecondOrder && self.second_order {
