@@ -67,7 +67,7 @@ fn main() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("examples/{name}.toml"));
         let mut problem = Problem::from_file(&path).expect("example");
         // One network's training: restarts repeat it from other initialisations.
-        problem.train.restarts = zubov::problem::Restarts { nominal: 1, robust: 1 };
+        problem.train.restarts = zubov::problem::Restarts::both(1);
         let nu = Mode::Robust.nu(&problem).expect("ν");
         let s = &problem.train;
         let data = value_data_for(&problem, &nu, uniform_points(&problem.learn, s.data_points, s.seed), "value data");

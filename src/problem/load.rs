@@ -449,24 +449,22 @@ fn positive(ctx: &Ctx, v: &Option<Spanned<i64>>, default: usize, what: &str) -> 
 }
 
 /// `restarts`: one count for both networks or one per mode, each a positive integer
-/// (1 where a mode is not named).
-fn restarts(ctx: &Ctx, spec: &Option<Spanned<RestartsSpec>>) -> Result<Restarts> {
+/// (`default`'s where a mode is not named).
+fn restarts(ctx: &Ctx, spec: &Option<Spanned<RestartsSpec>>, default: Restarts) -> Result<Restarts> {
     let Some(spec) = spec else {
-        return Ok(Restarts { nominal: 1, robust: 1 });
+        return Ok(default);
     };
-    let count = |k: Option<i64>, what: &str| match k {
-        None => Ok(1),
+    let count = |k: Option<i64>, default: usize, what: &str| match k {
+        None => Ok(default),
         Some(k) if k >= 1 => Ok(k as usize),
         Some(_) => ctx.fail(spec.span(), format!("`{what}` must be a positive integer")),
     };
     match spec.get_ref() {
-        RestartsSpec::Both(k) => {
-            let k = count(Some(*k), "restarts")?;
-            Ok(Restarts { nominal: k, robust: k })
-        }
-        RestartsSpec::PerMode(m) => {
-            Ok(Restarts { nominal: count(m.nominal, "restarts.nominal")?, robust: count(m.robust, "restarts.robust")? })
-        }
+        RestartsSpec::Both(k) => Ok(Restarts::both(count(Some(*k), 1, "restarts")?)),
+        RestartsSpec::PerMode(m) => Ok(Restarts {
+            nominal: count(m.nominal, default.nominal, "restarts.nominal")?,
+            robust: count(m.robust, default.robust, "restarts.robust")?,
+        }),
     }
 }
 
@@ -556,7 +554,7 @@ fn train_settings(ctx: &Ctx, spec: &FileSpec) -> Result<TrainSettings> {
         data_weight,
         physics_weight,
         seed: t.seed.as_ref().map(|s| *s.get_ref() as u64).unwrap_or(d.seed),
-        restarts: restarts(ctx, &t.restarts)?,
+        restarts: restarts(ctx, &t.restarts, d.restarts)?,
         adam_epochs: non_negative(ctx, &t.adam_epochs, d.adam_epochs, "adam_epochs")?,
         learning_rate: positive_real(ctx, &t.learning_rate, d.learning_rate, "learning_rate")?,
         lbfgs_iterations: non_negative(ctx, &t.lbfgs_iterations, d.lbfgs_iterations, "lbfgs_iterations")?,

@@ -88,6 +88,13 @@ pub struct Restarts {
     pub robust: usize,
 }
 
+impl Restarts {
+    /// `k` for each network.
+    pub fn both(k: usize) -> Restarts {
+        Restarts { nominal: k, robust: k }
+    }
+}
+
 impl Default for TrainSettings {
     fn default() -> Self {
         TrainSettings {
@@ -97,7 +104,7 @@ impl Default for TrainSettings {
             data_weight: 0.1,
             physics_weight: 1.0,
             seed: 1,
-            restarts: Restarts { nominal: 1, robust: 1 },
+            restarts: Restarts::both(1),
             adam_epochs: 100,
             learning_rate: 1e-2,
             lbfgs_iterations: 20_000,
