@@ -143,7 +143,7 @@ fn families_cover_every_leaf_once_each_inside_its_box() {
         next = f.leaves.end;
         let members = &leaves[f.leaves.clone()];
         for leaf in members {
-            assert!(leaf.bx.iter().zip(&f.outer).all(|(b, o)| o.lo <= b.lo && b.hi <= o.hi));
+            assert!(leaf.bx.iter().zip(&f.outer).all(|(b, o)| b.is_subset_of(*o)));
         }
         match members {
             [one] => assert_eq!(one.bx, f.outer),

@@ -264,7 +264,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// As `enclose`, with the derivatives bounded over `outer` (`bound_over`), a box that
     /// contains `bx`: for testing that enclosures from an enclosing box's bounds are sound.
     pub fn enclose_within(&mut self, outer: &[Interval], bx: &[Interval]) -> Vec<Interval> {
-        assert!(bx.iter().zip(outer).all(|(b, o)| o.lo <= b.lo && b.hi <= o.hi), "the box lies inside `outer`");
+        assert!(box_inside(bx, outer), "the box lies inside `outer`");
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
         if self.mode == Enclosure::Natural {
             self.tape.eval(bx, &mut self.iv_regs, &mut self.enclosures);
@@ -372,9 +372,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// derivative bounds of the last `bound_over`: `None` where they leave it undecided, or
     /// where that bound was not of `form` over a box containing `bx`.
     pub fn close_within(&mut self, bx: &[Interval], form: Form) -> Option<BoxStatus> {
-        let inside = bx.len() == self.bounded_over.len()
-            && bx.iter().zip(&self.bounded_over).all(|(b, o)| o.lo <= b.lo && b.hi <= o.hi);
-        if self.bounded != Some(form) || !inside {
+        if self.bounded != Some(form) || !box_inside(bx, &self.bounded_over) {
             return None;
         }
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
@@ -581,6 +579,11 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         }
         best.map(|(i, _)| i)
     }
+}
+
+/// Whether `bx` lies inside `outer` (of the same dimension) in every variable.
+fn box_inside(bx: &[Interval], outer: &[Interval]) -> bool {
+    bx.len() == outer.len() && bx.iter().zip(outer).all(|(b, o)| b.is_subset_of(*o))
 }
 
 /// h(c) + Σ_i slope_i · (B_i − c_i): encloses h on `bx` when every slope encloses ∂h/∂x_i
