@@ -82,23 +82,24 @@ fn a_search_that_builds_on_a_lower_levels_proof_agrees_with_one_from_scratch() {
         )
     };
     let low = band(0.3);
-    let Outcome::Proved { tree, hints, reopenable, .. } = search(&low, Enclosure::default(), &quick_limits()) else {
+    let Outcome::Proved { tree, hints, shares, reopenable, .. } = search(&low, Enclosure::default(), &quick_limits())
+    else {
         panic!("the low band holds")
     };
     assert!(!reopenable.is_empty());
-    let prior = Prior { spec: &low.spec, tree: &tree, hints: &hints, reopenable: &reopenable };
+    let prior = Prior { spec: &low.spec, tree: &tree, hints: &hints, shares: &shares, reopenable: &reopenable };
     for (hi, holds) in [(0.5, true), (0.7, true), (0.75, false), (0.9, false)] {
         let cond = band(hi);
         let warm = search_from(&cond, Enclosure::default(), &quick_limits(), Some(&prior));
         let cold = search(&cond, Enclosure::default(), &quick_limits());
         assert_eq!(warm.verdict(), cold.verdict(), "level {hi}");
         assert_eq!(warm.verdict(), if holds { "proved" } else { "refuted" }, "level {hi}");
-        if let Outcome::Proved { tree: warm_tree, hints: warm_hints, .. } = &warm {
+        if let Outcome::Proved { tree: warm_tree, hints: warm_hints, shares: warm_shares, .. } = &warm {
             // Every leaf of the extended tree closes under the new condition, by the
             // enclosures its hint names on its part's atoms alone (reused leaves keep their
             // hints), and the reused part was not judged again.
             let mut ev = Evaluator::<2>::new(&cond, Enclosure::default());
-            for leaf in decode_leaves(warm_tree, warm_hints, &domain_box(&cond)).unwrap() {
+            for leaf in decode_leaves(warm_tree, warm_hints, warm_shares, &domain_box(&cond)).unwrap() {
                 assert!(ev.judge(&leaf.bx, false).closure().is_some());
                 let hint = leaf.hint.expect("a search gives every leaf a hint");
                 let mut part = Evaluator::<2>::of_part(&cond, Enclosure::default(), hint.by);
@@ -121,44 +122,42 @@ fn a_search_that_builds_on_a_lower_levels_proof_agrees_with_one_from_scratch() {
 }
 
 #[test]
-fn families_cover_every_leaf_once_each_inside_its_box() {
-    use zubov::verify::search::{decode_families, decode_leaves, domain_box};
+fn shares_name_ancestors_whose_bounds_close_the_leaf() {
+    use zubov::verify::search::{decode, domain_box};
+    use zubov::verify::{Evaluator, Form};
+    // A decrease of a curved function: most leaves need the second-order form, and the
+    // bounds over a few ancestors close many of them.
     let cond = condition(
         vec![Atom::between("x1^2 + x2^2", 0.01, 0.6, false)],
-        vec![Atom::at_most("x1 + x2 + 0.3*sin(3*x1*x2)", 1.45, true)],
+        vec![Atom::at_most("(0.9*x1 + 0.1*x2^2)^2 + (0.8*x2 - 0.1*x1*x2)^2 - x1^2 - x2^2", 0.0, true)],
         &["x1", "x2"],
         vec![[-1.0, 1.0], [-1.0, 1.0]],
     );
-    let Outcome::Proved { tree, hints, .. } = search(&cond, Enclosure::default(), &quick_limits()) else {
-        panic!("the band holds")
+    let Outcome::Proved { tree, hints, shares, .. } = search(&cond, Enclosure::default(), &quick_limits()) else {
+        panic!("the decrease holds")
     };
-    let domain = domain_box(&cond);
-    let (leaves, families) = decode_families(&tree, &hints, &domain).unwrap();
-    let alone = decode_leaves(&tree, &hints, &domain).unwrap();
-    assert_eq!(leaves.len(), alone.len());
-    let mut next = 0;
-    let mut pairs = 0;
-    for f in &families {
-        assert_eq!(f.leaves.start, next, "families in preorder, without gaps");
-        next = f.leaves.end;
-        let members = &leaves[f.leaves.clone()];
-        for leaf in members {
-            assert!(leaf.bx.iter().zip(&f.outer).all(|(b, o)| b.is_subset_of(*o)));
-        }
-        match members {
-            [one] => assert_eq!(one.bx, f.outer),
-            [a, b] => {
-                // Two halves of the parent: they meet and span it.
-                pairs += 1;
-                let hull: Vec<Interval> = a.bx.iter().zip(&b.bx).map(|(p, q)| p.hull(*q)).collect();
-                assert_eq!(hull, f.outer);
-                assert_ne!(a.bx, b.bx);
+    let decoded = decode(&tree, &hints, &shares, &domain_box(&cond)).unwrap();
+    let mut shared = 0;
+    for leaf in &decoded.leaves {
+        let hint = leaf.hint.expect("a search gives every leaf a hint");
+        assert!(leaf.shared_with.is_empty() || hint.form == Form::SecondOrder, "only second-order leaves share");
+        let mut part = Evaluator::<2>::of_part(&cond, Enclosure::default(), hint.by);
+        let mut outer_before: Option<&Vec<Interval>> = None;
+        for &node in &leaf.shared_with {
+            let outer = decoded.boxes[node].as_ref().expect("a split node has a box");
+            // Nearest first: each ancestor's box contains the previous one's and the leaf.
+            assert!(leaf.bx.iter().zip(outer).all(|(b, o)| b.is_subset_of(*o)));
+            if let Some(inner) = outer_before {
+                assert!(inner.iter().zip(outer).all(|(b, o)| b.is_subset_of(*o)) && inner != outer);
             }
-            _ => panic!("a family of {} leaves", members.len()),
+            outer_before = Some(outer);
+            part.bound_over(outer, hint.form);
+            assert!(part.close_within(&leaf.bx, hint.form).is_some(), "{node} does not close {:?}", leaf.bx);
+            shared += 1;
         }
     }
-    assert_eq!(next, leaves.len());
-    assert!(pairs > 0 && pairs < families.len(), "{pairs} sibling pairs in {} families", families.len());
+    assert!(shared > decoded.leaves.len() / 2, "{shared} shares for {} leaves", decoded.leaves.len());
+    assert!(decoded.leaves.iter().any(|l| l.shared_with.len() >= 2), "some leaves share several ancestors");
 }
 
 #[test]
@@ -415,6 +414,19 @@ fn tampered_certificates_are_rejected() {
     c.claims[0].conditions[0].proof.hints.clear();
     assert_eq!(check(&c).unwrap().unhinted, check(&cert).unwrap().leaves, "no hints: all leaves by every rule");
 
+    // Shares: wrong ones (every leaf claiming every ancestor) or none only cost time; a
+    // malformed share string is refused.
+    let leaves = check(&cert).unwrap().leaves;
+    let mut c = cert.clone();
+    c.claims[0].conditions[0].proof.shares = "f".repeat(leaves);
+    assert_eq!(check(&c).unwrap().leaves, leaves);
+    c.claims[0].conditions[0].proof.shares.clear();
+    assert_eq!(check(&c).unwrap().unhinted, 0);
+    c.claims[0].conditions[0].proof.shares = "0".repeat(leaves - 1);
+    assert!(check(&c).unwrap_err().contains("digits for"));
+    c.claims[0].conditions[0].proof.shares = format!("g{}", "0".repeat(leaves - 1));
+    assert!(check(&c).unwrap_err().contains("bad digit"));
+
     // The format.
     let mut c = cert;
     c.format = "zubov-certificate/0".into();
@@ -435,6 +447,7 @@ fn verdicts_and_proofs_do_not_depend_on_the_thread_count() {
     let proof = |v: &zubov::verify::Verified| v.certificate.as_ref().unwrap().claims[0].conditions[0].proof.clone();
     assert_eq!(proof(&one).tree, proof(&two).tree);
     assert_eq!(proof(&one).hints, proof(&two).hints);
+    assert_eq!(proof(&one).shares, proof(&two).shares);
 }
 
 #[test]

@@ -5,13 +5,14 @@
 //! checks that the claims chain (E_c1 → E_c2 → …).
 
 use super::claims::{Claim, Function, ProblemView};
-use super::enclose::{Enclosure, Evaluator, Form, Part};
-use super::search::{decode_families, domain_box, Family, Leaf, SearchStats};
+use super::enclose::{Closure, Enclosure, Evaluator, Form, Part};
+use super::search::{decode, domain_box, Decoded, Leaf, SearchStats};
 use super::{Condition, ConditionSpec, Functions, Nu, Subject};
 use crate::lyapunov::ellipsoid::{theorem, MapData};
 use crate::num::Interval;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
 
@@ -29,6 +30,14 @@ pub struct Proof {
     /// never soundness. Absent in certificates written before hints.
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub hints: String,
+    /// Which ancestors' second-order bounds close each leaf too, one hexadecimal digit per
+    /// leaf in preorder: bit ℓ for the (ℓ + 1)-th ancestor (the parent is bit 0, up to
+    /// four levels). The checker bounds the derivatives once over an ancestor for all the
+    /// leaves it closes; like the hints, the shares say only where to look. Absent where no
+    /// leaf shares, and in certificates written before shares (each leaf is then checked
+    /// alone).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub shares: String,
     /// How the search went (informational; the checker recomputes what it needs).
     pub search: SearchStats,
 }
@@ -220,32 +229,23 @@ impl<'a, const N: usize> Checker<'a, N> {
         }
     }
 
-    /// Close a family's leaves: two with the same second-order hint by the derivatives
-    /// bounded once over the parent's box (sound for both, since both lie inside it), the
-    /// rest, and any that this leaves undecided, one by one. The number of leaves that
-    /// closed only without their hint, or the index of the first that did not close.
-    ///
-    /// Only the second-order form is shared: its Hessian costs several times the centre's
-    /// values and gradient, and a sibling's Taylor form closes with the parent's Hessian
-    /// about four times in five on the benchmarks. A first-order form from the parent's
-    /// Jacobian closed under half of the sibling leaves of the peer proof, which made
-    /// sharing it cost more than it saved.
-    fn close_family(&mut self, family: &Family, leaves: &[Leaf]) -> Result<usize, usize> {
-        let members = &leaves[family.leaves.clone()];
-        let mut closed = vec![false; members.len()];
-        if let [Leaf { hint: Some(a), .. }, Leaf { hint: Some(b), .. }] = members {
-            if a == b && a.form == Form::SecondOrder {
-                let ev = self.part(a.by);
-                ev.bound_over(&family.outer, a.form);
-                for (done, leaf) in closed.iter_mut().zip(members) {
-                    *done = ev.close_within(&leaf.bx, a.form).is_some();
-                }
+    /// Close a group's leaves: by the derivatives bounded once over its ancestor's box
+    /// (sound for all, since all lie inside it), then those that this leaves undecided, and
+    /// a leaf alone, one by one. The number of leaves that closed only without their hint,
+    /// or the index of the first that did not close.
+    fn close_group(&mut self, group: &Group, leaves: &[Leaf]) -> Result<usize, usize> {
+        let mut closed = vec![false; group.leaves.len()];
+        if let Some((outer, closure)) = &group.shared {
+            let ev = self.part(closure.by);
+            ev.bound_over(outer, closure.form);
+            for (done, &i) in closed.iter_mut().zip(&group.leaves) {
+                *done = ev.close_within(&leaves[i].bx, closure.form).is_some();
             }
         }
         let mut unhinted = 0;
-        for (i, leaf) in members.iter().enumerate().filter(|&(i, _)| !closed[i]) {
-            match self.closes(leaf) {
-                None => return Err(family.leaves.start + i),
+        for (_, &i) in closed.iter().zip(&group.leaves).filter(|(done, _)| !**done) {
+            match self.closes(&leaves[i]) {
+                None => return Err(i),
                 Some(hinted) => unhinted += usize::from(!hinted),
             }
         }
@@ -263,19 +263,63 @@ impl<'a, const N: usize> Checker<'a, N> {
     }
 }
 
+/// Leaves checked together: those that the second-order bounds over one ancestor's box
+/// close, as the certificate's shares say, or one leaf alone (`shared` is `None`).
+struct Group {
+    shared: Option<(Vec<Interval>, Closure)>,
+    leaves: Vec<usize>,
+}
+
+/// The groups that check every leaf once. Each ancestor that the shares name for leaves
+/// with the same second-order hint is a candidate; the largest take their leaves first
+/// (ties by node), a candidate left with fewer than two leaves is dropped, and the leaves
+/// no group took are checked alone. Shares are only hints: a leaf that its group's bounds
+/// do not close is checked alone after all, so they cost time, never soundness.
+///
+/// Only second-order bounds are shared: their Hessian costs several times the centre's
+/// values and gradient. A first-order form from the parent's Jacobian closed under half of
+/// the sibling leaves of the peer proof, which made sharing it cost more than it saved.
+fn plan(tree: &Decoded) -> Vec<Group> {
+    let mut candidates: BTreeMap<(usize, char), Vec<usize>> = BTreeMap::new();
+    for (i, leaf) in tree.leaves.iter().enumerate() {
+        if let Some(h) = leaf.hint.filter(|h| h.form == Form::SecondOrder) {
+            for &node in &leaf.shared_with {
+                candidates.entry((node, h.letter())).or_default().push(i);
+            }
+        }
+    }
+    let mut candidates: Vec<_> = candidates.into_iter().collect();
+    candidates.sort_by_key(|(key, leaves)| (std::cmp::Reverse(leaves.len()), *key));
+    let mut taken = vec![false; tree.leaves.len()];
+    let mut groups = Vec::new();
+    for ((node, letter), leaves) in candidates {
+        let free: Vec<usize> = leaves.into_iter().filter(|&i| !taken[i]).collect();
+        let (Some(outer), Some(closure)) = (&tree.boxes[node], Closure::from_letter(letter)) else { continue };
+        if free.len() >= 2 {
+            free.iter().for_each(|&i| taken[i] = true);
+            groups.push(Group { shared: Some((outer.clone(), closure)), leaves: free });
+        }
+    }
+    let alone = (0..tree.leaves.len()).filter(|&i| !taken[i]);
+    groups.extend(alone.map(|i| Group { shared: None, leaves: vec![i] }));
+    groups
+}
+
 /// The number of leaves, and how many of them closed only without their hint.
 fn check_with<const N: usize>(cond: &Condition, proof: &Proof) -> Result<(usize, usize), String> {
-    let (leaves, families) = decode_families(&proof.tree, &proof.hints, &domain_box(cond))?;
-    // Per family: how many leaves closed only without their hint, or the first that did
+    let tree = decode(&proof.tree, &proof.hints, &proof.shares, &domain_box(cond))?;
+    let groups = plan(&tree);
+    // Per group: how many leaves closed only without their hint, or the first that did
     // not close at all.
-    let results: Vec<Result<usize, usize>> = families
+    let results: Vec<Result<usize, usize>> = groups
         .par_iter()
-        .map_init(|| Checker::<N>::new(cond), |checker, family| checker.close_family(family, &leaves))
+        .map_init(|| Checker::<N>::new(cond), |checker, group| checker.close_group(group, &tree.leaves))
         .collect();
-    let unhinted: Vec<usize> = results.into_iter().collect::<Result<_, _>>().map_err(|i| {
-        format!("condition `{}`: leaf {i} does not close: {}", cond.spec.name, describe_box(&leaves[i].bx))
-    })?;
-    Ok((leaves.len(), unhinted.iter().sum()))
+    if let Some(i) = results.iter().filter_map(|r| r.err()).min() {
+        let bx = describe_box(&tree.leaves[i].bx);
+        return Err(format!("condition `{}`: leaf {i} does not close: {bx}", cond.spec.name));
+    }
+    Ok((tree.leaves.len(), results.into_iter().flatten().sum()))
 }
 
 fn describe_box(bx: &[Interval]) -> String {

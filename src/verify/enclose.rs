@@ -165,6 +165,23 @@ pub(crate) fn holds_f64(a: &Atom, v: f64) -> bool {
 /// not split further.
 const MIN_RELATIVE_WIDTH: f64 = 1e-13;
 
+/// The second-order bounds over a box (each atom's value, gradient and Hessian enclosures
+/// there), which the search keeps for the box's descendants (`Evaluator::judge_sharing`).
+#[derive(Clone, Debug)]
+pub struct Bounds<const N: usize> {
+    bx: Vec<Interval>,
+    hyper: Vec<Dual2<Interval, N>>,
+}
+
+impl<const N: usize> Bounds<N> {
+    /// Bytes held, for the search's memory cap.
+    pub fn size(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + self.bx.len() * std::mem::size_of::<Interval>()
+            + self.hyper.len() * std::mem::size_of::<Dual2<Interval, N>>()
+    }
+}
+
 /// Per-thread scratch for judging boxes of one condition.
 pub struct Evaluator<'a, const N: usize> {
     cond: &'a Condition,
@@ -184,6 +201,8 @@ pub struct Evaluator<'a, const N: usize> {
     at_centre: Vec<Dual<Interval, N>>,
     hyper_regs: Registers<Dual2<Interval, N>>,
     hyper_out: Vec<Dual2<Interval, N>>,
+    /// The box `hyper_out` bounds (empty before the first second-order evaluation).
+    hyper_over: Vec<Interval>,
     /// Whether the second-order form applies (`SecondOrder` on a smooth tape).
     second_order: bool,
     /// Boxes judged, and how often the first-order forms were tried alone and closed
@@ -237,6 +256,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             mode,
             hyper_regs: Registers::new(),
             hyper_out: vec![Dual2::from_f64(0.0); k],
+            hyper_over: Vec::new(),
             second_order,
             judged: 0,
             first_order_tries: 0,
@@ -354,8 +374,8 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// (the interval Jacobian and the natural enclosure, with the Hessian for `SecondOrder`),
     /// for `close_within` on boxes inside `outer`. A derivative's enclosure over `outer`
     /// encloses it over every box inside, so the mean-value and Taylor forms built from it
-    /// stay sound there, if looser: the checker bounds them once over the parent of two
-    /// sibling leaves instead of once per leaf. Not for natural mode.
+    /// stay sound there, if looser: the checker bounds them once over an ancestor of
+    /// several leaves instead of once per leaf. Not for natural mode.
     pub fn bound_over(&mut self, outer: &[Interval], form: Form) {
         debug_assert!(self.mode != Enclosure::Natural, "a hint names dual evaluations");
         if form == Form::SecondOrder && self.second_order {
@@ -366,6 +386,49 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         self.bounded = Some(form);
         self.bounded_over.clear();
         self.bounded_over.extend_from_slice(outer);
+    }
+
+    /// The second-order bounds of the box just judged, if its judgement computed them: for
+    /// the search to keep for the box's descendants.
+    pub fn bounds(&self, bx: &[Interval]) -> Option<Bounds<N>> {
+        (self.hyper_over == bx).then(|| Bounds { bx: bx.to_vec(), hyper: self.hyper_out.clone() })
+    }
+
+    /// `judge` in the search, and where `bx` closed by the second-order form, how many of
+    /// `ancestors`' bounds (nearest first) close it the same way from its own centre, as
+    /// bits: bit ℓ for `ancestors[ℓ]`, up to the first that does not (a larger box's bounds
+    /// are looser, so the rest would rarely close it). The certificate keeps these bits, so
+    /// that the checker bounds the derivatives once over an ancestor for all the leaves it
+    /// closes. The centre's values are those the judgement just computed, so a bit costs
+    /// the forms alone.
+    pub fn judge_sharing(&mut self, bx: &[Interval], ancestors: &[std::sync::Arc<Bounds<N>>]) -> (BoxStatus, u8) {
+        let status = self.judge(bx, true);
+        let Some(closure) = status.closure().filter(|c| c.form == Form::SecondOrder) else {
+            return (status, 0);
+        };
+        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
+        let mut shares = 0;
+        for (level, outer) in ancestors.iter().enumerate() {
+            self.load(outer);
+            self.first_order_forms(bx, &centre);
+            self.second_order_form(bx, &centre);
+            if self.closed(Form::SecondOrder).and_then(|s| s.closure()) != Some(closure) {
+                break;
+            }
+            shares |= 1 << level;
+        }
+        (status, shares)
+    }
+
+    /// Bounds kept from another box, as if `bound_over` had computed them there.
+    fn load(&mut self, b: &Bounds<N>) {
+        self.hyper_out.clone_from(&b.hyper);
+        for (d, h) in self.dual_out.iter_mut().zip(&self.hyper_out) {
+            *d = h.first_order();
+        }
+        self.hyper_over.clone_from(&b.bx);
+        self.bounded = Some(Form::SecondOrder);
+        self.bounded_over.clone_from(&b.bx);
     }
 
     /// Close `bx` with the enclosures of `form`, from its centre's values and the
@@ -422,6 +485,8 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let n = bx.len();
         let over_box: Vec<Dual2<Interval, N>> = (0..n).map(|i| Dual2::variable(bx[i], i, n)).collect();
         self.tape.eval(&over_box, &mut self.hyper_regs, &mut self.hyper_out);
+        self.hyper_over.clear();
+        self.hyper_over.extend_from_slice(bx);
         for (d, h) in self.dual_out.iter_mut().zip(&self.hyper_out) {
             *d = h.first_order();
         }

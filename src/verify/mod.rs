@@ -358,11 +358,14 @@ fn verify_claim_from(
         let cond = Condition::compile(spec.clone(), &functions)?;
         let outcome = search::search_from(&cond, mode, limits, prior);
         let done = !matches!(outcome, Outcome::Proved { .. });
-        if let Outcome::Proved { tree, hints, stats, .. } = &outcome {
-            proved.push(certificate::ProvedCondition {
-                condition: spec,
-                proof: certificate::Proof { tree: tree.clone(), hints: hints.clone(), search: stats.clone() },
-            });
+        if let Outcome::Proved { tree, hints, shares, stats, .. } = &outcome {
+            let proof = certificate::Proof {
+                tree: tree.clone(),
+                hints: hints.clone(),
+                shares: shares.clone(),
+                search: stats.clone(),
+            };
+            proved.push(certificate::ProvedCondition { condition: spec, proof });
         }
         outcomes.push((cond, outcome));
         if done {
@@ -414,8 +417,8 @@ pub fn largest_decrease(
         let claim = claims::Claim::Decrease { function, lo, hi, epsilon };
         // Each level above the best proved one builds on that proof's tree.
         let prior = proved.as_ref().and_then(|v| match v.outcomes.last() {
-            Some((cond, Outcome::Proved { tree, hints, reopenable, .. })) => {
-                Some(search::Prior { spec: &cond.spec, tree, hints, reopenable })
+            Some((cond, Outcome::Proved { tree, hints, shares, reopenable, .. })) => {
+                Some(search::Prior { spec: &cond.spec, tree, hints, shares, reopenable })
             }
             _ => None,
         });

@@ -2,11 +2,12 @@
 //! splits is the proof; levels are processed in a fixed order, so the verdict and the tree
 //! do not depend on the thread count (only a time limit can make a run end earlier).
 
-use super::enclose::{BoxStatus, Closure, Enclosure, Evaluator};
+use super::enclose::{Bounds, BoxStatus, Closure, Enclosure, Evaluator};
 use super::Condition;
 use crate::num::Interval;
 use crate::sim::halton_points;
 use rayon::prelude::*;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 #[derive(Clone, Debug)]
@@ -55,10 +56,11 @@ impl SearchStats {
 
 #[derive(Clone, Debug)]
 pub enum Outcome {
-    /// Every leaf closed. `tree` is the split tree in preorder and `hints` how each leaf
-    /// closed (see `encode`); `reopenable` the preorder indices of the leaves closed only
-    /// because a premise value lay above its upper bound (see `Prior`).
-    Proved { tree: String, hints: String, reopenable: Vec<usize>, stats: SearchStats },
+    /// Every leaf closed. `tree` is the split tree in preorder, `hints` how each leaf
+    /// closed and `shares` which ancestors' bounds close it too (see `encode`);
+    /// `reopenable` the preorder indices of the leaves closed only because a premise value
+    /// lay above its upper bound (see `Prior`).
+    Proved { tree: String, hints: String, shares: String, reopenable: Vec<usize>, stats: SearchStats },
     /// A point where the premise holds and a conclusion fails.
     Refuted { point: Vec<f64>, stats: SearchStats },
     /// A limit was reached, or a box could not be decided nor split.
@@ -105,6 +107,7 @@ pub struct Prior<'a> {
     pub spec: &'a super::ConditionSpec,
     pub tree: &'a str,
     pub hints: &'a str,
+    pub shares: &'a str,
     pub reopenable: &'a [usize],
 }
 
@@ -133,19 +136,15 @@ impl Prior<'_> {
 /// Boxes of a tree, each with its node index.
 type Leaves = Vec<(usize, Vec<Interval>)>;
 
-/// A leaf of a decoded tree: its box, and how it closed if the certificate says.
-pub struct Leaf {
-    pub bx: Vec<Interval>,
-    pub hint: Option<Closure>,
-}
-
 #[derive(Clone, Copy)]
 enum Node {
     Open,
-    /// Closed, as `hint` says where known; `reopenable` as in `Outcome::Proved`.
+    /// Closed, as `hint` says where known; `reopenable` as in `Outcome::Proved`; `shares`
+    /// the ancestors whose bounds close it too (`Evaluator::judge_sharing`).
     Leaf {
         reopenable: bool,
         hint: Option<Closure>,
+        shares: u8,
     },
     /// Split along `dim`; the children are nodes `left` and `left + 1`.
     Split {
@@ -176,7 +175,7 @@ fn starting_tree(cond: &Condition, prior: Option<&Prior>) -> (Vec<Node>, Leaves)
     let Some(prior) = prior else {
         return (vec![Node::Open], vec![(0, domain)]);
     };
-    let Ok((mut nodes, leaves)) = decode_nodes(prior.tree, prior.hints, &domain) else {
+    let Ok((mut nodes, leaves)) = decode_nodes(prior.tree, prior.hints, prior.shares, &domain) else {
         return (vec![Node::Open], vec![(0, domain)]);
     };
     let mut frontier = Vec::with_capacity(prior.reopenable.len());
@@ -189,6 +188,37 @@ fn starting_tree(cond: &Condition, prior: Option<&Prior>) -> (Vec<Node>, Leaves)
     (nodes, frontier)
 }
 
+/// How many ancestors' bounds a leaf is tried with (`Evaluator::judge_sharing`): one
+/// hexadecimal digit of bits per leaf in the certificate. On the 2-D decrease benchmark,
+/// sharing over up to four ancestors leaves the checker 388 second-order evaluations for
+/// its 902 second-order leaves, against 623 with the parent's alone.
+pub const SHARE_LEVELS: usize = 4;
+
+/// At most this many bytes of kept bounds for a level's children: beyond it (frontiers of
+/// hundreds of thousands of boxes) they are kept no further, and those leaves share none.
+const BOUNDS_MEMORY: usize = 256 << 20;
+
+/// A box to judge, with the bounds kept from its nearest ancestors (nearest first).
+struct OpenBox<const N: usize> {
+    node: usize,
+    bx: Vec<Interval>,
+    ancestors: Vec<Arc<Bounds<N>>>,
+}
+
+/// A box's judgement: its status, the ancestors that would close it too (bits, see
+/// `judge_sharing`), and its own bounds where it is split.
+struct Judged<const N: usize> {
+    status: BoxStatus,
+    shares: u8,
+    bounds: Option<Bounds<N>>,
+}
+
+fn judge<const N: usize>(ev: &mut Evaluator<N>, open: &OpenBox<N>) -> Judged<N> {
+    let (status, shares) = ev.judge_sharing(&open.bx, &open.ancestors);
+    let bounds = if matches!(status, BoxStatus::Split(_)) { ev.bounds(&open.bx) } else { None };
+    Judged { status, shares, bounds }
+}
+
 fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limits, prior: Option<&Prior>) -> Outcome {
     let start = Instant::now();
     let mut stats = SearchStats::default();
@@ -199,7 +229,9 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
     if let Some(point) = sample_counterexample(cond, limits.samples) {
         return Outcome::Refuted { point, stats: finish(stats) };
     }
-    let (mut nodes, mut frontier) = starting_tree(cond, prior);
+    let (mut nodes, start_boxes) = starting_tree(cond, prior);
+    let mut frontier: Vec<OpenBox<N>> =
+        start_boxes.into_iter().map(|(node, bx)| OpenBox { node, bx, ancestors: Vec::new() }).collect();
     let mut depth = 0;
     // A spinner on a terminal (hidden otherwise): long proofs show they are moving.
     let spinner = indicatif::ProgressBar::new_spinner();
@@ -224,42 +256,47 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         if limits.past_deadline() {
             return unknown("the stage's time budget is spent".into(), finish(stats));
         }
-        let statuses: Vec<BoxStatus> = frontier
-            .par_iter()
-            .map_init(|| Evaluator::<N>::new(cond, mode), |ev, (_, bx)| ev.judge(bx, true))
-            .collect();
+        let judged: Vec<Judged<N>> =
+            frontier.par_iter().map_init(|| Evaluator::<N>::new(cond, mode), |ev, open| judge(ev, open)).collect();
         stats.boxes += frontier.len();
         stats.depth = depth;
-        if let Some(point) = statuses.iter().find_map(|s| match s {
+        if let Some(point) = judged.iter().find_map(|j| match &j.status {
             BoxStatus::Counterexample(p) => Some(p.clone()),
             _ => None,
         }) {
             return Outcome::Refuted { point, stats: finish(stats) };
         }
-        if statuses.contains(&BoxStatus::Stuck) {
+        if judged.iter().any(|j| j.status == BoxStatus::Stuck) {
             return unknown("a box too small to split could not be decided".into(), finish(stats));
         }
+        let splits = judged.iter().filter(|j| matches!(j.status, BoxStatus::Split(_))).count();
+        let keep_bounds =
+            judged.iter().find_map(|j| j.bounds.as_ref()).is_some_and(|b| splits * b.size() <= BOUNDS_MEMORY);
         let mut next = Vec::new();
-        for ((node, bx), status) in frontier.into_iter().zip(statuses) {
-            if let BoxStatus::Split(dim) = status {
+        for (open, j) in frontier.into_iter().zip(judged) {
+            if let BoxStatus::Split(dim) = j.status {
                 let left = nodes.len();
                 nodes.push(Node::Open);
                 nodes.push(Node::Open);
-                nodes[node] = Node::Split { dim, left };
-                let (l, r) = split_box(&bx, dim);
-                next.push((left, l));
-                next.push((left + 1, r));
+                nodes[open.node] = Node::Split { dim, left };
+                let (l, r) = split_box(&open.bx, dim);
+                let ancestors = match j.bounds.filter(|_| keep_bounds) {
+                    Some(b) => std::iter::once(Arc::new(b)).chain(open.ancestors).take(SHARE_LEVELS).collect(),
+                    None => Vec::new(),
+                };
+                next.push(OpenBox { node: left, bx: l, ancestors: ancestors.clone() });
+                next.push(OpenBox { node: left + 1, bx: r, ancestors });
             } else {
-                let reopenable = matches!(status, BoxStatus::PremiseInfeasible { above: true, .. });
-                nodes[node] = Node::Leaf { reopenable, hint: status.closure() };
+                let reopenable = matches!(j.status, BoxStatus::PremiseInfeasible { above: true, .. });
+                nodes[open.node] = Node::Leaf { reopenable, hint: j.status.closure(), shares: j.shares };
             }
         }
         frontier = next;
         depth += 1;
     }
-    let (tree, hints, reopenable) = encode(&nodes);
+    let (tree, hints, shares, reopenable) = encode(&nodes);
     stats.leaves = hints.len();
-    Outcome::Proved { tree, hints, reopenable, stats: finish(stats) }
+    Outcome::Proved { tree, hints, shares, reopenable, stats: finish(stats) }
 }
 
 fn unknown(reason: String, stats: SearchStats) -> Outcome {
@@ -267,11 +304,14 @@ fn unknown(reason: String, stats: SearchStats) -> Outcome {
 }
 
 /// The tree in preorder: `.` for a leaf, the split dimension as a base-36 digit otherwise;
-/// the hints, one letter per leaf in preorder (`Closure::letter`, `.` where unknown); and
-/// the preorder indices of the reopenable leaves.
-fn encode(nodes: &[Node]) -> (String, String, Vec<usize>) {
+/// the hints, one letter per leaf in preorder (`Closure::letter`, `.` where unknown); the
+/// shares, one hexadecimal digit per leaf whose bit ℓ says that the bounds over its
+/// (ℓ + 1)-th ancestor close it too (empty where none does); and the preorder indices of the
+/// reopenable leaves.
+fn encode(nodes: &[Node]) -> (String, String, String, Vec<usize>) {
     let mut out = String::with_capacity(nodes.len());
     let mut hints = String::with_capacity(nodes.len() / 2 + 1);
+    let mut shares = String::with_capacity(nodes.len() / 2 + 1);
     let mut reopenable = Vec::new();
     let mut stack = vec![0usize];
     while let Some(i) = stack.pop() {
@@ -282,81 +322,115 @@ fn encode(nodes: &[Node]) -> (String, String, Vec<usize>) {
                 stack.push(left);
             }
             leaf => {
-                if let Node::Leaf { reopenable: true, .. } = leaf {
-                    reopenable.push(hints.len());
-                }
-                let hint = if let Node::Leaf { hint: Some(h), .. } = leaf { h.letter() } else { '.' };
+                let (hint, bits) = match leaf {
+                    Node::Leaf { reopenable: again, hint, shares } => {
+                        if again {
+                            reopenable.push(hints.len());
+                        }
+                        (hint.map_or('.', |h| h.letter()), shares)
+                    }
+                    _ => ('.', 0),
+                };
                 hints.push(hint);
+                shares.push(std::char::from_digit(u32::from(bits), 16).unwrap_or('0'));
                 out.push('.');
             }
         }
     }
-    (out, hints, reopenable)
+    if shares.chars().all(|c| c == '0') {
+        shares.clear();
+    }
+    (out, hints, shares, reopenable)
 }
 
-/// The leaves of an encoded tree over `domain` with their hints (`hints` empty: none), in
-/// preorder; an error if the text is not exactly one complete tree, or the hints are not
-/// one known letter per leaf.
-pub fn decode_leaves(tree: &str, hints: &str, domain: &[Interval]) -> Result<Vec<Leaf>, String> {
-    decode_families(tree, hints, domain).map(|(leaves, _)| leaves)
+/// A leaf of a decoded tree: its box, how it closed if the certificate says, and the
+/// split nodes whose bounds the certificate says close it too, nearest first.
+pub struct Leaf {
+    pub bx: Vec<Interval>,
+    pub hint: Option<Closure>,
+    pub shared_with: Vec<usize>,
 }
 
-/// Leaves of a decoded tree that share a parent box, for the checker: two sibling leaves
-/// with their parent's box, or a leaf whose sibling is split further, with its own box.
-pub struct Family {
-    pub outer: Vec<Interval>,
-    /// A range of the preorder leaves.
-    pub leaves: std::ops::Range<usize>,
+/// A decoded tree: its leaves in preorder, and the box of each split node by node index
+/// (`None` for leaves), the boxes that `Leaf::shared_with` names.
+pub struct Decoded {
+    pub leaves: Vec<Leaf>,
+    pub boxes: Vec<Option<Vec<Interval>>>,
 }
 
-/// The leaves of an encoded tree as `decode_leaves` gives them, and their families in
-/// preorder: every leaf lies in one family and inside its box.
-pub fn decode_families(tree: &str, hints: &str, domain: &[Interval]) -> Result<(Vec<Leaf>, Vec<Family>), String> {
-    let (nodes, leaves) = decode_nodes(tree, hints, domain)?;
-    let is_leaf = |node: usize| matches!(nodes[node], Node::Leaf { .. });
-    let mut families: Vec<Family> = Vec::new();
+/// The tree encoded in `tree`, `hints` and `shares` over `domain` (empty hints or shares:
+/// none); an error if the text is not exactly one complete tree, or the hints or shares
+/// are not one known letter or digit per leaf. Shares naming ancestors above the root are
+/// ignored: like hints, they only say where to look.
+pub fn decode(tree: &str, hints: &str, shares: &str, domain: &[Interval]) -> Result<Decoded, String> {
+    let (nodes, leaves) = decode_nodes(tree, hints, shares, domain)?;
+    let mut parent: Vec<Option<usize>> = vec![None; nodes.len()];
+    let mut boxes: Vec<Option<Vec<Interval>>> = vec![None; nodes.len()];
     let mut stack = vec![(0usize, domain.to_vec())];
     while let Some((node, bx)) = stack.pop() {
-        // Preorder: the family's leaves are the next ones.
-        let first = families.last().map_or(0, |f| f.leaves.end);
-        match nodes[node] {
-            Node::Split { left, .. } if is_leaf(left) && is_leaf(left + 1) => {
-                families.push(Family { outer: bx, leaves: first..first + 2 });
-            }
-            Node::Split { dim, left } => {
-                let (l, r) = split_box(&bx, dim);
-                stack.push((left + 1, r));
-                stack.push((left, l));
-            }
-            _ => families.push(Family { outer: bx, leaves: first..first + 1 }),
+        if let Node::Split { dim, left } = nodes[node] {
+            let (l, r) = split_box(&bx, dim);
+            parent[left] = Some(node);
+            parent[left + 1] = Some(node);
+            stack.push((left + 1, r));
+            stack.push((left, l));
+            boxes[node] = Some(bx);
         }
     }
-    let hint = |node: usize| if let Node::Leaf { hint, .. } = nodes[node] { hint } else { None };
-    Ok((leaves.into_iter().map(|(node, bx)| Leaf { hint: hint(node), bx }).collect(), families))
-}
-
-/// Each leaf's hint from its letter (`.` unknown), `None` for all where `hints` is empty.
-fn parse_hints(hints: &str, leaves: usize) -> Result<Vec<Option<Closure>>, String> {
-    if hints.is_empty() {
-        return Ok(vec![None; leaves]);
-    }
-    if hints.chars().count() != leaves {
-        return Err(format!("hints: {} letters for {leaves} leaves", hints.chars().count()));
-    }
-    hints
-        .chars()
-        .enumerate()
-        .map(|(k, c)| match (c, Closure::from_letter(c)) {
-            ('.', _) => Ok(None),
-            (_, Some(h)) => Ok(Some(h)),
-            _ => Err(format!("hints: bad letter `{c}` at {k}")),
+    let leaves = leaves
+        .into_iter()
+        .map(|(node, bx)| {
+            let Node::Leaf { hint, shares, .. } = nodes[node] else { unreachable!("a leaf node") };
+            let ancestors = std::iter::successors(parent[node], |&a| parent[a]).take(SHARE_LEVELS);
+            let shared_with = ancestors.enumerate().filter(|(l, _)| shares & (1 << l) != 0).map(|(_, a)| a).collect();
+            Leaf { bx, hint, shared_with }
         })
-        .collect()
+        .collect();
+    Ok(Decoded { leaves, boxes })
 }
 
-/// The nodes of an encoded tree (leaves closed, not reopenable, with their hints) and its
-/// leaves in preorder, each with its node index and box.
-fn decode_nodes(tree: &str, hints: &str, domain: &[Interval]) -> Result<(Vec<Node>, Leaves), String> {
+/// The leaves of an encoded tree, as `decode` gives them.
+pub fn decode_leaves(tree: &str, hints: &str, shares: &str, domain: &[Interval]) -> Result<Vec<Leaf>, String> {
+    decode(tree, hints, shares, domain).map(|d| d.leaves)
+}
+
+/// One item per leaf from one `unit` (a character) each of `text`, `none` for all where it
+/// is empty.
+fn per_leaf<T: Clone>(
+    (text, what, unit): (&str, &str, &str),
+    leaves: usize,
+    none: T,
+    item: impl Fn(char) -> Option<T>,
+) -> Result<Vec<T>, String> {
+    if text.is_empty() {
+        return Ok(vec![none; leaves]);
+    }
+    if text.chars().count() != leaves {
+        return Err(format!("{what}: {} {unit}s for {leaves} leaves", text.chars().count()));
+    }
+    let bad = |k: usize, c: char| format!("{what}: bad {unit} `{c}` at {k}");
+    text.chars().enumerate().map(|(k, c)| item(c).ok_or_else(|| bad(k, c))).collect()
+}
+
+/// Each leaf's hint from its letter (`.` unknown).
+fn parse_hints(hints: &str, leaves: usize) -> Result<Vec<Option<Closure>>, String> {
+    per_leaf((hints, "hints", "letter"), leaves, None, |c| {
+        if c == '.' {
+            Some(None)
+        } else {
+            Closure::from_letter(c).map(Some)
+        }
+    })
+}
+
+/// Each leaf's share bits from its hexadecimal digit.
+fn parse_shares(shares: &str, leaves: usize) -> Result<Vec<u8>, String> {
+    per_leaf((shares, "shares", "digit"), leaves, 0, |c| c.to_digit(16).map(|d| d as u8))
+}
+
+/// The nodes of an encoded tree (leaves closed, not reopenable, with their hints and
+/// shares) and its leaves in preorder, each with its node index and box.
+fn decode_nodes(tree: &str, hints: &str, shares: &str, domain: &[Interval]) -> Result<(Vec<Node>, Leaves), String> {
     let mut nodes = vec![Node::Open];
     let mut leaves = Vec::new();
     let mut stack = vec![(0usize, domain.to_vec())];
@@ -365,7 +439,7 @@ fn decode_nodes(tree: &str, hints: &str, domain: &[Interval]) -> Result<(Vec<Nod
             return Err(format!("split tree: extra entries after the tree ends (at {k})"));
         };
         if c == '.' {
-            nodes[node] = Node::Leaf { reopenable: false, hint: None };
+            nodes[node] = Node::Leaf { reopenable: false, hint: None, shares: 0 };
             leaves.push((node, bx));
             continue;
         }
@@ -383,8 +457,9 @@ fn decode_nodes(tree: &str, hints: &str, domain: &[Interval]) -> Result<(Vec<Nod
     if !stack.is_empty() {
         return Err("split tree: the tree is incomplete".into());
     }
-    for ((node, _), hint) in leaves.iter().zip(parse_hints(hints, leaves.len())?) {
-        nodes[*node] = Node::Leaf { reopenable: false, hint };
+    let notes = parse_hints(hints, leaves.len())?.into_iter().zip(parse_shares(shares, leaves.len())?);
+    for ((node, _), (hint, shares)) in leaves.iter().zip(notes) {
+        nodes[*node] = Node::Leaf { reopenable: false, hint, shares };
     }
     Ok((nodes, leaves))
 }
