@@ -194,8 +194,9 @@ fn starting_tree(cond: &Condition, prior: Option<&Prior>) -> (Vec<Node>, Leaves)
 /// its 902 second-order leaves, against 623 with the parent's alone.
 pub const SHARE_LEVELS: usize = 4;
 
-/// At most this many bytes of kept bounds for a level's children: beyond it (frontiers of
-/// hundreds of thousands of boxes) they are kept no further, and those leaves share none.
+/// At most this many bytes of kept bounds at a time, over the levels whose bounds the
+/// frontier still holds: beyond it (frontiers of hundreds of thousands of boxes) a level's
+/// bounds are not kept, and the leaves below it share less.
 const BOUNDS_MEMORY: usize = 256 << 20;
 
 /// A box to judge, with the bounds kept from its nearest ancestors (nearest first).
@@ -233,6 +234,8 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
     let mut frontier: Vec<OpenBox<N>> =
         start_boxes.into_iter().map(|(node, bx)| OpenBox { node, bx, ancestors: Vec::new() }).collect();
     let mut depth = 0;
+    // Bytes of the bounds kept at the last levels, which the frontier may still hold.
+    let mut kept_bytes: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
     // A spinner on a terminal (hidden otherwise): long proofs show they are moving.
     let spinner = indicatif::ProgressBar::new_spinner();
     spinner.set_prefix(cond.spec.name.clone());
@@ -270,8 +273,12 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
             return unknown("a box too small to split could not be decided".into(), finish(stats));
         }
         let splits = judged.iter().filter(|j| matches!(j.status, BoxStatus::Split(_))).count();
-        let keep_bounds =
-            judged.iter().find_map(|j| j.bounds.as_ref()).is_some_and(|b| splits * b.size() <= BOUNDS_MEMORY);
+        let level_bytes = judged.iter().find_map(|j| j.bounds.as_ref()).map_or(0, |b| splits * b.size());
+        let keep_bounds = kept_bytes.iter().sum::<usize>() + level_bytes <= BOUNDS_MEMORY;
+        kept_bytes.push_back(if keep_bounds { level_bytes } else { 0 });
+        if kept_bytes.len() >= SHARE_LEVELS {
+            kept_bytes.pop_front();
+        }
         let mut next = Vec::new();
         for (open, j) in frontier.into_iter().zip(judged) {
             if let BoxStatus::Split(dim) = j.status {
