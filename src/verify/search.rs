@@ -199,6 +199,23 @@ pub const SHARE_LEVELS: usize = 4;
 /// bounds are not kept, and the leaves below it share less.
 const BOUNDS_MEMORY: usize = 256 << 20;
 
+/// The bytes of the bounds kept at the last levels, which the frontier may still hold.
+#[derive(Default)]
+struct KeptBounds(std::collections::VecDeque<usize>);
+
+impl KeptBounds {
+    /// Whether the next level's bounds, of `bytes`, fit within `BOUNDS_MEMORY` beside those
+    /// of the levels above it that its boxes still hold; counted if so.
+    fn admit(&mut self, bytes: usize) -> bool {
+        let keep = self.0.iter().sum::<usize>() + bytes <= BOUNDS_MEMORY;
+        self.0.push_back(if keep { bytes } else { 0 });
+        if self.0.len() >= SHARE_LEVELS {
+            self.0.pop_front();
+        }
+        keep
+    }
+}
+
 /// A box to judge, with the bounds kept from its nearest ancestors (nearest first).
 struct OpenBox<const N: usize> {
     node: usize,
@@ -234,8 +251,7 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
     let mut frontier: Vec<OpenBox<N>> =
         start_boxes.into_iter().map(|(node, bx)| OpenBox { node, bx, ancestors: Vec::new() }).collect();
     let mut depth = 0;
-    // Bytes of the bounds kept at the last levels, which the frontier may still hold.
-    let mut kept_bytes: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+    let mut kept = KeptBounds::default();
     // A spinner on a terminal (hidden otherwise): long proofs show they are moving.
     let spinner = indicatif::ProgressBar::new_spinner();
     spinner.set_prefix(cond.spec.name.clone());
@@ -274,11 +290,7 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         }
         let splits = judged.iter().filter(|j| matches!(j.status, BoxStatus::Split(_))).count();
         let level_bytes = judged.iter().find_map(|j| j.bounds.as_ref()).map_or(0, |b| splits * b.size());
-        let keep_bounds = kept_bytes.iter().sum::<usize>() + level_bytes <= BOUNDS_MEMORY;
-        kept_bytes.push_back(if keep_bounds { level_bytes } else { 0 });
-        if kept_bytes.len() >= SHARE_LEVELS {
-            kept_bytes.pop_front();
-        }
+        let keep_bounds = kept.admit(level_bytes);
         let mut next = Vec::new();
         for (open, j) in frontier.into_iter().zip(judged) {
             if let BoxStatus::Split(dim) = j.status {
@@ -486,4 +498,25 @@ fn sample_counterexample(cond: &Condition, samples: usize) -> Option<Vec<f64>> {
         )
         .collect();
     hits.into_iter().flatten().next()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kept_bounds_stay_within_the_cap_over_the_levels_held() {
+        const MIB: usize = 1 << 20;
+        let mut kept = KeptBounds::default();
+        assert!(kept.admit(100 * MIB));
+        assert!(kept.admit(100 * MIB));
+        // 300 MiB with the two levels above: refused, and not counted.
+        assert!(!kept.admit(100 * MIB));
+        assert!(kept.admit(50 * MIB));
+        // The first level lies four above the next one, whose boxes no longer hold its
+        // bounds: 100 + 0 + 50 held, and 100 more.
+        assert!(kept.admit(100 * MIB));
+        assert!(!kept.admit(110 * MIB));
+        assert!(!kept.admit(BOUNDS_MEMORY + 1));
+    }
 }
