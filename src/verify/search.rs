@@ -175,7 +175,7 @@ fn starting_tree(cond: &Condition, prior: Option<&Prior>) -> (Vec<Node>, Leaves)
     let Some(prior) = prior else {
         return (vec![Node::Open], vec![(0, domain)]);
     };
-    let Ok((mut nodes, leaves)) = decode_nodes(prior.tree, prior.hints, prior.shares, &domain) else {
+    let Ok(Nodes { mut nodes, leaves, .. }) = decode_nodes(prior.tree, prior.hints, prior.shares, &domain) else {
         return (vec![Node::Open], vec![(0, domain)]);
     };
     let mut frontier = Vec::with_capacity(prior.reopenable.len());
@@ -382,20 +382,7 @@ pub struct Decoded {
 /// are not one known letter or digit per leaf. Shares naming ancestors above the root are
 /// ignored: like hints, they only say where to look.
 pub fn decode(tree: &str, hints: &str, shares: &str, domain: &[Interval]) -> Result<Decoded, String> {
-    let (nodes, leaves) = decode_nodes(tree, hints, shares, domain)?;
-    let mut parent: Vec<Option<usize>> = vec![None; nodes.len()];
-    let mut boxes: Vec<Option<Vec<Interval>>> = vec![None; nodes.len()];
-    let mut stack = vec![(0usize, domain.to_vec())];
-    while let Some((node, bx)) = stack.pop() {
-        if let Node::Split { dim, left } = nodes[node] {
-            let (l, r) = split_box(&bx, dim);
-            parent[left] = Some(node);
-            parent[left + 1] = Some(node);
-            stack.push((left + 1, r));
-            stack.push((left, l));
-            boxes[node] = Some(bx);
-        }
-    }
+    let Nodes { nodes, leaves, parent, boxes } = decode_nodes(tree, hints, shares, domain)?;
     let leaves = leaves
         .into_iter()
         .map(|(node, bx)| {
@@ -447,11 +434,20 @@ fn parse_shares(shares: &str, leaves: usize) -> Result<Vec<u8>, String> {
     per_leaf((shares, "shares", "digit"), leaves, 0, |c| c.to_digit(16).map(|d| d as u8))
 }
 
-/// The nodes of an encoded tree (leaves closed, not reopenable, with their hints and
-/// shares) and its leaves in preorder, each with its node index and box.
-fn decode_nodes(tree: &str, hints: &str, shares: &str, domain: &[Interval]) -> Result<(Vec<Node>, Leaves), String> {
+/// A decoded tree's nodes (leaves closed, not reopenable, with their hints and shares),
+/// its leaves in preorder with their node indices and boxes, and by node index each node's
+/// parent and each split node's box.
+struct Nodes {
+    nodes: Vec<Node>,
+    leaves: Leaves,
+    parent: Vec<Option<usize>>,
+    boxes: Vec<Option<Vec<Interval>>>,
+}
+
+fn decode_nodes(tree: &str, hints: &str, shares: &str, domain: &[Interval]) -> Result<Nodes, String> {
     let mut nodes = vec![Node::Open];
     let mut leaves = Vec::new();
+    let (mut parent, mut boxes) = (vec![None], vec![None]);
     let mut stack = vec![(0usize, domain.to_vec())];
     for (k, c) in tree.chars().enumerate() {
         let Some((node, bx)) = stack.pop() else {
@@ -469,7 +465,10 @@ fn decode_nodes(tree: &str, hints: &str, shares: &str, domain: &[Interval]) -> R
         let left = nodes.len();
         nodes.extend([Node::Open, Node::Open]);
         nodes[node] = Node::Split { dim, left };
+        parent.extend([Some(node), Some(node)]);
+        boxes.extend([None, None]);
         let (l, r) = split_box(&bx, dim);
+        boxes[node] = Some(bx);
         stack.push((left + 1, r));
         stack.push((left, l));
     }
@@ -480,7 +479,7 @@ fn decode_nodes(tree: &str, hints: &str, shares: &str, domain: &[Interval]) -> R
     for ((node, _), (hint, shares)) in leaves.iter().zip(notes) {
         nodes[*node] = Node::Leaf { reopenable: false, hint, shares };
     }
-    Ok((nodes, leaves))
+    Ok(Nodes { nodes, leaves, parent, boxes })
 }
 
 /// Dense sampling before the search: the first Halton point where the premise holds and a
