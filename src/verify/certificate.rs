@@ -280,11 +280,11 @@ struct Group {
 /// values and gradient. A first-order form from the parent's Jacobian closed under half of
 /// the sibling leaves of the peer proof, which made sharing it cost more than it saved.
 fn plan(tree: &Decoded) -> Vec<Group> {
-    let mut candidates: BTreeMap<(usize, char), Vec<usize>> = BTreeMap::new();
+    let mut candidates: BTreeMap<(usize, Closure), Vec<usize>> = BTreeMap::new();
     for (i, leaf) in tree.leaves.iter().enumerate() {
         if let Some(h) = leaf.hint.filter(|h| h.form == Form::SecondOrder) {
             for &node in &leaf.shared_with {
-                candidates.entry((node, h.letter())).or_default().push(i);
+                candidates.entry((node, h)).or_default().push(i);
             }
         }
     }
@@ -292,9 +292,9 @@ fn plan(tree: &Decoded) -> Vec<Group> {
     candidates.sort_by_key(|(key, leaves)| (std::cmp::Reverse(leaves.len()), *key));
     let mut taken = vec![false; tree.leaves.len()];
     let mut groups = Vec::new();
-    for ((node, letter), leaves) in candidates {
+    for ((node, closure), leaves) in candidates {
         let free: Vec<usize> = leaves.into_iter().filter(|&i| !taken[i]).collect();
-        let (Some(outer), Some(closure)) = (&tree.boxes[node], Closure::from_letter(letter)) else { continue };
+        let Some(outer) = &tree.boxes[node] else { continue };
         if free.len() >= 2 {
             free.iter().for_each(|&i| taken[i] = true);
             groups.push(Group { shared: Some((outer.clone(), closure)), leaves: free });

@@ -58,7 +58,7 @@ impl std::str::FromStr for Enclosure {
 
 /// The enclosures that closed a box: those of a first-order (`Dual<Interval>`) evaluation,
 /// the natural extension and the mean-value form, or those with the second-order form too.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Form {
     FirstOrder,
     SecondOrder,
@@ -66,7 +66,7 @@ pub enum Form {
 
 /// Which atoms a box was closed by: the premise's (one holds nowhere in the box) or the
 /// conclusions' (all hold everywhere in it).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Part {
     Premise,
     Conclusion,
@@ -74,7 +74,7 @@ pub enum Part {
 
 /// How a box closed: a certificate's hint per leaf, so that the checker computes only the
 /// enclosures that closed it (and falls back to all of them where the hint is wrong).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub struct Closure {
     pub by: Part,
     pub form: Form,
@@ -201,8 +201,6 @@ pub struct Evaluator<'a, const N: usize> {
     at_centre: Vec<Dual<Interval, N>>,
     hyper_regs: Registers<Dual2<Interval, N>>,
     hyper_out: Vec<Dual2<Interval, N>>,
-    /// The box `hyper_out` bounds (empty before the first second-order evaluation).
-    hyper_over: Vec<Interval>,
     /// Whether the second-order form applies (`SecondOrder` on a smooth tape).
     second_order: bool,
     /// Boxes judged, and how often the first-order forms were tried alone and closed
@@ -210,8 +208,8 @@ pub struct Evaluator<'a, const N: usize> {
     judged: u32,
     first_order_tries: u32,
     first_order_closes: u32,
-    /// What `dual_out` and `hyper_out` hold after `bound_over`: the bounds for this form,
-    /// over this box (`None` once any other evaluation overwrote them).
+    /// What `dual_out` and `hyper_out` hold: the bounds for this form, over this box, as
+    /// the last dual evaluation (or `bound_over`, or `load`) left them.
     bounded: Option<Form>,
     bounded_over: Vec<Interval>,
     point_out: Vec<Interval>,
@@ -256,7 +254,6 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             mode,
             hyper_regs: Registers::new(),
             hyper_out: vec![Dual2::from_f64(0.0); k],
-            hyper_over: Vec::new(),
             second_order,
             judged: 0,
             first_order_tries: 0,
@@ -383,15 +380,16 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         } else {
             self.eval_duals(outer);
         }
+        // On a tape without second derivatives the second-order enclosures are the
+        // first-order ones, so these bounds serve `form` either way.
         self.bounded = Some(form);
-        self.bounded_over.clear();
-        self.bounded_over.extend_from_slice(outer);
     }
 
     /// The second-order bounds of the box just judged, if its judgement computed them: for
     /// the search to keep for the box's descendants.
     pub fn bounds(&self, bx: &[Interval]) -> Option<Bounds<N>> {
-        (self.hyper_over == bx).then(|| Bounds { bx: bx.to_vec(), hyper: self.hyper_out.clone() })
+        let hessians = self.second_order && self.bounded == Some(Form::SecondOrder);
+        (hessians && self.bounded_over == bx).then(|| Bounds { bx: bx.to_vec(), hyper: self.hyper_out.clone() })
     }
 
     /// `judge` in the search, and where `bx` closed by the second-order form, how many of
@@ -423,17 +421,13 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// Bounds kept from another box, as if `bound_over` had computed them there.
     fn load(&mut self, b: &Bounds<N>) {
         self.hyper_out.clone_from(&b.hyper);
-        for (d, h) in self.dual_out.iter_mut().zip(&self.hyper_out) {
-            *d = h.first_order();
-        }
-        self.hyper_over.clone_from(&b.bx);
-        self.bounded = Some(Form::SecondOrder);
-        self.bounded_over.clone_from(&b.bx);
+        self.hyper_bounded_over(&b.bx);
     }
 
     /// Close `bx` with the enclosures of `form`, from its centre's values and the
-    /// derivative bounds of the last `bound_over`: `None` where they leave it undecided, or
-    /// where that bound was not of `form` over a box containing `bx`.
+    /// derivative bounds held (`bound_over`'s, or the last evaluation's): `None` where they
+    /// leave it undecided, or where those bounds are not of `form` over a box containing
+    /// `bx`.
     pub fn close_within(&mut self, bx: &[Interval], form: Form) -> Option<BoxStatus> {
         if self.bounded != Some(form) || !box_inside(bx, &self.bounded_over) {
             return None;
@@ -471,25 +465,34 @@ impl<'a, const N: usize> Evaluator<'a, N> {
 
     /// h and its interval Jacobian over `bx` (`Dual<Interval>`) into `dual_out`.
     fn eval_duals(&mut self, bx: &[Interval]) {
-        self.bounded = None;
         let duals: Vec<Dual<Interval, N>> =
             bx.iter().enumerate().map(|(i, &b)| Dual::variable(b, i, bx.len())).collect();
         self.tape.eval(&duals, &mut self.dual_regs, &mut self.dual_out);
+        self.mark_bounded(Form::FirstOrder, bx);
+    }
+
+    fn mark_bounded(&mut self, form: Form, bx: &[Interval]) {
+        self.bounded = Some(form);
+        self.bounded_over.clear();
+        self.bounded_over.extend_from_slice(bx);
+    }
+
+    /// `hyper_out` holds the bounds over `bx`: their first-order parts into `dual_out`.
+    fn hyper_bounded_over(&mut self, bx: &[Interval]) {
+        for (d, h) in self.dual_out.iter_mut().zip(&self.hyper_out) {
+            *d = h.first_order();
+        }
+        self.mark_bounded(Form::SecondOrder, bx);
     }
 
     /// h, its Jacobian and its Hessian over `bx` (`Dual2<Interval>`) into `hyper_out`, and
     /// their first-order parts — bit for bit what `eval_duals` computes, since `Dual2`'s
     /// value and gradient follow `Dual`'s operations — into `dual_out`.
     fn eval_hyper(&mut self, bx: &[Interval]) {
-        self.bounded = None;
         let n = bx.len();
         let over_box: Vec<Dual2<Interval, N>> = (0..n).map(|i| Dual2::variable(bx[i], i, n)).collect();
         self.tape.eval(&over_box, &mut self.hyper_regs, &mut self.hyper_out);
-        self.hyper_over.clear();
-        self.hyper_over.extend_from_slice(bx);
-        for (d, h) in self.dual_out.iter_mut().zip(&self.hyper_out) {
-            *d = h.first_order();
-        }
+        self.hyper_bounded_over(bx);
     }
 
     /// h(c) by interval evaluation at the centre, into `point_out`.
