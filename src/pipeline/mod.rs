@@ -18,6 +18,7 @@ use crate::report;
 use crate::sim::{self, empirical_doa, halton_points, padded, uniform_points, value_data, Fraction, Kernel, Signals};
 use crate::verify::certificate::{check, Certificate};
 use indicatif::{ProgressBar, ProgressStyle};
+use std::cell::RefCell;
 use std::path::Path;
 use std::time::Instant;
 
@@ -325,22 +326,40 @@ pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool
     let bar = progress_bar(1, &format!("E_c2 {name}"));
     let e = ellipsoids(&scenario, name, &crate::verify::Limits::default(), volume_points(quick))?;
     bar.finish_and_clear();
-    train_scored(problem, mode, &scenario, &e, None, out, quick)
+    train_scored(problem, mode, (&scenario, &e), None, &Verified::default(), out, quick)
+}
+
+/// The restarts' verifications, by network: scoring a restart verifies it under its mode's
+/// scenario, and `run` takes the kept network's from here instead of verifying it again.
+#[derive(Default)]
+struct Verified(RefCell<Vec<(Mlp, neural::NeuralRoa)>>);
+
+impl Verified {
+    fn take(&self, method: &str, scenario: &str, omega: &Mlp) -> Option<neural::NeuralRoa> {
+        let mut done = self.0.borrow_mut();
+        let at = done.iter().position(|(net, r)| r.method == method && r.scenario == scenario && net == omega)?;
+        Some(done.swap_remove(at).1)
+    }
 }
 
 /// The training stage of `mode`, with α from `e`'s ν and restarts scored against `e` under
-/// `scenario` (the mode's own).
+/// `scenario`, the mode's own; each restart's verification goes into `verified`.
 fn train_scored(
     problem: &Problem,
     mode: train::Mode,
-    scenario: &Problem,
-    e: &Ellipsoids,
+    (scenario, e): (&Problem, &Ellipsoids),
     known: Option<Simulated>,
+    verified: &Verified,
     out: &Path,
     quick: bool,
 ) -> Result<train::Trained, String> {
     let settings = neural::NeuralSettings::new(quick);
-    let score = |omega: &Mlp| neural::sampled_volume(scenario, omega, e, &settings);
+    let score = |omega: &Mlp| {
+        let roa = neural::scored_roa(scenario, mode.method(), omega, e, &settings)?;
+        let certified = roa.volume_fraction.value;
+        verified.0.borrow_mut().push((omega.clone(), roa));
+        Ok(certified)
+    };
     train::train_stage(problem, mode, &e.nu.expr(&problem.states)?, known, Some(&score), out, quick)
 }
 
@@ -355,9 +374,10 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     let (sim, values) = simulate_with_nu(problem, &nu_of(&ellipsoids[1])?, out, quick)?;
     let scenario_problems = scenarios(problem).map(|(_, p)| p);
     // Each network trains with its own scenario's ν, and its restarts are compared there.
+    let verified = Verified::default();
     let train_mode = |mode: train::Mode, known| {
         let k = mode.scenario();
-        train_scored(problem, mode, &scenario_problems[k], &ellipsoids[k], known, out, quick)
+        train_scored(problem, mode, (&scenario_problems[k], &ellipsoids[k]), known, &verified, out, quick)
     };
     let robust = train_mode(train::Mode::Robust, Some(values))?;
     let nominal = train_mode(train::Mode::Nominal, None)?;
@@ -365,9 +385,16 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     let settings = neural::NeuralSettings::new(quick);
     let mut roas = Vec::new();
     for (scenario_problem, e) in scenario_problems.iter().zip(&ellipsoids) {
-        for (method, net) in [("nominal_nn", &nominal.omega), ("robust_nn", &robust.omega)] {
+        for (mode, net) in [(train::Mode::Nominal, &nominal.omega), (train::Mode::Robust, &robust.omega)] {
+            let method = mode.method();
             let bar = progress_bar(1, &format!("{method} {}", e.scenario));
-            let mut roa = neural::neural_roa(scenario_problem, method, net, e, &settings)?;
+            let mut roa = match verified.take(method, &e.scenario, net) {
+                Some(mut scored) => {
+                    neural::measure_volume(&mut scored, scenario_problem, net, settings.volume_points);
+                    scored
+                }
+                None => neural::neural_roa(scenario_problem, method, net, e, &settings)?,
+            };
             bar.finish_and_clear();
             if let Some(c) = &roa.certificate {
                 roa.check = Some(save_checked(c, &out.join(format!("{method}_{}.json", e.scenario)))?);

@@ -9,10 +9,7 @@ use crate::problem::Problem;
 use crate::sim::{halton_points, Fraction};
 use crate::verify::certificate::Certificate;
 use crate::verify::claims::{decrease, Claim, Function, ProblemView};
-use crate::verify::{
-    decrease_candidate, largest_decrease, verify_claim, Atom, Band, Condition, ConditionSpec, Enclosure, Limits,
-    Subject,
-};
+use crate::verify::{largest_decrease, verify_claim, Atom, Band, Condition, ConditionSpec, Enclosure, Limits, Subject};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
@@ -148,25 +145,20 @@ fn sample_candidates(problem: &Problem, omega: &Mlp, e: &Ellipsoids, samples: us
     Ok(Sampled { view, subject, found })
 }
 
-/// The score of a restart (`[train] restarts`): the sampled volume fraction of
-/// {x ∈ X_v : ω_nn(x) ≤ ω̄2}, with ω1 and ω̄2 the candidate levels of §VI-C.4 sampled under
-/// `problem` and `e` — where the verification would start, before any of it runs; 0 where
-/// there is no candidate ω1.
-pub fn sampled_volume(
+/// A restart's verification for its score (`[train] restarts`): `neural_roa` with at most
+/// `SCORE_VOLUME_POINTS` volume points. The score is the certified volume fraction (0 where
+/// nothing is certified). Why not the sampled levels alone, which save the verification:
+/// the verified ω2 can stop well below the sampled ω̄2 (the decrease fails where sampling
+/// missed it), and that ranked the two-machine example's networks wrongly (README).
+pub fn scored_roa(
     problem: &Problem,
+    method: &str,
     omega: &Mlp,
     e: &Ellipsoids,
     settings: &NeuralSettings,
-) -> Result<f64, String> {
-    let Sampled { view, subject, found } = sample_candidates(problem, omega, e, settings.samples)?;
-    let Ok(c) = found else {
-        return Ok(0.0);
-    };
-    let functions = subject.functions(&view.states)?;
-    let omega2_bar = decrease_candidate(&view, &functions, Function::V, c.omega1, DW_EPSILON, settings.samples)?;
-    let points = halton_points(&problem.verify, settings.volume_points.min(SCORE_VOLUME_POINTS));
-    let inside = points.par_iter().filter(|x| omega.forward(x) <= omega2_bar).count();
-    Ok(inside as f64 / points.len() as f64)
+) -> Result<NeuralRoa, String> {
+    let scoring = NeuralSettings { volume_points: settings.volume_points.min(SCORE_VOLUME_POINTS), ..settings.clone() };
+    neural_roa(problem, method, omega, e, &scoring)
 }
 
 /// Halton points for a restart's score: its volume only ranks networks.
@@ -181,7 +173,19 @@ pub fn neural_roa(
     e: &Ellipsoids,
     settings: &NeuralSettings,
 ) -> Result<NeuralRoa, String> {
-    let volume_points = settings.volume_points;
+    let mut roa = verify_levels(problem, method, omega, e, settings)?;
+    measure_volume(&mut roa, problem, omega, settings.volume_points);
+    Ok(roa)
+}
+
+/// `neural_roa` before its volume is measured: the candidate levels and their verification.
+fn verify_levels(
+    problem: &Problem,
+    method: &str,
+    omega: &Mlp,
+    e: &Ellipsoids,
+    settings: &NeuralSettings,
+) -> Result<NeuralRoa, String> {
     let t = Instant::now();
     let Sampled { view, subject, found } = sample_candidates(problem, omega, e, settings.samples)?;
     let levels = t.elapsed().as_secs_f64();
@@ -194,7 +198,7 @@ pub fn neural_roa(
         epsilon: DW_EPSILON,
         candidates: found.clone().unwrap_or_default(),
         attempts: Vec::new(),
-        volume_fraction: Fraction::of(0, volume_points.max(1)),
+        volume_fraction: Fraction::of(0, 1),
         sample: Vec::new(),
         simulation: None,
         timings_s: NeuralTimings { levels, verification: 0.0 },
@@ -231,12 +235,19 @@ pub fn neural_roa(
         omega1 = 0.5 * (lo + hi);
     }
     roa.timings_s.verification = t.elapsed().as_secs_f64();
-    if let Some(omega2) = roa.omega2 {
-        let points = halton_points(&problem.verify, volume_points);
-        let hits: Vec<bool> = points.par_iter().map(|x| omega.forward(x) <= omega2).collect();
-        (roa.volume_fraction, roa.sample) = super::fraction_and_sample(&points, hits.into_iter());
-    }
     Ok(roa)
+}
+
+/// The volume fraction of the certified W_ω2 by `volume_points` Halton points of X_v, and
+/// its first points for the simulation (nothing where nothing is certified).
+pub fn measure_volume(roa: &mut NeuralRoa, problem: &Problem, omega: &Mlp, volume_points: usize) {
+    let Some(omega2) = roa.omega2 else {
+        (roa.volume_fraction, roa.sample) = (Fraction::of(0, volume_points.max(1)), Vec::new());
+        return;
+    };
+    let points = halton_points(&problem.verify, volume_points);
+    let hits: Vec<bool> = points.par_iter().map(|x| omega.forward(x) <= omega2).collect();
+    (roa.volume_fraction, roa.sample) = super::fraction_and_sample(&points, hits.into_iter());
 }
 
 enum Attempt {

@@ -54,6 +54,14 @@ impl Mode {
         }
     }
 
+    /// The method this mode's network is reported as.
+    pub fn method(self) -> &'static str {
+        match self {
+            Mode::Robust => "robust_nn",
+            Mode::Nominal => "nominal_nn",
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Mode::Robust => "robust",
