@@ -354,8 +354,13 @@ fn train_scored(
     quick: bool,
 ) -> Result<train::Trained, String> {
     let settings = neural::NeuralSettings::new(quick);
+    // The score is the certified volume. Why not the sampled levels alone, which save the
+    // verification: the verified ω2 can stop well below the sampled ω̄2 (the decrease fails
+    // where sampling missed it), and that ranked the two-machine example's networks wrongly.
     let score = |omega: &Mlp| {
-        let roa = neural::scored_roa(scenario, mode.method(), omega, e, &settings)?;
+        let mut roa = neural::neural_roa(scenario, mode.method(), omega, e, &settings)?;
+        let points = settings.volume_points.min(neural::SCORE_VOLUME_POINTS);
+        neural::measure_volume(&mut roa, scenario, omega, points);
         let certified = roa.volume_fraction.value;
         verified.0.borrow_mut().push((omega.clone(), roa));
         Ok(certified)
@@ -389,12 +394,10 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
             let method = mode.method();
             let bar = progress_bar(1, &format!("{method} {}", e.scenario));
             let mut roa = match verified.take(method, &e.scenario, net) {
-                Some(mut scored) => {
-                    neural::measure_volume(&mut scored, scenario_problem, net, settings.volume_points);
-                    scored
-                }
+                Some(scored) => scored,
                 None => neural::neural_roa(scenario_problem, method, net, e, &settings)?,
             };
+            neural::measure_volume(&mut roa, scenario_problem, net, settings.volume_points);
             bar.finish_and_clear();
             if let Some(c) = &roa.certificate {
                 roa.check = Some(save_checked(c, &out.join(format!("{method}_{}.json", e.scenario)))?);

@@ -145,41 +145,13 @@ fn sample_candidates(problem: &Problem, omega: &Mlp, e: &Ellipsoids, samples: us
     Ok(Sampled { view, subject, found })
 }
 
-/// A restart's verification for its score (`[train] restarts`): `neural_roa` with at most
-/// `SCORE_VOLUME_POINTS` volume points. The score is the certified volume fraction (0 where
-/// nothing is certified). Why not the sampled levels alone, which save the verification:
-/// the verified ω2 can stop well below the sampled ω̄2 (the decrease fails where sampling
-/// missed it), and that ranked the two-machine example's networks wrongly (README).
-pub fn scored_roa(
-    problem: &Problem,
-    method: &str,
-    omega: &Mlp,
-    e: &Ellipsoids,
-    settings: &NeuralSettings,
-) -> Result<NeuralRoa, String> {
-    let scoring = NeuralSettings { volume_points: settings.volume_points.min(SCORE_VOLUME_POINTS), ..settings.clone() };
-    neural_roa(problem, method, omega, e, &scoring)
-}
-
-/// Halton points for a restart's score: its volume only ranks networks.
-const SCORE_VOLUME_POINTS: usize = 200_000;
+/// Halton points for a restart's score (`[train] restarts`, the certified volume fraction):
+/// its volume only ranks networks.
+pub const SCORE_VOLUME_POINTS: usize = 200_000;
 
 /// Levels and verification for `omega` under `scenario` (the problem as that scenario sees
-/// it, and its E_c2).
+/// it, and its E_c2); `measure_volume` then measures the certified set.
 pub fn neural_roa(
-    problem: &Problem,
-    method: &str,
-    omega: &Mlp,
-    e: &Ellipsoids,
-    settings: &NeuralSettings,
-) -> Result<NeuralRoa, String> {
-    let mut roa = verify_levels(problem, method, omega, e, settings)?;
-    measure_volume(&mut roa, problem, omega, settings.volume_points);
-    Ok(roa)
-}
-
-/// `neural_roa` before its volume is measured: the candidate levels and their verification.
-fn verify_levels(
     problem: &Problem,
     method: &str,
     omega: &Mlp,
