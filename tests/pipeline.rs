@@ -100,24 +100,22 @@ fn two_machine_end_to_end() {
     // Scenario 1: the nominal network certifies (seed §VII: its home ground).
     assert_eq!(report["scenarios"]["nominal"]["nominal_nn"]["certified"], true);
     assert!(neural >= 1);
-    // The file's two restarts (kept at --quick): both networks of each mode are reported,
-    // and the kept one is the better scored. The score is the certified volume under the
-    // mode's own scenario: the kept network's is the report's (the same 10⁵ volume points).
-    for training in report["training"].as_array().unwrap() {
-        let (scenario, method) = match training["mode"].as_str() {
-            Some("nominal") => ("nominal", "nominal_nn"),
-            _ => ("robust", "robust_nn"),
-        };
-        let certified = &report["scenarios"][scenario][method]["volume_fraction"]["value"];
-        let runs = training["restarts"].as_array().unwrap_or_else(|| panic!("{training}"));
-        assert_eq!(runs.iter().map(|r| r["seed"].as_u64().unwrap()).collect::<Vec<_>>(), [1, 2]);
-        let score = |r: &Value| r["score"].as_f64().unwrap();
-        // The first of the best (min_by keeps the first of equals; max_by the last).
-        let best = runs.iter().min_by(|a, b| score(b).total_cmp(&score(a))).unwrap();
-        assert_eq!(training["seed"], best["seed"], "{training}");
-        assert_eq!(best["score"], *certified, "{training}");
-        assert!(runs.iter().all(|r| (0.0..=1.0).contains(&score(r))), "{training}");
-    }
+    // The file's two robust restarts (kept at --quick) are both reported, and the kept one
+    // is the better scored; the nominal network trains once. The score is the certified
+    // volume under the mode's own scenario: the kept network's is the report's (the same
+    // 10⁵ volume points).
+    let trainings = report["training"].as_array().unwrap();
+    let mode = |m: &str| trainings.iter().find(|t| t["mode"] == m).unwrap_or_else(|| panic!("{m}: {trainings:?}"));
+    assert_eq!(mode("nominal")["restarts"].as_array().map_or(0, Vec::len), 0, "{trainings:?}");
+    let robust = mode("robust");
+    let runs = robust["restarts"].as_array().unwrap_or_else(|| panic!("{robust}"));
+    assert_eq!(runs.iter().map(|r| r["seed"].as_u64().unwrap()).collect::<Vec<_>>(), [1, 2]);
+    let score = |r: &Value| r["score"].as_f64().unwrap();
+    // The first of the best (min_by keeps the first of equals; max_by the last).
+    let best = runs.iter().min_by(|a, b| score(b).total_cmp(&score(a))).unwrap();
+    assert_eq!(robust["seed"], best["seed"], "{robust}");
+    assert_eq!(best["score"], report["scenarios"]["robust"]["robust_nn"]["volume_fraction"]["value"], "{robust}");
+    assert!(runs.iter().all(|r| (0.0..=1.0).contains(&score(r))), "{robust}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
