@@ -1,6 +1,7 @@
 //! `zubov paper`: the seed's four examples end to end, Table I with our figures beside the
 //! seed's, and Figs. 1–4 (the ROA plots of each example under both scenarios).
 
+use super::train::Mode;
 use super::{run, RunOutput};
 use crate::problem::{Problem, SEED_EXAMPLES};
 use std::fmt::Write as _;
@@ -64,8 +65,8 @@ fn table_markdown(outputs: &[RunOutput], total: f64) -> String {
         let r = &o.report;
         let name = r["problem"].as_str().unwrap_or("");
         let seed = SEED_TABLE.iter().find(|(n, _, _)| *n == name);
-        for (k, (mode, method)) in [("nominal", "nominal_nn"), ("robust", "robust_nn")].iter().enumerate() {
-            let t = &o.trainings[k];
+        for (k, mode) in [Mode::Nominal, Mode::Robust].into_iter().enumerate() {
+            let (t, method) = (&o.trainings[k], mode.method());
             let at = |scenario: &str, key: &str| r["scenarios"][scenario][method][key].clone();
             let secs = |scenario: &str, key: &str| at(scenario, "timings_s")[key].as_f64().unwrap_or(0.0);
             let certified = |s: &str| if at(s, "certified").as_bool() == Some(true) { "yes" } else { "no" };
@@ -78,7 +79,10 @@ fn table_markdown(outputs: &[RunOutput], total: f64) -> String {
             let _ = writeln!(
                 md,
                 "| {name} | NN_{} | {} | {}/{} | {} | {:.1e} | {:.1} | {:.1} | {:.1}/{:.1} | {:.1}/{:.1} | {}/{} | {}/{} | {} |",
-                if *mode == "nominal" { "nom" } else { "prop" },
+                match mode {
+                    Mode::Nominal => "nom",
+                    Mode::Robust => "prop",
+                },
                 o.simulation.horizon,
                 t.data_points,
                 t.collocation_points,
