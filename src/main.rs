@@ -326,7 +326,11 @@ fn train(path: &Path, mode: pipeline::train::Mode, out: Option<PathBuf>, quick: 
     );
     if !s.restarts.is_empty() {
         let scores: Vec<String> = s.restarts.iter().map(|r| format!("seed {} {:.4}", r.seed, r.score)).collect();
-        say!("  restarts scored (sampled volume below ω̄2): {}; kept seed {}", scores.join(", "), s.seed);
+        say!(
+            "  restarts scored (certified volume of X_v under the mode's scenario): {}; kept seed {}",
+            scores.join(", "),
+            s.seed
+        );
     }
     say!(
         "  times: value data {:.2} s, embedding {:.2} s, training {:.2} s, total {:.2} s",
