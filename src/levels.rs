@@ -20,10 +20,13 @@ pub struct Attempt {
 }
 
 /// The largest level in (lo, candidate] that verifies, to within `rel_tol` of the band
-/// width, or `None` if none found. Every attempt is returned for the report.
+/// width, or `None` if none found. Every attempt is returned for the report. Where the
+/// candidate is known to fail already (`candidate_fails`: sampling found a violation at
+/// that level), it is recorded without verifying and the bisection starts below it.
 pub fn largest_level(
     lo: f64,
     candidate: f64,
+    candidate_fails: bool,
     rel_tol: f64,
     mut verify: impl FnMut(f64) -> LevelVerdict,
 ) -> (Option<f64>, Vec<Attempt>) {
@@ -32,6 +35,10 @@ pub fn largest_level(
     let mut upper = candidate;
     let mut level = candidate;
     let tolerance = rel_tol * (candidate - lo).abs().max(f64::MIN_POSITIVE);
+    if candidate_fails {
+        attempts.push(Attempt { level, verdict: "ViolatedBySampling".into() });
+        level = 0.5 * (lo + upper);
+    }
     loop {
         let verdict = verify(level);
         attempts.push(Attempt { level, verdict: format!("{verdict:?}") });
@@ -55,7 +62,7 @@ mod tests {
     #[test]
     fn bisection_finds_the_threshold() {
         // Holds exactly for levels <= 0.3; a counterexample reports its own level 0.3 + 1e-9.
-        let (best, attempts) = largest_level(0.1, 1.0, 1e-4, |l| {
+        let (best, attempts) = largest_level(0.1, 1.0, false, 1e-4, |l| {
             if l <= 0.3 {
                 LevelVerdict::Proved
             } else {
@@ -65,7 +72,26 @@ mod tests {
         let best = best.unwrap();
         assert!(best <= 0.3 && best > 0.3 - 1e-4, "{best}");
         assert!(attempts.len() < 30);
-        let (none, _) = largest_level(0.1, 1.0, 1e-3, |_| LevelVerdict::Unknown);
+        let (none, _) = largest_level(0.1, 1.0, false, 1e-3, |_| LevelVerdict::Unknown);
         assert_eq!(none, None);
+    }
+
+    #[test]
+    fn a_candidate_known_to_fail_is_not_verified() {
+        let mut levels = Vec::new();
+        let (best, attempts) = largest_level(0.1, 1.0, true, 1e-4, |l| {
+            levels.push(l);
+            if l <= 0.3 {
+                LevelVerdict::Proved
+            } else {
+                LevelVerdict::Refuted { counterexample_level: 0.3 + 1e-9 }
+            }
+        });
+        let best = best.unwrap();
+        assert!(best <= 0.3 && best > 0.3 - 1e-4, "{best}");
+        assert_eq!(levels[0], 0.55, "the bisection starts halfway below the candidate");
+        assert!(levels.iter().all(|&l| l < 1.0));
+        assert_eq!((attempts[0].level, attempts[0].verdict.as_str()), (1.0, "ViolatedBySampling"));
+        assert_eq!(attempts.len(), levels.len() + 1);
     }
 }

@@ -489,7 +489,9 @@ fn largest_band(
     let band =
         Band { view, subject: &subject, function: Function::V, lo, epsilon, tolerance: 1e-3, cap: f64::INFINITY };
     let band = largest_decrease(&band, mode, limits, &mut each)?;
-    say!("candidate top level from sampling: {}", band.candidate);
+    let violated =
+        if band.candidate_violated { " (violated at a sampled point: the search starts below it)" } else { "" };
+    say!("candidate top level from sampling: {}{violated}", band.candidate);
     let best = band.best.map_or("none".into(), |b| b.to_string());
     say!("{} attempts; largest verified HI: {best}", band.attempts.len());
     band.proved.ok_or_else(|| "no level verified".to_string())

@@ -247,10 +247,14 @@ fn certify_at(
         tolerance: BAND_TOLERANCE,
         cap: f64::INFINITY,
     };
+    let first = log.len();
     let found = largest_decrease(&band, Enclosure::default(), limits, &mut |hi, _, o| {
         log.push(format!("(dW) on [{omega1:e}, {hi:e}]: {}", o.verdict()));
     })?;
     let candidate = found.candidate;
+    if found.candidate_violated {
+        log.insert(first, format!("(dW) on [{omega1:e}, {candidate:e}]: violated at a sampled point, not searched"));
+    }
     let (Some(omega2), Some(band_proof)) = (found.best, found.proved.and_then(|v| v.proved)) else {
         return Ok((Attempt::BandFailed, candidate));
     };

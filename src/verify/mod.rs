@@ -262,6 +262,14 @@ impl Condition {
     }
 }
 
+/// The sampled top of a decrease band: its level, and whether a sampled point at that level
+/// violates the band's conclusion (so that no band reaching it can be proved).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SampledTop {
+    pub level: f64,
+    pub violated: bool,
+}
+
 /// Sampled candidate for the top of a decrease band (seed §VI-C.4, the c̄2 / ω̄2 estimate):
 /// the smallest V(x) ≥ lo among Halton points of X_v × W where a conclusion fails, or the
 /// largest V seen if none fails.
@@ -272,7 +280,7 @@ pub fn decrease_candidate(
     lo: f64,
     epsilon: f64,
     samples: usize,
-) -> Result<f64, String> {
+) -> Result<SampledTop, String> {
     use rayon::prelude::*;
     let cond = Condition::compile(claims::decrease(view, function, lo, f64::INFINITY, epsilon), functions)?;
     let points = crate::sim::halton_points(&cond.spec.domain, samples);
@@ -298,9 +306,9 @@ pub fn decrease_candidate(
         )
         .reduce(|| (f64::INFINITY, f64::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
     if violating.is_finite() {
-        Ok(violating)
+        Ok(SampledTop { level: violating, violated: true })
     } else if largest.is_finite() {
-        Ok(largest)
+        Ok(SampledTop { level: largest, violated: false })
     } else {
         Err(format!("no sampled point of X_v has V >= {lo}"))
     }
@@ -380,6 +388,9 @@ fn verify_claim_from(
 /// The result of `largest_decrease`.
 pub struct LargestBand {
     pub candidate: f64,
+    /// A sampled point violates the band at `candidate`, which was therefore not searched:
+    /// the bisection started below it.
+    pub candidate_violated: bool,
     pub best: Option<f64>,
     pub attempts: Vec<crate::levels::Attempt>,
     /// The verification at `best`, with its certificate.
@@ -409,11 +420,13 @@ pub fn largest_decrease(
 ) -> Result<LargestBand, String> {
     let Band { view, subject, function, lo, epsilon, tolerance, cap } = *band;
     use crate::levels::{largest_level, LevelVerdict};
-    let candidate =
-        decrease_candidate(view, &subject.functions(&view.states)?, function, lo, epsilon, 200_000)?.min(cap);
+    let top = decrease_candidate(view, &subject.functions(&view.states)?, function, lo, epsilon, 200_000)?;
+    // A search at a level a sampled point already violates could only refute it, at the cost
+    // of a full search (4 s of a 16 s band search on the rational example).
+    let (candidate, candidate_violated) = if top.level <= cap { (top.level, top.violated) } else { (cap, false) };
     let mut proved: Option<Verified> = None;
     let mut error = None;
-    let (best, attempts) = largest_level(lo, candidate, tolerance, |hi| {
+    let (best, attempts) = largest_level(lo, candidate, candidate_violated, tolerance, |hi| {
         let claim = claims::Claim::Decrease { function, lo, hi, epsilon };
         // Each level above the best proved one builds on that proof's tree.
         let prior = proved.as_ref().and_then(|v| match v.outcomes.last() {
@@ -443,6 +456,6 @@ pub fn largest_decrease(
     });
     match error {
         Some(e) => Err(e),
-        None => Ok(LargestBand { candidate, best, attempts, proved }),
+        None => Ok(LargestBand { candidate, candidate_violated, best, attempts, proved }),
     }
 }
