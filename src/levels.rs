@@ -59,18 +59,24 @@ pub fn largest_level(
 mod tests {
     use super::*;
 
-    #[test]
-    fn bisection_finds_the_threshold() {
-        // Holds exactly for levels <= 0.3; a counterexample reports its own level 0.3 + 1e-9.
-        let (best, attempts) = largest_level(0.1, 1.0, false, 1e-4, |l| {
-            if l <= 0.3 {
-                LevelVerdict::Proved
-            } else {
-                LevelVerdict::Refuted { counterexample_level: 0.3 + 1e-9 }
-            }
-        });
+    /// Holds exactly for levels <= 0.3; a counterexample reports its own level 0.3 + 1e-9.
+    fn up_to_threshold(level: f64) -> LevelVerdict {
+        if level <= 0.3 {
+            LevelVerdict::Proved
+        } else {
+            LevelVerdict::Refuted { counterexample_level: 0.3 + 1e-9 }
+        }
+    }
+
+    fn assert_near_threshold(best: Option<f64>) {
         let best = best.unwrap();
         assert!(best <= 0.3 && best > 0.3 - 1e-4, "{best}");
+    }
+
+    #[test]
+    fn bisection_finds_the_threshold() {
+        let (best, attempts) = largest_level(0.1, 1.0, false, 1e-4, up_to_threshold);
+        assert_near_threshold(best);
         assert!(attempts.len() < 30);
         let (none, _) = largest_level(0.1, 1.0, false, 1e-3, |_| LevelVerdict::Unknown);
         assert_eq!(none, None);
@@ -81,14 +87,9 @@ mod tests {
         let mut levels = Vec::new();
         let (best, attempts) = largest_level(0.1, 1.0, true, 1e-4, |l| {
             levels.push(l);
-            if l <= 0.3 {
-                LevelVerdict::Proved
-            } else {
-                LevelVerdict::Refuted { counterexample_level: 0.3 + 1e-9 }
-            }
+            up_to_threshold(l)
         });
-        let best = best.unwrap();
-        assert!(best <= 0.3 && best > 0.3 - 1e-4, "{best}");
+        assert_near_threshold(best);
         assert_eq!(levels[0], 0.55, "the bisection starts halfway below the candidate");
         assert!(levels.iter().all(|&l| l < 1.0));
         assert_eq!((attempts[0].level, attempts[0].verdict.as_str()), (1.0, "ViolatedBySampling"));
