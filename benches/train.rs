@@ -25,32 +25,41 @@ const SEED: [(&str, f64, f64, f64); 4] = [
 ];
 
 /// The median time of one loss-and-gradient pass at the rod's sizes (box embedding: 6
-/// inputs; 2×30; N_d = N_pi = 7000), on fixed pseudo-random samples.
+/// inputs; 2×30; N_d = N_pi = 7000), on fixed pseudo-random samples: the seed's loss, and
+/// with the monotonicity term (one image point per collocation point) beside it.
 fn pass() {
     let (dim, n) = (6, 7000);
     let rows = |shift: f64| -> Vec<f64> { (0..n * dim).map(|k| (k as f64 * 0.37 + shift).sin()).collect() };
-    let samples = Samples {
+    let seed_loss = Samples {
         dim,
         data: rows(0.0),
         targets: (0..n).map(|k| (k as f64 * 0.11).cos()).collect(),
         singletons: rows(1.0),
         images: rows(2.0),
         xi: (0..n).map(|k| 0.5 + 0.4 * (k as f64).sin()).collect(),
+        points: Vec::new(),
     };
+    let monotone = Samples { points: rows(2.5), ..seed_loss.clone() };
     let net = initial_network(&[dim, 30, 30, 1], 1);
     let shape = Shape::of(&net);
-    let objective = Objective { shape: &shape, samples: &samples, weights: Weights { data: 0.1, physics: 1.0 } };
     let theta = parameters(&net);
-    let mut grad = vec![0.0; theta.len()];
-    let mut times: Vec<f64> = (0..200)
-        .map(|_| {
-            let t = Instant::now();
-            objective.evaluate(&theta, &mut grad);
-            t.elapsed().as_secs_f64()
-        })
-        .collect();
-    times.sort_by(f64::total_cmp);
-    println!("one pass, 6 -> 30 -> 30 -> 1, N_d = N_pi = 7000: median {:.2} ms (200 passes)", 1e3 * times[100]);
+    let median = |samples: &Samples, monotone: f64| {
+        let weights = Weights { data: 0.1, physics: 1.0, monotone };
+        let objective = Objective { shape: &shape, samples, weights };
+        let mut grad = vec![0.0; theta.len()];
+        let mut times: Vec<f64> = (0..200)
+            .map(|_| {
+                let t = Instant::now();
+                objective.evaluate(&theta, &mut grad);
+                t.elapsed().as_secs_f64()
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
+        times[100]
+    };
+    let (plain, with) = (median(&seed_loss, 0.0), median(&monotone, 10.0));
+    println!("one pass, 6 -> 30 -> 30 -> 1, N_d = N_pi = 7000: median {:.2} ms (200 passes)", 1e3 * plain);
+    println!("  with the monotonicity term: median {:.2} ms ({:.2}x)", 1e3 * with, with / plain);
 }
 
 fn main() {

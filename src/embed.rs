@@ -123,6 +123,11 @@ impl Embedder {
         t
     }
 
+    /// f(x, w), a point of F({x}).
+    pub fn point(&self, x: &[f64], w: &[f64]) -> Vec<f64> {
+        self.eval(&mut Registers::new(), x, w)[..self.n].to_vec()
+    }
+
     /// T(F({x})).
     pub fn image(&self, x: &[f64]) -> Vec<f64> {
         let mut regs = Registers::new();

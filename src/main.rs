@@ -315,8 +315,9 @@ fn train(path: &Path, mode: pipeline::train::Mode, out: Option<PathBuf>, quick: 
         s.stopped_by,
         1e3 * s.seconds_per_evaluation
     );
+    let monotone = if s.weights[2] > 0.0 { format!(", L_m {:.3e}", s.loss.monotone) } else { String::new() };
     say!(
-        "  loss {:.3e} (L_d {:.3e}, L_pi {:.3e}); held-out RMSE {:.3e}, max |error| {:.3e} at {} points",
+        "  loss {:.3e} (L_d {:.3e}, L_pi {:.3e}{monotone}); held-out RMSE {:.3e}, max |error| {:.3e} at {} points",
         s.loss.total,
         s.loss.data,
         s.loss.physics,

@@ -113,6 +113,18 @@ fn other_mistakes_are_errors() {
         "`restarts.robust` must be a positive integer",
     );
     expect_error("[domain]\n", "[train]\nrestarts = { all = 2 }\n[domain]\n", 11, "{ nominal = k, robust = k }");
+    expect_error(
+        "[domain]\n",
+        "[train]\nloss_weights = { data = 0.1, physics = 1, monotone = -1 }\n[domain]\n",
+        11,
+        "loss weights must be non-negative",
+    );
+    expect_error(
+        "[domain]\n",
+        "[train]\nloss_weights = { data = 0.1, physics = 1, mono = 1 }\n[domain]\n",
+        11,
+        "unknown field `mono`",
+    );
     expect_error("[domain]\n", "[train]\nrestarts = \"two\"\n[domain]\n", 11, "a positive integer, or a table");
     expect_error("name = \"t\"", "name = \"t", 1, "");
     expect_error("[domain]\n", "[initial]\nmethod = \"given\"\n[domain]\n", 10, "needs both `nu` and `c1`");

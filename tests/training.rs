@@ -187,7 +187,7 @@ fn train_writes_the_networks_the_curve_and_the_plots() {
     assert!(summary["loss"]["total"].as_f64().unwrap() < 1e-2, "{summary}");
     assert!(summary["held_out"]["rmse"].as_f64().unwrap() < 0.1, "{summary}");
     let csv = std::fs::read_to_string(dir.join("loss_nominal.csv")).unwrap();
-    assert!(csv.starts_with("iteration,optimiser,total,data,physics,seconds\n") && csv.lines().count() > 100);
+    assert!(csv.starts_with("iteration,optimiser,total,data,physics,monotone,seconds\n") && csv.lines().count() > 100);
     for png in ["loss_nominal.png", "levels_nominal.png"] {
         assert_eq!(&std::fs::read(dir.join(png)).unwrap()[1..4], b"PNG");
     }

@@ -28,7 +28,8 @@ pub fn fit(net: &mut Mlp, inputs: &[Vec<f64>], targets: &[f64], schedule: &Sched
     let shape = Shape::of(net);
     let samples =
         Samples { dim: shape.widths[0], data: inputs.concat(), targets: targets.to_vec(), ..Samples::default() };
-    let objective = Objective { shape: &shape, samples: &samples, weights: Weights { data: 1.0, physics: 0.0 } };
+    let objective =
+        Objective { shape: &shape, samples: &samples, weights: Weights { data: 1.0, physics: 0.0, monotone: 0.0 } };
     let done = optimise(&objective, parameters(net), schedule, &mut |_| {});
     *net = shape.to_mlp(&done.theta);
     done.loss

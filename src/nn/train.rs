@@ -272,6 +272,13 @@ pub fn zubov_residual(at_x: f64, at_image: f64, xi: f64) -> f64 {
     at_x - at_image - xi * (1.0 - at_image)
 }
 
+/// The monotonicity residual: how far ω̃ at a point of an image exceeds ω̃ at the image,
+/// max(0, ω̃(T{f(x, w)}) − ω̃(T F{x})); zero for the exact W, which is monotone under set
+/// inclusion ({f(x, w)} ⊆ F({x})).
+pub fn monotonicity_residual(at_point: f64, at_image: f64) -> f64 {
+    (at_point - at_image).max(0.0)
+}
+
 /// The samples of eq. (lossV), embedded: rows of length `dim`, row-major.
 #[derive(Clone, Debug, Default)]
 pub struct Samples {
@@ -283,6 +290,16 @@ pub struct Samples {
     pub singletons: Vec<f64>,
     pub images: Vec<f64>,
     pub xi: Vec<f64>,
+    /// T({f(z_pi, w)}) for a point f(z_pi, w) of the images of the first collocation points
+    /// (all, some or none: empty where the monotonicity term is off).
+    pub points: Vec<f64>,
+}
+
+impl Samples {
+    /// How many collocation points have an image point.
+    pub fn image_points(&self) -> usize {
+        self.points.len().checked_div(self.dim).unwrap_or(0)
+    }
 }
 
 /// An affine change of the inputs, u = (t − centre)/scale per feature, that puts the states
@@ -320,7 +337,8 @@ impl Normalisation {
         let dim = samples.dim;
         let mut lo = vec![f64::INFINITY; dim];
         let mut hi = vec![f64::NEG_INFINITY; dim];
-        for row in samples.data.chunks(dim).chain(samples.singletons.chunks(dim)).chain(samples.images.chunks(dim)) {
+        let tables = [&samples.data, &samples.singletons, &samples.images, &samples.points];
+        for row in tables.iter().flat_map(|t| t.chunks(dim)) {
             for (i, &v) in row.iter().enumerate() {
                 lo[i] = lo[i].min(v);
                 hi[i] = hi[i].max(v);
@@ -341,6 +359,7 @@ impl Normalisation {
             data: map(&samples.data),
             singletons: map(&samples.singletons),
             images: map(&samples.images),
+            points: map(&samples.points),
             ..samples.clone()
         }
     }
@@ -360,19 +379,29 @@ impl Normalisation {
     }
 }
 
-/// λ_d and λ_pi.
+/// λ_d, λ_pi and λ_m (the monotonicity term's; 0 gives the seed's loss).
 #[derive(Clone, Copy, Debug)]
 pub struct Weights {
     pub data: f64,
     pub physics: f64,
+    pub monotone: f64,
 }
 
-/// The loss and its two terms (each a mean of squares, before weighting).
+/// The loss and its terms (each a mean of squares, before weighting).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Loss {
     pub total: f64,
     pub data: f64,
     pub physics: f64,
+    pub monotone: f64,
+}
+
+/// One block's sums of squared residuals per term, and its gradient contribution.
+struct BlockSums {
+    data: f64,
+    physics: f64,
+    monotone: f64,
+    grad: Vec<f64>,
 }
 
 /// One block of work: data rows, or physics rows (a singleton and its image each).
@@ -396,84 +425,112 @@ impl Objective<'_> {
         let (n_d, n_pi) = (s.targets.len(), s.xi.len());
         let jobs: Vec<Job> =
             (0..n_d.div_ceil(BLOCK)).map(Job::Data).chain((0..n_pi.div_ceil(BLOCK)).map(Job::Physics)).collect();
-        let parts: Vec<(f64, f64, Vec<f64>)> = jobs
+        let parts: Vec<BlockSums> = jobs
             .par_iter()
-            .map_init(
-                || [Scratch::new(self.shape), Scratch::new(self.shape)],
-                |scratch, &job| self.dispatch(scratch, theta, job),
-            )
+            .map_init(|| Scratch::three(self.shape), |scratch, &job| self.dispatch(scratch, theta, job))
             .collect();
         grad.fill(0.0);
-        let (mut sum_d, mut sum_pi) = (0.0, 0.0);
-        for (d, p, g) in parts {
-            sum_d += d;
-            sum_pi += p;
-            grad.iter_mut().zip(&g).for_each(|(a, b)| *a += b);
+        let (mut sum_d, mut sum_pi, mut sum_m) = (0.0, 0.0, 0.0);
+        for part in parts {
+            sum_d += part.data;
+            sum_pi += part.physics;
+            sum_m += part.monotone;
+            grad.iter_mut().zip(&part.grad).for_each(|(a, b)| *a += b);
         }
-        let data = if n_d > 0 { sum_d / n_d as f64 } else { 0.0 };
-        let physics = if n_pi > 0 { sum_pi / n_pi as f64 } else { 0.0 };
-        Loss { total: self.weights.data * data + self.weights.physics * physics, data, physics }
+        let mean = |sum: f64, n: usize| if n > 0 { sum / n as f64 } else { 0.0 };
+        let (data, physics, monotone) = (mean(sum_d, n_d), mean(sum_pi, n_pi), mean(sum_m, s.image_points()));
+        let w = self.weights;
+        Loss { total: w.data * data + w.physics * physics + w.monotone * monotone, data, physics, monotone }
     }
 
     /// `job`, compiled for fused multiply-add and the widest vectors the processor has.
-    fn dispatch(&self, scratch: &mut [Scratch; 2], theta: &[f64], job: Job) -> (f64, f64, Vec<f64>) {
+    fn dispatch(&self, scratch: &mut Scratches, theta: &[f64], job: Job) -> BlockSums {
         with_fma(BlockJob { objective: self, scratch, theta, job })
     }
 
-    /// (Σ data residual², Σ physics residual², the block's gradient contribution); a physics
-    /// block keeps the singletons' activations in `scratch[0]`, the images' in `scratch[1]`.
+    /// The block's sums and gradient. A physics block keeps the singletons' activations in
+    /// `scratch[0]`, the images' in `scratch[1]` and the image points' in `scratch[2]`.
     #[inline(always)]
-    fn job(&self, scratch: &mut [Scratch; 2], theta: &[f64], job: Job) -> (f64, f64, Vec<f64>) {
+    fn job(&self, scratch: &mut Scratches, theta: &[f64], job: Job) -> BlockSums {
         let s = self.samples;
         let dim = s.dim;
         let mut grad = vec![0.0; self.shape.n_params()];
-        let mut seeds = [0.0; BLOCK];
-        let [first, second] = scratch;
         match job {
             Job::Data(k) => {
                 let len = BLOCK.min(s.targets.len() - k * BLOCK);
-                let y = first.forward(self.shape, theta, block_rows(&s.data, dim, k, len));
+                let y = scratch[0].forward(self.shape, theta, block_rows(&s.data, dim, k, len));
                 let scale = 2.0 * self.weights.data / s.targets.len() as f64;
+                let mut seeds = [0.0; BLOCK];
                 let mut total = 0.0;
                 for (j, &t) in s.targets[k * BLOCK..k * BLOCK + len].iter().enumerate() {
                     let r = y[j] - t;
                     total += r * r;
                     seeds[j] = scale * r;
                 }
-                first.backward(self.shape, theta, &seeds, &mut grad);
-                (total, 0.0, grad)
+                scratch[0].backward(self.shape, theta, &seeds, &mut grad);
+                BlockSums { data: total, physics: 0.0, monotone: 0.0, grad }
             }
             Job::Physics(k) => {
                 let len = BLOCK.min(s.xi.len() - k * BLOCK);
-                let at_x = first.forward(self.shape, theta, block_rows(&s.singletons, dim, k, len));
-                let at_image = second.forward(self.shape, theta, block_rows(&s.images, dim, k, len));
+                // The image points cover the first collocation points only (`Samples::points`).
+                let n_m = s.image_points();
+                let len_m = n_m.saturating_sub(k * BLOCK).min(len);
+                let used = if len_m > 0 { 3 } else { 2 };
+                let tables = [(&s.singletons, len), (&s.images, len), (&s.points, len_m)];
+                // One call site for the passes of all tables: the kernels are inlined once.
+                for (sc, (table, rows)) in scratch.iter_mut().zip(tables).take(used) {
+                    sc.forward(self.shape, theta, block_rows(table, dim, k, rows));
+                }
+                let [at_x, at_image, at_point] = scratch.each_ref().map(Scratch::outputs);
                 let scale = 2.0 * self.weights.physics / s.xi.len() as f64;
-                let mut image_seeds = [0.0; BLOCK];
-                let mut total = 0.0;
+                let m_scale = 2.0 * self.weights.monotone / n_m.max(1) as f64;
+                let mut seeds = [[0.0; BLOCK]; 3];
+                let (mut physics, mut monotone) = (0.0, 0.0);
                 for (j, &xi) in s.xi[k * BLOCK..k * BLOCK + len].iter().enumerate() {
                     let r = zubov_residual(at_x[j], at_image[j], xi);
-                    total += r * r;
-                    seeds[j] = scale * r;
-                    image_seeds[j] = -scale * r * (1.0 - xi);
+                    physics += r * r;
+                    seeds[0][j] = scale * r;
+                    seeds[1][j] = -scale * r * (1.0 - xi);
+                    if j < len_m {
+                        let h = monotonicity_residual(at_point[j], at_image[j]);
+                        monotone += h * h;
+                        seeds[2][j] = m_scale * h;
+                        seeds[1][j] -= m_scale * h;
+                    }
                 }
-                first.backward(self.shape, theta, &seeds, &mut grad);
-                second.backward(self.shape, theta, &image_seeds, &mut grad);
-                (0.0, total, grad)
+                for (sc, seeds) in scratch.iter_mut().zip(&seeds).take(used) {
+                    sc.backward(self.shape, theta, seeds, &mut grad);
+                }
+                BlockSums { data: 0.0, physics, monotone, grad }
             }
         }
+    }
+}
+
+/// One scratch per table of a physics block: singletons, images and image points.
+type Scratches = [Scratch; 3];
+
+impl Scratch {
+    /// The last forward pass's outputs, by value so that the scratch can be reused.
+    fn outputs(&self) -> [f64; BLOCK] {
+        self.acts.last().expect("output layer")[..BLOCK].try_into().expect("a block of outputs")
+    }
+
+    fn three(shape: &Shape) -> Scratches {
+        [Scratch::new(shape), Scratch::new(shape), Scratch::new(shape)]
     }
 }
 
 /// One call of `Objective::job`, for `with_fma`.
 struct BlockJob<'a, 'b> {
     objective: &'a Objective<'b>,
-    scratch: &'a mut [Scratch; 2],
+    scratch: &'a mut Scratches,
     theta: &'a [f64],
     job: Job,
 }
 
 impl Kernel for BlockJob<'_, '_> {
-    type Output = (f64, f64, Vec<f64>);
+    type Output = BlockSums;
     #[inline(always)]
     fn run(self) -> Self::Output {
         self.objective.job(self.scratch, self.theta, self.job)
@@ -838,6 +895,7 @@ mod tests {
             singletons: (0..n + 3).flat_map(|k| row(k, 1.0)).collect(),
             images: (0..n + 3).flat_map(|k| row(k, 2.0)).collect(),
             xi: (0..n + 3).map(|k| 0.5 + 0.4 * (k as f64).sin()).collect(),
+            points: (0..n + 3).flat_map(|k| row(k, 2.5)).collect(),
         }
     }
 
@@ -846,7 +904,7 @@ mod tests {
     #[test]
     fn extents_are_scaled_as_their_states() {
         let mut s = samples(4, 20);
-        for rows in [&mut s.data, &mut s.singletons, &mut s.images] {
+        for rows in [&mut s.data, &mut s.singletons, &mut s.images, &mut s.points] {
             for row in rows.chunks_mut(4) {
                 row[0] = 3.0 * row[0] + 1.0;
                 row[2] = 1e-3 * row[2].abs();
@@ -879,8 +937,10 @@ mod tests {
             Fixture { shape: Shape::of(&net), samples: samples(widths[0], n), net }
         }
 
+        /// With every term on: the points' ω̃ exceeds the images' at some rows, not at others.
         fn objective(&self) -> Objective<'_> {
-            Objective { shape: &self.shape, samples: &self.samples, weights: Weights { data: 0.1, physics: 1.0 } }
+            let weights = Weights { data: 0.1, physics: 1.0, monotone: 0.5 };
+            Objective { shape: &self.shape, samples: &self.samples, weights }
         }
     }
 
@@ -903,7 +963,15 @@ mod tests {
 
     #[test]
     fn gradient_matches_finite_differences() {
-        let f = Fixture::new(&[3, 6, 4, 1], 9, 90); // two data and two physics blocks, partial ones too
+        let mut f = Fixture::new(&[3, 6, 4, 1], 9, 90); // two data and two physics blocks, partial ones too
+        gradient_check(&f);
+        // Image points for the first 70 of the 93 collocation points: the second block's
+        // ends before its physics rows do.
+        f.samples.points.truncate(70 * 3);
+        gradient_check(&f);
+    }
+
+    fn gradient_check(f: &Fixture) {
         let objective = f.objective();
         let theta = parameters(&f.net);
         let mut grad = vec![0.0; theta.len()];
@@ -921,6 +989,36 @@ mod tests {
         }
     }
 
+    /// The hinge is active at some rows of the fixture and not at others, so that the
+    /// gradient test above covers both branches.
+    #[test]
+    fn the_monotonicity_term_is_the_mean_square_excess_of_the_points() {
+        let f = Fixture::new(&[3, 6, 4, 1], 9, 90);
+        let loss = f.objective().evaluate(&parameters(&f.net), &mut vec![0.0; f.shape.n_params()]);
+        let s = &f.samples;
+        let excess: Vec<f64> =
+            s.points.chunks(3).zip(s.images.chunks(3)).map(|(p, i)| f.net.forward(p) - f.net.forward(i)).collect();
+        assert!(excess.iter().any(|&e| e > 0.0) && excess.iter().any(|&e| e < 0.0));
+        let mean = excess.iter().map(|e| e.max(0.0).powi(2)).sum::<f64>() / excess.len() as f64;
+        assert!((loss.monotone - mean).abs() < 1e-12 * mean, "{} vs {mean}", loss.monotone);
+        assert!(loss.total > 0.1 * loss.data + loss.physics + 0.49 * loss.monotone);
+    }
+
+    /// Points that are their images (as under Scenario 1) cost nothing: the loss and gradient
+    /// are those of the seed's loss, bit for bit.
+    #[test]
+    fn points_equal_to_their_images_leave_the_seed_loss() {
+        let mut f = Fixture::new(&[3, 6, 4, 1], 9, 90);
+        f.samples.points = f.samples.images.clone();
+        let theta = parameters(&f.net);
+        let (mut with, mut without) = (vec![0.0; theta.len()], vec![0.0; theta.len()]);
+        let loss = f.objective().evaluate(&theta, &mut with);
+        f.samples.points.clear();
+        let seed_loss = f.objective().evaluate(&theta, &mut without);
+        assert_eq!((loss.monotone, loss.total.to_bits()), (0.0, seed_loss.total.to_bits()));
+        assert!(with.iter().zip(&without).all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+
     #[test]
     fn the_fused_vector_build_computes_the_plain_one_bit_for_bit() {
         // `with_fma` runs the AVX-512/AVX2 build where the processor has it; the plain build
@@ -928,12 +1026,13 @@ mod tests {
         let f = Fixture::new(&[4, 7, 5, 1], 9, 150);
         let objective = f.objective();
         let theta = parameters(&f.net);
-        let mut scratch = [Scratch::new(&f.shape), Scratch::new(&f.shape)];
+        let mut scratch = Scratch::three(&f.shape);
         for job in [Job::Data(0), Job::Data(2), Job::Physics(0), Job::Physics(2)] {
-            let (d, p, g) = objective.dispatch(&mut scratch, &theta, job);
-            let (d0, p0, g0) = objective.job(&mut scratch, &theta, job);
-            assert_eq!((d.to_bits(), p.to_bits()), (d0.to_bits(), p0.to_bits()));
-            assert!(g.iter().zip(&g0).all(|(a, b)| a.to_bits() == b.to_bits()));
+            let fused = objective.dispatch(&mut scratch, &theta, job);
+            let plain = objective.job(&mut scratch, &theta, job);
+            let bits = |b: &BlockSums| [b.data, b.physics, b.monotone].map(f64::to_bits);
+            assert_eq!(bits(&fused), bits(&plain));
+            assert!(fused.grad.iter().zip(&plain.grad).all(|(a, b)| a.to_bits() == b.to_bits()));
         }
         let memory = Memory { pairs: [(vec![0.5f32; 37], vec![0.25f32; 37], 0.3)].into(), capacity: 2 };
         let g: Vec<f64> = (0..37).map(|k| (k as f64 * 0.7).sin()).collect();
@@ -963,7 +1062,8 @@ mod tests {
         let data: Vec<f64> = (0..40).flat_map(|k| [(k as f64).sin(), (k as f64 * 0.7).cos()]).collect();
         let targets: Vec<f64> = data.chunks(2).map(|r| 0.3 * r[0] - 1.2 * r[1] + 0.25).collect();
         let s = Samples { dim: 2, data, targets, ..Samples::default() };
-        let objective = Objective { shape: &shape, samples: &s, weights: Weights { data: 1.0, physics: 1.0 } };
+        let objective =
+            Objective { shape: &shape, samples: &s, weights: Weights { data: 1.0, physics: 1.0, monotone: 1.0 } };
         let schedule = Schedule { adam_epochs: 0, lbfgs_iterations: 200, ..Schedule::default() };
         let o = optimise(&objective, parameters(&net), &schedule, &mut |_| {});
         assert!(o.loss.total < 1e-20, "{:?}", o.loss);

@@ -125,7 +125,7 @@ pub struct TrainSummary {
     pub data_points: usize,
     pub collocation_points: usize,
     pub trajectories: usize,
-    pub weights: [f64; 2],
+    pub weights: [f64; 3],
     /// The initialisation of the network kept.
     pub seed: u64,
     /// With `[train] restarts` > 1, every network trained (the kept one is `seed`'s).
@@ -221,7 +221,8 @@ pub fn train(
     widths.extend(&settings.hidden);
     widths.push(1);
     let shape = Shape { widths: widths.clone() };
-    let weights = Weights { data: settings.data_weight, physics: settings.physics_weight };
+    let weights =
+        Weights { data: settings.data_weight, physics: settings.physics_weight, monotone: settings.monotone_weight };
     let normalisation = Normalisation::of(&samples, &embedder.feature_states());
     let normalised = normalisation.apply(&samples);
     let objective = Objective { shape: &shape, samples: &normalised, weights };
@@ -280,7 +281,7 @@ pub fn train(
         data_points: data.points.len(),
         collocation_points: samples.xi.len(),
         trajectories: p.value.trajectories,
-        weights: [weights.data, weights.physics],
+        weights: [weights.data, weights.physics, weights.monotone],
         seed,
         restarts: if restarts.len() > 1 { restarts } else { Vec::new() },
         adam_epochs: done.adam_epochs,
@@ -307,7 +308,25 @@ fn embedded_samples(p: &Problem, embedder: &Embedder, nu: &Expr, data: &ValueDat
         singletons: collocation.iter().flat_map(|z| embedder.singleton(z)).collect(),
         images: images.concat(),
         xi: collocation.iter().map(|z| xi.at(z)).collect(),
+        points: image_points(p, embedder, &collocation),
     }
+}
+
+/// T({f(z, w)}) at a corner w of W for each collocation point z, the corners taken in turn
+/// (bit j of the point's index picks w_j's end), for the monotonicity term: the extreme
+/// points of each image, where the verifier's (dW) counterexamples lie. Empty where the
+/// term is off (λ_m = 0) or W is a point (Scenario 1), whose images are their own points.
+fn image_points(p: &Problem, embedder: &Embedder, collocation: &[Vec<f64>]) -> Vec<f64> {
+    if p.train.monotone_weight == 0.0 || p.w_box.iter().all(|[lo, hi]| lo == hi) {
+        return Vec::new();
+    }
+    let w_box = &p.w_box;
+    let corner = |k: usize| -> Vec<f64> {
+        w_box.iter().enumerate().map(|(j, [lo, hi])| if (k >> j) & 1 == 0 { *lo } else { *hi }).collect()
+    };
+    let points: Vec<Vec<f64>> =
+        collocation.par_iter().enumerate().map(|(k, z)| embedder.singleton(&embedder.point(z, &corner(k)))).collect();
+    points.concat()
 }
 
 fn held_out_error(omega: &Mlp, held: &ValueData) -> HeldOut {

@@ -542,10 +542,14 @@ fn train_settings(ctx: &Ctx, spec: &FileSpec) -> Result<TrainSettings> {
         }
         Some(h) => return ctx.fail(h.span(), "`hidden` is a non-empty list of positive layer widths"),
     };
-    let (data_weight, physics_weight) = match &t.loss_weights {
-        None => (d.data_weight, d.physics_weight),
-        Some(w) if w.get_ref().data >= 0.0 && w.get_ref().physics >= 0.0 => (w.get_ref().data, w.get_ref().physics),
-        Some(w) => return ctx.fail(w.span(), "loss weights must be non-negative"),
+    let (data_weight, physics_weight, monotone_weight) = match &t.loss_weights {
+        None => (d.data_weight, d.physics_weight, d.monotone_weight),
+        Some(w) => match w.get_ref() {
+            LossWeightsSpec { data, physics, monotone } if [data, physics, monotone].iter().all(|v| **v >= 0.0) => {
+                (*data, *physics, *monotone)
+            }
+            _ => return ctx.fail(w.span(), "loss weights must be non-negative"),
+        },
     };
     Ok(TrainSettings {
         hidden,
@@ -553,6 +557,7 @@ fn train_settings(ctx: &Ctx, spec: &FileSpec) -> Result<TrainSettings> {
         collocation_points: positive(ctx, &t.collocation_points, d.collocation_points, "collocation_points")?,
         data_weight,
         physics_weight,
+        monotone_weight,
         seed: t.seed.as_ref().map(|s| *s.get_ref() as u64).unwrap_or(d.seed),
         restarts: restarts(ctx, &t.restarts, d.restarts)?,
         adam_epochs: non_negative(ctx, &t.adam_epochs, d.adam_epochs, "adam_epochs")?,

@@ -68,6 +68,8 @@ pub struct TrainSettings {
     pub collocation_points: usize,
     pub data_weight: f64,
     pub physics_weight: f64,
+    /// λ_m of the monotonicity term (robust training; 0, the default, is the seed's loss).
+    pub monotone_weight: f64,
     pub seed: u64,
     /// Networks trained from the initialisations `seed`, `seed + 1`, …; the one whose
     /// sampled candidate levels promise the largest set is kept (`pipeline::train`).
@@ -103,6 +105,7 @@ impl Default for TrainSettings {
             collocation_points: 5000,
             data_weight: 0.1,
             physics_weight: 1.0,
+            monotone_weight: 0.0,
             seed: 1,
             restarts: Restarts::both(1),
             adam_epochs: 100,

@@ -125,6 +125,8 @@ pub struct PerModeRestartsSpec {
 pub struct LossWeightsSpec {
     pub data: f64,
     pub physics: f64,
+    #[serde(default)]
+    pub monotone: f64,
 }
 
 #[derive(Deserialize)]

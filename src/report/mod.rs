@@ -136,16 +136,17 @@ fn draw_colour_bar(img: &mut Raster, x0: usize) {
 /// `loss_<mode>.csv`: one row per iteration.
 pub fn write_loss_csv(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()> {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(f, "iteration,optimiser,total,data,physics,seconds")?;
+    writeln!(f, "iteration,optimiser,total,data,physics,monotone,seconds")?;
     for c in curve {
         let l = &c.loss;
-        writeln!(f, "{},{},{:e},{:e},{:e},{:.4}", c.iteration, c.optimiser, l.total, l.data, l.physics, c.seconds)?;
+        let (i, o, s) = (c.iteration, c.optimiser, c.seconds);
+        writeln!(f, "{i},{o},{:e},{:e},{:e},{:e},{s:.4}", l.total, l.data, l.physics, l.monotone)?;
     }
     f.flush()
 }
 
 /// The loss curve on a log scale: total (black), data term (blue), physics term (orange),
-/// one grey line per decade (labelled at the left), a dashed line where Adam hands over to
+/// monotonicity term (green, where it is on), one grey line per decade (labelled at the left), a dashed line where Adam hands over to
 /// L-BFGS, and a legend.
 pub fn write_loss_plot(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()> {
     const W: usize = 720;
@@ -155,8 +156,15 @@ pub fn write_loss_plot(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()>
     const LEFT: usize = 40;
     let mut img = Raster::new(W, H, [255, 255, 255]);
     type Series = (fn(&CurvePoint) -> f64, Rgb);
-    let series: [Series; 3] =
-        [(|c| c.loss.data, [40, 90, 200]), (|c| c.loss.physics, [230, 120, 20]), (|c| c.loss.total, [0, 0, 0])];
+    let all: [(Series, &str); 4] = [
+        ((|c| c.loss.data, [40, 90, 200]), "L_d (data)"),
+        ((|c| c.loss.physics, [230, 120, 20]), "L_pi (physics)"),
+        ((|c| c.loss.monotone, [30, 150, 60]), "L_m (monotone)"),
+        ((|c| c.loss.total, [0, 0, 0]), "total"),
+    ];
+    // A term that is off (zero throughout) is neither drawn nor named.
+    let (series, names): (Vec<Series>, Vec<&str>) =
+        all.into_iter().filter(|((f, _), _)| curve.iter().any(|c| f(c) != 0.0)).unzip();
     let logs = curve.iter().flat_map(|c| series.iter().map(move |(f, _)| f(c))).filter(|v| *v > 0.0).map(f64::log10);
     let (lo, hi) = logs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     if curve.is_empty() || !lo.is_finite() {
@@ -184,7 +192,6 @@ pub fn write_loss_plot(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()>
     img.text(LEFT, H - M + 4, &first, grey, 1);
     img.text((W - font::text_width("iteration", 1)) / 2, H - M + 4, "iteration", grey, 1);
     img.text(W - M - font::text_width(&last, 1), H - M + 4, &last, grey, 1);
-    let names = ["L_d (data)", "L_pi (physics)", "total"];
     for (k, ((_, colour), name)) in series.iter().zip(names).enumerate() {
         let (x, y) = (W - M - 130, 4 + 12 * k);
         (x..x + 16).for_each(|x| img.set(x, y + 3, *colour));
