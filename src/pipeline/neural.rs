@@ -9,7 +9,9 @@ use crate::problem::Problem;
 use crate::sim::{halton_points, Fraction};
 use crate::verify::certificate::Certificate;
 use crate::verify::claims::{decrease, Claim, Function, ProblemView};
-use crate::verify::{largest_decrease, verify_claim, Atom, Band, Condition, ConditionSpec, Enclosure, Limits, Subject};
+use crate::verify::{
+    band_top, largest_decrease_from, verify_claim, Atom, Band, Condition, ConditionSpec, Enclosure, Limits, Subject,
+};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
@@ -23,6 +25,10 @@ const BAND_TOLERANCE: f64 = 1e-2;
 
 /// How far above ω̲1 the candidate ω1 sits, as a fraction of ω̄1 − ω̲1 (the seed's δ).
 const OMEGA1_DELTA: f64 = 0.05;
+
+/// Halton points of X_v on which a band's largest possible set {ω_nn ≤ ω̄2} is measured
+/// before its search (`certify_at`).
+const REACH_POINTS: usize = 20_000;
 
 /// How hard the level search works.
 #[derive(Clone, Debug)]
@@ -182,6 +188,7 @@ pub fn neural_roa(
         return Ok(roa);
     };
     let t = Instant::now();
+    let reach = Reach::new(problem, omega, e);
     let limits = &settings.limits.within(settings.budget);
     let (mut lo, mut hi) = (c.omega1_underline, c.omega1_bar);
     let mut omega1 = c.omega1;
@@ -190,7 +197,7 @@ pub fn neural_roa(
             roa.attempts.push("the verification budget is spent".into());
             break;
         }
-        let (attempt, omega2_bar) = certify_at(&view, &subject, e, omega1, limits, &mut roa.attempts)?;
+        let (attempt, omega2_bar) = certify_at(&view, &subject, e, &reach, omega1, limits, &mut roa.attempts)?;
         roa.candidates.omega2_bar = omega2_bar;
         match attempt {
             Attempt::Certified(omega2, certificate) => {
@@ -228,12 +235,37 @@ enum Attempt {
     InclusionFailed,
 }
 
+/// How much of X_v a level set of ω_nn can cover at most, against E_c2: ω_nn at Halton
+/// points of X_v, sorted.
+struct Reach {
+    omega: Vec<f64>,
+    e_c2: f64,
+}
+
+impl Reach {
+    fn new(problem: &Problem, omega: &Mlp, e: &Ellipsoids) -> Reach {
+        let points = halton_points(&problem.verify, REACH_POINTS);
+        let mut values: Vec<f64> = points.par_iter().map(|x| omega.forward(x)).collect();
+        values.sort_by(f64::total_cmp);
+        Reach { omega: values, e_c2: e.volume_fraction_c2.value }
+    }
+
+    /// The sampled fraction of X_v where ω_nn ≤ `level`.
+    fn below(&self, level: f64) -> f64 {
+        self.omega.partition_point(|&v| v <= level) as f64 / self.omega.len().max(1) as f64
+    }
+}
+
 /// (dW) on [ω1, ω2] for the largest ω2 that verifies, then (c2w2_inclusion) at (ω1, c2, ω2);
-/// with the sampled candidate ω̄2 the band search started from.
+/// with the sampled candidate ω̄2 the band search started from. The band is not searched
+/// where the largest set it could certify, {ω_nn ≤ ω̄2}, covers less of X_v than E_c2 by
+/// sampling: no level in it can enlarge the certified region (12 s of refuted attempts on
+/// the two-machine example's nominal network under Scenario 2).
 fn certify_at(
     view: &ProblemView,
     subject: &Subject,
     e: &Ellipsoids,
+    reach: &Reach,
     omega1: f64,
     limits: &Limits,
     log: &mut Vec<String>,
@@ -247,8 +279,18 @@ fn certify_at(
         tolerance: BAND_TOLERANCE,
         cap: f64::INFINITY,
     };
+    let top = band_top(&band)?;
+    let most = reach.below(top.level);
+    if most < reach.e_c2 {
+        let level = top.level;
+        log.push(format!(
+            "(dW) on [{omega1:e}, {level:e}] not searched: ω_nn <= {level:e} on {most:.3} of X_v by sampling, less than E_c2's {:.3}",
+            reach.e_c2
+        ));
+        return Ok((Attempt::BandFailed, level));
+    }
     let first = log.len();
-    let found = largest_decrease(&band, Enclosure::default(), limits, &mut |hi, _, o| {
+    let found = largest_decrease_from(&band, top, Enclosure::default(), limits, &mut |hi, _, o| {
         log.push(format!("(dW) on [{omega1:e}, {hi:e}]: {}", o.verdict()));
     })?;
     let candidate = found.candidate;
@@ -272,4 +314,18 @@ fn certify_at(
     claims.push(inclusion_proof);
     claims.push(band_proof);
     Ok((Attempt::Certified(omega2, Box::new(Certificate::new(view, subject, claims))), candidate))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sampled reach counts the points at or below a level; a band is worth searching
+    /// only where that fraction is at least E_c2's.
+    #[test]
+    fn the_reach_of_a_level_is_the_sampled_fraction_at_or_below_it() {
+        let reach = Reach { omega: vec![0.1, 0.2, 0.2, 0.4], e_c2: 0.5 };
+        assert_eq!([0.05, 0.1, 0.2, 0.3, 0.4].map(|l| reach.below(l)), [0.0, 0.25, 0.75, 0.75, 1.0]);
+        assert!(reach.below(0.15) < reach.e_c2 && !(reach.below(0.2) < reach.e_c2));
+    }
 }

@@ -418,12 +418,30 @@ pub fn largest_decrease(
     limits: &Limits,
     each: &mut dyn FnMut(f64, &Condition, &Outcome),
 ) -> Result<LargestBand, String> {
-    let Band { view, subject, function, lo, epsilon, tolerance, cap } = *band;
-    use crate::levels::{largest_level, LevelVerdict};
+    largest_decrease_from(band, band_top(band)?, mode, limits, each)
+}
+
+/// The band's sampled top (`decrease_candidate`), at most its `cap`; a capped top is not a
+/// sampled violation.
+pub fn band_top(band: &Band) -> Result<SampledTop, String> {
+    let Band { view, subject, function, lo, epsilon, cap, .. } = *band;
     let top = decrease_candidate(view, &subject.functions(&view.states)?, function, lo, epsilon, 200_000)?;
+    Ok(if top.level <= cap { top } else { SampledTop { level: cap, violated: false } })
+}
+
+/// `largest_decrease` from the band's top already sampled (`band_top`).
+pub fn largest_decrease_from(
+    band: &Band,
+    top: SampledTop,
+    mode: Enclosure,
+    limits: &Limits,
+    each: &mut dyn FnMut(f64, &Condition, &Outcome),
+) -> Result<LargestBand, String> {
+    let Band { view, subject, function, lo, epsilon, tolerance, .. } = *band;
+    use crate::levels::{largest_level, LevelVerdict};
     // A search at a level a sampled point already violates could only refute it, at the cost
     // of a full search (4 s of a 16 s band search on the rational example).
-    let (candidate, candidate_violated) = if top.level <= cap { (top.level, top.violated) } else { (cap, false) };
+    let SampledTop { level: candidate, violated: candidate_violated } = top;
     let mut proved: Option<Verified> = None;
     let mut error = None;
     let (best, attempts) = largest_level(lo, candidate, candidate_violated, tolerance, |hi| {
