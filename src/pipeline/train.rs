@@ -236,27 +236,32 @@ pub fn train(
         time_limit: settings.time_limit,
         ..Schedule::default()
     };
-    let train_from = |seed: u64, label: &str| {
-        let bar = progress_bar(settings.adam_epochs + settings.lbfgs_iterations, label);
+    let label = match count {
+        1 => format!("train {}", mode.name()),
+        k => format!("train {} ×{k}", mode.name()),
+    };
+    let bar = progress_bar(count * (settings.adam_epochs + settings.lbfgs_iterations), &label);
+    let n = p.n();
+    let train_from = |seed: u64| {
         let done = optimise(&objective, parameters(&initial_network(&widths, seed)), &schedule, &mut |c| {
-            bar.set_position((c.iteration + 1) as u64);
+            bar.inc(1);
             bar.set_message(format!("loss {:.3e}", c.loss.total));
         });
-        bar.finish_and_clear();
         let network = normalisation.fold(&shape.to_mlp(&done.theta));
         let loss = raw.evaluate(&parameters(&network), &mut vec![0.0; shape.n_params()]);
-        let omega = state_network(&network, p.n());
+        let omega = state_network(&network, n);
         Candidate { seed, network, omega, loss, done }
     };
     let t = Instant::now();
+    // The restarts train at once: each pass is parallel, but the optimiser's own work
+    // between passes is not, and another restart's passes fill that time. Each network is
+    // the same as trained alone (the loss is the same for any thread count).
+    let seeds: Vec<u64> = (0..count).map(|r| settings.seed.wrapping_add(r as u64)).collect();
+    let candidates: Vec<Candidate> = seeds.par_iter().map(|&seed| train_from(seed)).collect();
+    bar.finish_and_clear();
     let mut restarts = Vec::new();
     let mut best: Option<(f64, Candidate)> = None;
-    for r in 0..count {
-        let label = match count {
-            1 => format!("train {}", mode.name()),
-            k => format!("train {} {}/{k}", mode.name(), r + 1),
-        };
-        let candidate = train_from(settings.seed.wrapping_add(r as u64), &label);
+    for candidate in candidates {
         let rating = match score {
             Some(score) => score(&candidate.omega)?,
             None => 0.0,
