@@ -319,7 +319,7 @@ fn embedded_samples(p: &Problem, embedder: &Embedder, nu: &Expr, data: &ValueDat
 
 /// T({f(z, w)}) at a corner w of W for each collocation point z, the corners taken in turn
 /// (bit j of the point's index picks w_j's end), for the monotonicity term: the extreme
-/// points of each image, where the verifier's (dW) counterexamples lie. Empty where the
+/// points of each image (the two-machine counterexample to (dW) lay at one). Empty where the
 /// term is off (λ_m = 0) or W is a point (Scenario 1), whose images are their own points.
 fn image_points(p: &Problem, embedder: &Embedder, collocation: &[Vec<f64>]) -> Vec<f64> {
     if p.train.monotone_weight == 0.0 || p.w_box.iter().all(|[lo, hi]| lo == hi) {
