@@ -59,13 +59,13 @@ impl Embedder {
     /// Resolve `requested` for `problem` (whose W may already be reduced to its centre).
     pub fn new(problem: &Problem, requested: Embedding) -> Result<Embedder, String> {
         let (n, m) = (problem.n(), problem.m());
-        let degenerate = problem.w_box.iter().all(|[lo, hi]| lo == hi);
+        let single = problem.w_is_point();
         let affine = problem.affine_in_w();
         let kind = match requested {
-            Embedding::Auto if m == 0 || degenerate => EmbedKind::Point,
+            Embedding::Auto if single => EmbedKind::Point,
             Embedding::Auto if affine => EmbedKind::Zonotope,
             Embedding::Auto => EmbedKind::Box,
-            Embedding::Point if !(m == 0 || degenerate) => {
+            Embedding::Point if !single => {
                 return Err("embedding = \"point\" needs W to be a single point (no disturbance, or the nominal \
                             mode); use box, zonotope or auto"
                     .into())

@@ -322,7 +322,7 @@ fn embedded_samples(p: &Problem, embedder: &Embedder, nu: &Expr, data: &ValueDat
 /// points of each image (the two-machine counterexample to (dW) lay at one). Empty where the
 /// term is off (λ_m = 0) or W is a point (Scenario 1), whose images are their own points.
 fn image_points(p: &Problem, embedder: &Embedder, collocation: &[Vec<f64>]) -> Vec<f64> {
-    if p.train.monotone_weight == 0.0 || p.w_box.iter().all(|[lo, hi]| lo == hi) {
+    if p.train.monotone_weight == 0.0 || p.w_is_point() {
         return Vec::new();
     }
     let w_box = &p.w_box;

@@ -146,8 +146,8 @@ pub fn write_loss_csv(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()> 
 }
 
 /// The loss curve on a log scale: total (black), data term (blue), physics term (orange),
-/// monotonicity term (green, where it is on), one grey line per decade (labelled at the left), a dashed line where Adam hands over to
-/// L-BFGS, and a legend.
+/// monotonicity term (green, where it is on), one grey line per decade (labelled at the
+/// left), a dashed line where Adam hands over to L-BFGS, and a legend.
 pub fn write_loss_plot(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()> {
     const W: usize = 720;
     const H: usize = 400;
