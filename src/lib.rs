@@ -10,6 +10,7 @@ pub mod nn;
 pub mod num;
 pub mod pipeline;
 pub mod problem;
+pub mod progress;
 pub mod report;
 pub mod sim;
 pub mod verify;

@@ -61,9 +61,19 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
             }
         }
     }
+    let times = &report["timings_s"];
     for key in ["value_data", "training", "levels", "verification", "total"] {
-        assert!(report["timings_s"][key].as_f64().is_some_and(|t| t >= 0.0), "timings_s.{key}");
+        assert!(times[key].as_f64().is_some_and(|t| t >= 0.0), "timings_s.{key}");
     }
+    // The two networks train at once: the stage's wall time holds each network's training,
+    // and the value data are each network's, the simulate stage's counted once.
+    let per_network = |key: &str| -> Vec<f64> {
+        report["training"].as_array().unwrap().iter().map(|t| t["timings_s"][key].as_f64().unwrap()).collect()
+    };
+    let stage = times["training"].as_f64().unwrap();
+    assert!(per_network("training").iter().all(|&t| t <= stage), "{times}");
+    assert!(stage <= times["total"].as_f64().unwrap(), "{times}");
+    assert_eq!(times["value_data"].as_f64().unwrap(), per_network("value_data").iter().sum::<f64>());
     assert!(fraction_ok(&report["empirical_doa_fraction"]));
     for file in ["report.md", "roa_nominal.png", "roa_robust.svg", "network_robust.json", "omega_nominal.json"] {
         assert!(dir.join(file).exists(), "{file}");

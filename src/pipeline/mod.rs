@@ -14,24 +14,13 @@ use crate::lyapunov::initial_nu;
 use crate::nn::Mlp;
 use crate::problem::expr::Expr;
 use crate::problem::Problem;
+use crate::progress;
 use crate::report;
 use crate::sim::{self, empirical_doa, halton_points, padded, uniform_points, value_data, Fraction, Kernel, Signals};
 use crate::verify::certificate::{check, Certificate};
-use indicatif::{ProgressBar, ProgressStyle};
-use std::cell::RefCell;
 use std::path::Path;
+use std::sync::Mutex;
 use std::time::Instant;
-
-/// A progress bar on stderr (hidden when stderr is not a terminal).
-pub fn progress_bar(len: usize, label: &str) -> ProgressBar {
-    let bar = ProgressBar::new(len as u64);
-    let style = ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}")
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> ");
-    bar.set_style(style);
-    bar.set_prefix(label.to_string());
-    bar
-}
 
 /// What `simulate` measured.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -250,7 +239,7 @@ pub fn grid_points(bx: &[[f64; 2]], side: usize) -> Vec<Vec<f64>> {
 }
 
 fn with_bar<T>(len: usize, label: &str, work: impl FnOnce(&(dyn Fn() + Sync)) -> T) -> T {
-    let bar = progress_bar(len, label);
+    let bar = progress::bar(len, label);
     let tick = || bar.inc(1);
     let result = work(&tick);
     bar.finish_and_clear();
@@ -273,7 +262,7 @@ pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec
     let limits = crate::verify::Limits::default();
     let mut results = Vec::new();
     for (scenario, p) in scenarios(problem) {
-        let bar = progress_bar(1, &format!("E_c2 {scenario}"));
+        let bar = progress::bar(1, &format!("E_c2 {scenario}"));
         let mut e = ellipsoids(&p, scenario, &limits, volume_points(quick))?;
         bar.finish_and_clear();
         e.check_c1 = Some(save_checked(&e.certificate_c1, &out.join(format!("e_c1_{scenario}.json")))?);
@@ -323,7 +312,7 @@ pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool
         return train::train_stage(problem, mode, &mode.nu(problem)?, None, None, out, quick);
     }
     let (name, scenario) = scenarios(problem).into_iter().nth(mode.scenario()).expect("two scenarios");
-    let bar = progress_bar(1, &format!("E_c2 {name}"));
+    let bar = progress::bar(1, &format!("E_c2 {name}"));
     let e = ellipsoids(&scenario, name, &crate::verify::Limits::default(), volume_points(quick))?;
     bar.finish_and_clear();
     train_scored(problem, mode, (&scenario, &e), None, &Verified::default(), out, quick)
@@ -332,11 +321,11 @@ pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool
 /// The restarts' verifications, by network: scoring a restart verifies it under its mode's
 /// scenario, and `run` takes the kept network's from here instead of verifying it again.
 #[derive(Default)]
-struct Verified(RefCell<Vec<(Mlp, neural::NeuralRoa)>>);
+struct Verified(Mutex<Vec<(Mlp, neural::NeuralRoa)>>);
 
 impl Verified {
     fn take(&self, method: &str, scenario: &str, omega: &Mlp) -> Option<neural::NeuralRoa> {
-        let mut done = self.0.borrow_mut();
+        let mut done = self.0.lock().unwrap_or_else(|e| e.into_inner());
         let at = done.iter().position(|(net, r)| r.method == method && r.scenario == scenario && net == omega)?;
         Some(done.swap_remove(at).1)
     }
@@ -362,7 +351,7 @@ fn train_scored(
         let points = settings.volume_points.min(neural::SCORE_VOLUME_POINTS);
         neural::measure_volume(&mut roa, scenario, omega, points);
         let certified = roa.volume_fraction.value;
-        verified.0.borrow_mut().push((omega.clone(), roa));
+        verified.0.lock().unwrap_or_else(|e| e.into_inner()).push((omega.clone(), roa));
         Ok(certified)
     };
     train::train_stage(problem, mode, &e.nu.expr(&problem.states)?, known, Some(&score), out, quick)
@@ -384,15 +373,21 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
         let k = mode.scenario();
         train_scored(problem, mode, (&scenario_problems[k], &ellipsoids[k]), known, &verified, out, quick)
     };
-    let robust = train_mode(train::Mode::Robust, Some(values))?;
-    let nominal = train_mode(train::Mode::Nominal, None)?;
+    // The two modes train at once, as a mode's restarts do (`train::train_stage`): the
+    // optimiser's work between passes is serial, and the other mode's passes fill it. Each
+    // network is the one it would be alone; its training time is then time shared.
+    let t = Instant::now();
+    let (robust, nominal) =
+        rayon::join(|| train_mode(train::Mode::Robust, Some(values)), || train_mode(train::Mode::Nominal, None));
+    let (robust, nominal) = (robust?, nominal?);
+    let training_seconds = t.elapsed().as_secs_f64();
 
     let settings = neural::NeuralSettings::new(quick);
     let mut roas = Vec::new();
     for (scenario_problem, e) in scenario_problems.iter().zip(&ellipsoids) {
         for (mode, net) in [(train::Mode::Nominal, &nominal.omega), (train::Mode::Robust, &robust.omega)] {
             let method = mode.method();
-            let bar = progress_bar(1, &format!("{method} {}", e.scenario));
+            let bar = progress::bar(1, &format!("{method} {}", e.scenario));
             let mut roa = match verified.take(method, &e.scenario, net) {
                 Some(scored) => scored,
                 None => neural::neural_roa(scenario_problem, method, net, e, &settings)?,
@@ -418,10 +413,18 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     // Scenario 1's own yardstick: the empirical DOA with W reduced to its centre.
     let doa = [empirical_doa_fractions(&scenario_problems[0]).0, sim.empirical_doa_fraction];
     let total_seconds = start.elapsed().as_secs_f64();
-    let report = report_json(problem, &ellipsoids, &sim, &doa, &trainings, &roas, total_seconds);
+    let stages = StageSeconds { training: training_seconds, total: total_seconds };
+    let report = report_json(problem, &ellipsoids, &sim, &doa, &trainings, &roas, stages);
     write_json(out, "report.json", &report)?;
     write_text(out, "report.md", &report_markdown(problem, &report))?;
     Ok(RunOutput { ellipsoids, simulation: sim, trainings, neural: roas, report, total_seconds })
+}
+
+/// Wall-clock times of `run`'s stages that the report cannot sum from its parts.
+struct StageSeconds {
+    /// Both networks, trained at once (their held-out value data included).
+    training: f64,
+    total: f64,
 }
 
 fn report_json(
@@ -431,7 +434,7 @@ fn report_json(
     doa: &[Fraction; 2],
     trainings: &[train::TrainSummary],
     roas: &[neural::NeuralRoa],
-    total: f64,
+    stages: StageSeconds,
 ) -> serde_json::Value {
     let neural_entry = |r: &neural::NeuralRoa| {
         serde_json::json!({
@@ -477,11 +480,12 @@ fn report_json(
         "empirical_doa_fraction_x_only": sim.empirical_doa_fraction_x_only,
         "training": trainings,
         "timings_s": {
-            "value_data": sim.timings_s.value_data + trainings.iter().map(|t| t.timings_s.value_data).sum::<f64>(),
-            "training": trainings.iter().map(|t| t.timings_s.training).sum::<f64>(),
+            // The robust network's value data are the simulate stage's, counted once.
+            "value_data": trainings.iter().map(|t| t.timings_s.value_data).sum::<f64>(),
+            "training": stages.training,
             "levels": levels,
             "verification": verification,
-            "total": total,
+            "total": stages.total,
         },
     })
 }

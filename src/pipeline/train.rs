@@ -3,9 +3,7 @@
 //! reports. Two modes (seed §VII-A): `robust` (the seed's method, full W) and `nominal` (W
 //! reduced to its centre, one trajectory, point embedding: the framework of serry2025safe).
 
-use super::{
-    create_out, grid_points, progress_bar, value_data_for, write_error, write_json, write_text, Simulated, ValueData,
-};
+use super::{create_out, grid_points, value_data_for, write_error, write_json, write_text, Simulated, ValueData};
 use crate::embed::{EmbedKind, Embedder, Xi};
 use crate::nn::fit::initial_network;
 use crate::nn::train::{
@@ -163,7 +161,7 @@ pub fn state_network(network: &Mlp, n: usize) -> Mlp {
 }
 
 /// How a restart's network is judged (`[train] restarts`): the larger the better.
-pub type Score<'a> = &'a dyn Fn(&Mlp) -> Result<f64, String>;
+pub type Score<'a> = &'a (dyn Fn(&Mlp) -> Result<f64, String> + Sync);
 
 /// One network of the restarts: its initialisation, loss, score and training time.
 #[derive(Clone, Debug, Serialize)]
@@ -240,7 +238,7 @@ pub fn train(
         1 => format!("train {}", mode.name()),
         k => format!("train {} ×{k}", mode.name()),
     };
-    let bar = progress_bar(count * (settings.adam_epochs + settings.lbfgs_iterations), &label);
+    let bar = crate::progress::bar(count * (settings.adam_epochs + settings.lbfgs_iterations), &label);
     let n = p.n();
     let train_from = |seed: u64| {
         let done = optimise(&objective, parameters(&initial_network(&widths, seed)), &schedule, &mut |c| {

@@ -253,10 +253,7 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
     let mut depth = 0;
     let mut kept = KeptBounds::default();
     // A spinner on a terminal (hidden otherwise): long proofs show they are moving.
-    let spinner = indicatif::ProgressBar::new_spinner();
-    spinner.set_prefix(cond.spec.name.clone());
-    let style = indicatif::ProgressStyle::with_template("{prefix:>14} {spinner} {msg} {elapsed_precise}");
-    spinner.set_style(style.unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()));
+    let spinner = crate::progress::spinner(&cond.spec.name);
     let finish = |stats: SearchStats| {
         spinner.finish_and_clear();
         finish(stats)

@@ -8,7 +8,7 @@
 
 use std::collections::HashMap;
 use std::fmt;
-use std::rc::Rc;
+use std::sync::Arc;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Func {
@@ -41,7 +41,7 @@ impl Func {
     }
 }
 
-/// An expression over numbered variables. Subtrees are shared (`Rc`), so substitution and
+/// An expression over numbered variables. Subtrees are shared (`Arc`), so substitution and
 /// differentiation do not copy whole trees.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Expr {
@@ -51,15 +51,15 @@ pub enum Expr {
         exact: bool,
     },
     Var(usize),
-    Neg(Rc<Expr>),
-    Add(Rc<Expr>, Rc<Expr>),
-    Sub(Rc<Expr>, Rc<Expr>),
-    Mul(Rc<Expr>, Rc<Expr>),
-    Div(Rc<Expr>, Rc<Expr>),
-    Pow(Rc<Expr>, Rc<Expr>),
-    Min(Rc<Expr>, Rc<Expr>),
-    Max(Rc<Expr>, Rc<Expr>),
-    Call(Func, Rc<Expr>),
+    Neg(Arc<Expr>),
+    Add(Arc<Expr>, Arc<Expr>),
+    Sub(Arc<Expr>, Arc<Expr>),
+    Mul(Arc<Expr>, Arc<Expr>),
+    Div(Arc<Expr>, Arc<Expr>),
+    Pow(Arc<Expr>, Arc<Expr>),
+    Min(Arc<Expr>, Arc<Expr>),
+    Max(Arc<Expr>, Arc<Expr>),
+    Call(Func, Arc<Expr>),
 }
 
 /// Exact integers up to this size are folded as constants.
@@ -103,7 +103,7 @@ impl Expr {
         match a {
             Expr::Const { value, exact } => Expr::Const { value: -value, exact },
             Expr::Neg(inner) => (*inner).clone(),
-            other => Expr::Neg(Rc::new(other)),
+            other => Expr::Neg(Arc::new(other)),
         }
     }
 
@@ -118,9 +118,9 @@ impl Expr {
             return c;
         }
         if let Expr::Neg(nb) = &b {
-            return Expr::Sub(Rc::new(a), nb.clone());
+            return Expr::Sub(Arc::new(a), nb.clone());
         }
-        Expr::Add(Rc::new(a), Rc::new(b))
+        Expr::Add(Arc::new(a), Arc::new(b))
     }
 
     pub fn sub(a: Expr, b: Expr) -> Expr {
@@ -134,9 +134,9 @@ impl Expr {
             return c;
         }
         if let Expr::Neg(nb) = &b {
-            return Expr::Add(Rc::new(a), nb.clone());
+            return Expr::Add(Arc::new(a), nb.clone());
         }
-        Expr::Sub(Rc::new(a), Rc::new(b))
+        Expr::Sub(Arc::new(a), Arc::new(b))
     }
 
     pub fn mul(a: Expr, b: Expr) -> Expr {
@@ -158,7 +158,7 @@ impl Expr {
         if let Some(c) = Expr::fold(&a, &b, |x, y| x * y) {
             return c;
         }
-        Expr::Mul(Rc::new(a), Rc::new(b))
+        Expr::Mul(Arc::new(a), Arc::new(b))
     }
 
     pub fn div(a: Expr, b: Expr) -> Expr {
@@ -168,7 +168,7 @@ impl Expr {
         if b.is_value(1.0) {
             return a;
         }
-        Expr::Div(Rc::new(a), Rc::new(b))
+        Expr::Div(Arc::new(a), Arc::new(b))
     }
 
     pub fn pow(a: Expr, b: Expr) -> Expr {
@@ -186,15 +186,15 @@ impl Expr {
                 }
             }
         }
-        Expr::Pow(Rc::new(a), Rc::new(b))
+        Expr::Pow(Arc::new(a), Arc::new(b))
     }
 
     pub fn min(a: Expr, b: Expr) -> Expr {
-        Expr::Min(Rc::new(a), Rc::new(b))
+        Expr::Min(Arc::new(a), Arc::new(b))
     }
 
     pub fn max(a: Expr, b: Expr) -> Expr {
-        Expr::Max(Rc::new(a), Rc::new(b))
+        Expr::Max(Arc::new(a), Arc::new(b))
     }
 
     pub fn call(f: Func, a: Expr) -> Expr {
@@ -207,7 +207,7 @@ impl Expr {
             };
             return Expr::num(r);
         }
-        Expr::Call(f, Rc::new(a))
+        Expr::Call(f, Arc::new(a))
     }
 
     /// Whether variable `var` occurs in the expression.
@@ -239,15 +239,15 @@ impl Expr {
     /// `substitute` visiting each shared subtree once (networks are DAGs: every neuron feeds
     /// the whole next layer).
     fn substitute_shared(&self, f: &dyn Fn(usize) -> Option<Expr>, memo: &mut HashMap<*const Expr, Expr>) -> Expr {
-        fn child(e: &Rc<Expr>, f: &dyn Fn(usize) -> Option<Expr>, memo: &mut HashMap<*const Expr, Expr>) -> Expr {
-            if let Some(r) = memo.get(&Rc::as_ptr(e)) {
+        fn child(e: &Arc<Expr>, f: &dyn Fn(usize) -> Option<Expr>, memo: &mut HashMap<*const Expr, Expr>) -> Expr {
+            if let Some(r) = memo.get(&Arc::as_ptr(e)) {
                 return r.clone();
             }
             let r = e.substitute_shared(f, memo);
-            memo.insert(Rc::as_ptr(e), r.clone());
+            memo.insert(Arc::as_ptr(e), r.clone());
             r
         }
-        let mut bin = |a: &Rc<Expr>, b: &Rc<Expr>, k: fn(Expr, Expr) -> Expr| {
+        let mut bin = |a: &Arc<Expr>, b: &Arc<Expr>, k: fn(Expr, Expr) -> Expr| {
             let x = child(a, f, memo);
             k(x, child(b, f, memo))
         };
@@ -273,8 +273,8 @@ impl Expr {
         if !self.depends_on(var) {
             return Expr::zero();
         }
-        let d = |e: &Rc<Expr>| e.derivative(var);
-        let c = |e: &Rc<Expr>| (**e).clone();
+        let d = |e: &Arc<Expr>| e.derivative(var);
+        let c = |e: &Arc<Expr>| (**e).clone();
         match self {
             Expr::Const { .. } => Expr::zero(),
             Expr::Var(_) => Expr::one(),

@@ -4,8 +4,8 @@
 use super::ast::{Expr, Func};
 use crate::num::Scalar;
 use std::collections::HashMap;
-use std::rc::Rc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 
 /// One instruction; operands are indices of earlier instructions.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -111,7 +111,7 @@ struct Builder {
     ops: Vec<Op>,
     terms: Vec<(u32, f64)>,
     seen: HashMap<Key, u32>,
-    /// Already-compiled shared subtrees, by address (an `Rc` subtree compiles once).
+    /// Already-compiled shared subtrees, by address (an `Arc` subtree compiles once).
     nodes: HashMap<*const Expr, u32>,
 }
 
@@ -127,8 +127,8 @@ impl Builder {
         r
     }
 
-    fn node(&mut self, e: &Rc<Expr>) -> u32 {
-        let ptr = Rc::as_ptr(e);
+    fn node(&mut self, e: &Arc<Expr>) -> u32 {
+        let ptr = Arc::as_ptr(e);
         if let Some(&r) = self.nodes.get(&ptr) {
             return r;
         }
@@ -183,7 +183,7 @@ impl Builder {
         }
     }
 
-    fn flatten_child(&mut self, e: &Rc<Expr>, sign: f64, terms: &mut Vec<(u32, f64)>) {
+    fn flatten_child(&mut self, e: &Arc<Expr>, sign: f64, terms: &mut Vec<(u32, f64)>) {
         match &**e {
             Expr::Add(..) | Expr::Sub(..) => self.flatten(e, sign, terms),
             Expr::Neg(a) => self.flatten_child(a, -sign, terms),
@@ -220,7 +220,7 @@ impl Builder {
 
     /// Integer exponents become `PowI` (exact, sign-aware), other exact constants `PowF`
     /// (base ≥ 0), anything else `exp(b ln a)`.
-    fn pow(&mut self, a: &Rc<Expr>, b: &Rc<Expr>) -> u32 {
+    fn pow(&mut self, a: &Arc<Expr>, b: &Arc<Expr>) -> u32 {
         let base = self.node(a);
         match b.exact_value() {
             Some(p) if p.fract() == 0.0 && p.abs() <= 1.0e6 => self.push(Op::PowI(base, p as i32)),
