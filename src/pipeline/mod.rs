@@ -342,7 +342,7 @@ fn train_scored(
     out: &Path,
     quick: bool,
 ) -> Result<train::Trained, String> {
-    let settings = neural::NeuralSettings::new(quick);
+    let settings = neural::NeuralSettings::new(scenario, quick);
     // The score is the certified volume. Why not the sampled levels alone, which save the
     // verification: the verified ω2 can stop well below the sampled ω̄2 (the decrease fails
     // where sampling missed it), and that ranked the two-machine example's networks wrongly.
@@ -382,7 +382,7 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     let (robust, nominal) = (robust?, nominal?);
     let training_seconds = t.elapsed().as_secs_f64();
 
-    let settings = neural::NeuralSettings::new(quick);
+    let settings = neural::NeuralSettings::new(problem, quick);
     let mut roas = Vec::new();
     for (scenario_problem, e) in scenario_problems.iter().zip(&ellipsoids) {
         for (mode, net) in [(train::Mode::Nominal, &nominal.omega), (train::Mode::Robust, &robust.omega)] {

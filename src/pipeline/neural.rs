@@ -46,14 +46,16 @@ pub struct NeuralSettings {
 }
 
 impl NeuralSettings {
-    pub fn new(quick: bool) -> NeuralSettings {
-        let seconds = if quick { 10 } else { 60 };
+    /// The sizes for `quick` or full runs, with the time limits of `problem`'s `[levels]`
+    /// (which `Problem::quick` has already capped for `--quick`).
+    pub fn new(problem: &Problem, quick: bool) -> NeuralSettings {
+        let seconds = std::time::Duration::from_secs_f64;
         NeuralSettings {
             samples: if quick { 50_000 } else { 200_000 },
             volume_points: super::volume_points(quick),
             rounds: if quick { 2 } else { 4 },
-            limits: Limits { time: std::time::Duration::from_secs(seconds), ..Limits::default() },
-            budget: std::time::Duration::from_secs(if quick { 30 } else { 150 }),
+            limits: Limits { time: seconds(problem.levels.condition_time), ..Limits::default() },
+            budget: seconds(problem.levels.budget),
         }
     }
 }

@@ -4,7 +4,10 @@
 use super::control::{self, Control, ControlGain};
 use super::expr::{parse, parse_literal, Expr, Tape};
 use super::spec::*;
-use super::{DoaSettings, Embedding, GammaMode, Initial, Problem, Restarts, SignalKind, TrainSettings, ValueSettings};
+use super::{
+    DoaSettings, Embedding, GammaMode, Initial, LevelSettings, Problem, Restarts, SignalKind, TrainSettings,
+    ValueSettings,
+};
 use crate::num::Interval;
 use std::collections::HashMap;
 use std::fmt;
@@ -205,6 +208,7 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
     value.alpha = value.alpha.substitute(&|v| (v == nu_slot).then_some(Expr::Var(n)));
     let train = train_settings(ctx, &spec)?;
     let doa = doa_settings(ctx, &spec, &value, &verify)?;
+    let levels = level_settings(ctx, &spec)?;
 
     Ok(Problem {
         name: spec.name.get_ref().clone(),
@@ -222,6 +226,7 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
         value,
         train,
         doa,
+        levels,
         control,
         constants,
         equilibrium_warning,
@@ -565,6 +570,18 @@ fn train_settings(ctx: &Ctx, spec: &FileSpec) -> Result<TrainSettings> {
         lbfgs_iterations: non_negative(ctx, &t.lbfgs_iterations, d.lbfgs_iterations, "lbfgs_iterations")?,
         lbfgs_memory: positive(ctx, &t.lbfgs_memory, d.lbfgs_memory, "lbfgs_memory")?,
         time_limit: positive_real(ctx, &t.time_limit, d.time_limit, "time_limit")?,
+    })
+}
+
+fn level_settings(ctx: &Ctx, spec: &FileSpec) -> Result<LevelSettings> {
+    let default = LevelSettings::default();
+    let Some(l) = &spec.levels else {
+        return Ok(default);
+    };
+    let l = l.get_ref();
+    Ok(LevelSettings {
+        condition_time: positive_real(ctx, &l.condition_time, default.condition_time, "condition_time")?,
+        budget: positive_real(ctx, &l.budget, default.budget, "budget")?,
     })
 }
 

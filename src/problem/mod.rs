@@ -127,6 +127,22 @@ pub struct DoaSettings {
     pub signals: usize,
 }
 
+/// How long the verification of a network's levels may run (`[levels]`), in seconds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LevelSettings {
+    /// One condition's search; past it the search ends unknown.
+    pub condition_time: f64,
+    /// The whole verification of one network under one scenario (every band and inclusion
+    /// tried); past it no further attempt starts.
+    pub budget: f64,
+}
+
+impl Default for LevelSettings {
+    fn default() -> LevelSettings {
+        LevelSettings { condition_time: 60.0, budget: 150.0 }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Problem {
     pub name: String,
@@ -147,6 +163,7 @@ pub struct Problem {
     pub value: ValueSettings,
     pub train: TrainSettings,
     pub doa: DoaSettings,
+    pub levels: LevelSettings,
     pub control: Option<Control>,
     /// The resolved constants, for reports and certificates.
     pub constants: Vec<(String, Expr)>,
@@ -238,6 +255,8 @@ impl Problem {
         (r.nominal, r.robust) = (r.nominal.min(2), r.robust.min(2));
         self.doa.points = (self.doa.points / 10).max(1000);
         self.doa.signals = (self.doa.signals / 4).max(8);
+        self.levels.condition_time = self.levels.condition_time.min(10.0);
+        self.levels.budget = self.levels.budget.min(30.0);
         self
     }
 }

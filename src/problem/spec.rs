@@ -26,6 +26,7 @@ pub struct FileSpec {
     pub value: Option<Spanned<ValueSpec>>,
     pub train: Option<Spanned<TrainSpec>>,
     pub doa: Option<Spanned<DoaSpec>>,
+    pub levels: Option<Spanned<LevelsSpec>>,
 }
 
 #[derive(Deserialize)]
@@ -127,6 +128,13 @@ pub struct LossWeightsSpec {
     pub physics: f64,
     #[serde(default)]
     pub monotone: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LevelsSpec {
+    pub condition_time: Option<Spanned<f64>>,
+    pub budget: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
