@@ -12,6 +12,7 @@ use crate::nn::train::{
 use crate::nn::Mlp;
 use crate::problem::expr::Expr;
 use crate::problem::{Embedding, Problem};
+use crate::progress;
 use crate::report;
 use crate::sim::uniform_points;
 use rayon::prelude::*;
@@ -238,7 +239,7 @@ pub fn train(
         1 => format!("train {}", mode.name()),
         k => format!("train {} ×{k}", mode.name()),
     };
-    let bar = crate::progress::bar(count * (settings.adam_epochs + settings.lbfgs_iterations), &label);
+    let bar = progress::bar(count * (settings.adam_epochs + settings.lbfgs_iterations), &label);
     let n = p.n();
     let train_from = |seed: u64| {
         let done = optimise(&objective, parameters(&initial_network(&widths, seed)), &schedule, &mut |c| {
