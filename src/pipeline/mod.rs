@@ -324,8 +324,17 @@ pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool
 struct Verified(Mutex<Vec<(Mlp, neural::NeuralRoa)>>);
 
 impl Verified {
+    /// The list; a panic elsewhere while it was held leaves it as it was, still usable.
+    fn done(&self) -> std::sync::MutexGuard<'_, Vec<(Mlp, neural::NeuralRoa)>> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn push(&self, omega: &Mlp, roa: neural::NeuralRoa) {
+        self.done().push((omega.clone(), roa));
+    }
+
     fn take(&self, method: &str, scenario: &str, omega: &Mlp) -> Option<neural::NeuralRoa> {
-        let mut done = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        let mut done = self.done();
         let at = done.iter().position(|(net, r)| r.method == method && r.scenario == scenario && net == omega)?;
         Some(done.swap_remove(at).1)
     }
@@ -351,7 +360,7 @@ fn train_scored(
         let points = settings.volume_points.min(neural::SCORE_VOLUME_POINTS);
         neural::measure_volume(&mut roa, scenario, omega, points);
         let certified = roa.volume_fraction.value;
-        verified.0.lock().unwrap_or_else(|e| e.into_inner()).push((omega.clone(), roa));
+        verified.push(omega, roa);
         Ok(certified)
     };
     train::train_stage(problem, mode, &e.nu.expr(&problem.states)?, known, Some(&score), out, quick)

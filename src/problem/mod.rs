@@ -199,13 +199,13 @@ impl Problem {
         self.w_box.iter().map(|[lo, hi]| 0.5 * (lo + hi)).collect()
     }
 
-    /// Scenario 1 / nominal training: W reduced to its centre.
     /// Whether W is a single point (no disturbance, or Scenario 1's W reduced to its centre):
     /// then every image F({x}) is a point.
     pub fn w_is_point(&self) -> bool {
         self.w_box.iter().all(|[lo, hi]| lo == hi)
     }
 
+    /// Scenario 1 / nominal training: W reduced to its centre.
     pub fn nominal(&self) -> Problem {
         let mut p = self.clone();
         p.w_box = self.w_centre().iter().map(|&c| [c, c]).collect();
