@@ -170,8 +170,16 @@ fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
     let subject = Subject::network(&net);
     let limits = Limits { time: Duration::from_secs(120), ..Limits::default() };
     // The band's top at most 1: the level set ν = `level` the network was fitted inside.
-    let band =
-        Band { view: &view, subject: &subject, function: Function::V, lo, epsilon: 0.0, tolerance: 1e-3, cap: 1.0 };
+    let band = Band {
+        view: &view,
+        subject: &subject,
+        function: Function::V,
+        lo,
+        outside: None,
+        epsilon: 0.0,
+        tolerance: 1e-3,
+        cap: 1.0,
+    };
     let each = &mut |hi: f64, _: &_, o: &Outcome| {
         let s = o.stats();
         eprintln!("  attempt up to {hi:.6}: {} ({} boxes, {:.1} s)", o.verdict(), s.boxes, s.seconds);

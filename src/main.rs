@@ -258,14 +258,8 @@ fn print_run(o: &pipeline::RunOutput) {
         let levels = format!("c1 = {:.4e}, c2 = {:.4e}", e.c1, e.c2);
         say!("{:<9} {:<11} {:<10} {:<35} {}", e.scenario, "ellipsoid", "yes", levels, f(&e.volume_fraction_c2));
         for r in &o.neural[2 * k..2 * k + 2] {
-            let (certified, levels, volume) = match r.omega2 {
-                Some(w2) if r.certified => {
-                    ("yes", format!("ω1 = {:.4e}, ω2 = {w2:.4e}", r.omega1), f(&r.volume_fraction))
-                }
-                _ if r.omega1.is_nan() => ("no", "no candidate levels".into(), "—".into()),
-                _ => ("no", format!("ω1 = {:.4e}", r.omega1), "—".into()),
-            };
-            say!("{:<9} {:<11} {:<10} {:<35} {}", r.scenario, r.method, certified, levels, volume);
+            let (certified, volume) = if r.certified { ("yes", f(&r.volume_fraction)) } else { ("no", "—".into()) };
+            say!("{:<9} {:<11} {:<10} {:<35} {}", r.scenario, r.method, certified, r.levels_text(), volume);
         }
     }
     let doa = |s: &str| o.report["scenarios"][s]["empirical_doa_fraction"]["value"].as_f64().unwrap_or(f64::NAN);
@@ -487,8 +481,16 @@ fn largest_band(
         say!("  hi = {hi:<22} {:<8} {}", outcome.verdict(), stats_line(outcome));
     };
     let subject = Subject::network(network);
-    let band =
-        Band { view, subject: &subject, function: Function::V, lo, epsilon, tolerance: 1e-3, cap: f64::INFINITY };
+    let band = Band {
+        view,
+        subject: &subject,
+        function: Function::V,
+        lo,
+        outside: None,
+        epsilon,
+        tolerance: 1e-3,
+        cap: f64::INFINITY,
+    };
     let band = largest_decrease(&band, mode, limits, &mut each)?;
     let violated =
         if band.candidate_violated { " (violated at a sampled point: the search starts below it)" } else { "" };

@@ -8,6 +8,7 @@ use zubov::pipeline::{run, save_checked, simulation_check, SIMULATED_POINTS};
 use zubov::problem::Problem;
 use zubov::sim::halton_points;
 use zubov::verify::certificate::{check, Certificate};
+use zubov::verify::claims::{decrease_outside, Claim};
 
 fn fraction_ok(v: &Value) -> bool {
     let (x, pm) = (v["value"].as_f64(), v["plus_minus"].as_f64());
@@ -15,9 +16,16 @@ fn fraction_ok(v: &Value) -> bool {
 }
 
 fn run_example(name: &str) -> (Value, std::path::PathBuf) {
+    run_example_with(name, "")
+}
+
+/// The example with `extra` appended to its file (sections it does not have).
+fn run_example_with(name: &str, extra: &str) -> (Value, std::path::PathBuf) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("examples/{name}.toml"));
-    let problem = Problem::from_file(&path).unwrap().quick();
-    let dir = std::env::temp_dir().join(format!("zubov-pipeline-{name}-{}", std::process::id()));
+    let text = std::fs::read_to_string(&path).unwrap() + extra;
+    let problem = Problem::from_str(&text, &path.display().to_string()).unwrap().quick();
+    let tag = if extra.is_empty() { name.to_string() } else { format!("{name}-extra") };
+    let dir = std::env::temp_dir().join(format!("zubov-pipeline-{tag}-{}", std::process::id()));
     let out = run(&problem, &dir, true).unwrap();
     let text = std::fs::read_to_string(dir.join("report.json")).unwrap();
     let report: Value = serde_json::from_str(&text).unwrap();
@@ -42,9 +50,14 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
             let sim = &m["simulation"];
             assert!(sim["points"].as_u64().is_some_and(|n| n > 0), "{scenario}/{method}: {sim}");
             assert_eq!(sim["failures"], 0, "{scenario}/{method}: {sim}");
-            let levels = if method == "ellipsoid" { ["c1", "c2"] } else { ["omega1", "omega2"] };
-            let (lo, hi) = (m[levels[0]].as_f64().unwrap(), m[levels[1]].as_f64().unwrap());
-            assert!(lo > 0.0 && lo <= hi, "{scenario}/{method}: {lo} {hi}");
+            // Under the lemma outside E_c2 there is no ω1: the band's bisection starts at ω̄1.
+            let outside = m["lemma"] == "outside";
+            let (lo, hi) = match method {
+                "ellipsoid" => (m["c1"].as_f64().unwrap(), m["c2"].as_f64().unwrap()),
+                _ if outside => (m["candidates"]["omega1_bar"].as_f64().unwrap(), m["omega2"].as_f64().unwrap()),
+                _ => (m["omega1"].as_f64().unwrap(), m["omega2"].as_f64().unwrap()),
+            };
+            assert!((outside || lo > 0.0) && lo <= hi, "{scenario}/{method}: {lo} {hi}");
             let cert = Certificate::load(&dir.join(m["certificate"].as_str().unwrap())).unwrap();
             let checked = check(&cert).unwrap_or_else(|e| panic!("{scenario}/{method}: {e}"));
             // The run re-checked the very file it names, leaf for leaf.
@@ -57,6 +70,12 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
             if method != "ellipsoid" {
                 neural += 1;
                 assert!(proves(&format!("W = {{x in X_v : V(x) <= {hi}}}")), "{:?}", checked.established);
+                assert_eq!(proves("∪ {x in X_v : nu(x) <= "), outside, "{:?}", checked.established);
+                if outside {
+                    // W_ω2 ∪ E_c2 holds E_c2 (the same Halton points measure both).
+                    let e_c2 = &report["scenarios"][scenario]["ellipsoid"]["volume_fraction"]["value"];
+                    assert!(m["volume_fraction"]["value"].as_f64() >= e_c2.as_f64(), "{scenario}/{method}: {m}");
+                }
                 tampered_fails(&cert, lo, hi, dir);
             }
         }
@@ -91,7 +110,8 @@ fn svg_text_is_escaped(svg: &str) {
 }
 
 /// V' = ω1 + ω2 − V maps the band [ω1, ω2] onto itself and turns every proved decrease into
-/// an increase: the stored proof must fail.
+/// an increase: the stored proof must fail. (Outside E_c2, ω1 is ω̄1: V' ≤ ω2 where V ≥ ω̄1,
+/// which holds somewhere outside E_c2.)
 /// The run's own writer refuses it too (a run that produced it would stop).
 fn tampered_fails(cert: &Certificate, omega1: f64, omega2: f64, dir: &Path) {
     let mut bad = cert.clone();
@@ -137,6 +157,39 @@ fn polynomial_end_to_end() {
     let cert = Certificate::load(&dir.join("e_c2_robust.json")).unwrap();
     assert!(!check(&cert).unwrap().assumptions.is_empty());
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The polynomial example certified by the decrease outside E_c2 (`[levels] lemma`): no
+/// inclusion condition, and the certified sets hold E_c2.
+#[test]
+fn polynomial_end_to_end_with_the_decrease_outside_e_c2() {
+    let (report, dir) = run_example_with("polynomial", "\n[levels]\nlemma = \"outside\"\n");
+    let neural = assert_report_and_certificates(&report, &dir);
+    assert!(neural >= 1, "{report}");
+    for scenario in ["nominal", "robust"] {
+        for method in ["nominal_nn", "robust_nn"] {
+            let m = &report["scenarios"][scenario][method];
+            assert_eq!(m["lemma"], "outside");
+            let attempts = m["attempts"].as_array().unwrap();
+            assert!(attempts.iter().all(|a| !a.as_str().unwrap().contains("c2w2_inclusion")), "{attempts:?}");
+            if let Some(file) = m["certificate"].as_str() {
+                outside_a_larger_ellipsoid_proves_no_roa(&Certificate::load(&dir.join(file)).unwrap());
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The decrease outside {ν ≤ 2 c2}, more than the proved E_c2: its condition still checks
+/// (its premise only shrank) but the chain does not hold, so no ROA is established from it.
+fn outside_a_larger_ellipsoid_proves_no_roa(cert: &Certificate) {
+    let mut bad = cert.clone();
+    let last = bad.claims.last_mut().unwrap();
+    let Claim::DecreaseOutside { c2, hi, epsilon } = &mut last.claim else { panic!("{:?}", last.claim) };
+    *c2 *= 2.0;
+    last.conditions[0].condition = decrease_outside(&bad.problem, *c2, *hi, *epsilon);
+    let checked = check(&bad).unwrap();
+    assert!(!checked.established.iter().any(|e| e.contains("∪")), "{:?}", checked.established);
 }
 
 /// The simulation check refutes a set that is not a safe robust ROA (all of X_v: the

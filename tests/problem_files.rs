@@ -146,17 +146,24 @@ fn restarts_are_one_count_or_one_per_mode() {
 }
 
 #[test]
-fn level_time_limits_default_parse_and_are_capped_by_quick() {
-    use zubov::problem::LevelSettings;
+fn level_settings_default_parse_and_are_capped_by_quick() {
+    use zubov::problem::{Lemma, LevelSettings};
     let with = |lines: &str| {
         Problem::from_str(&BASE.replacen("[domain]\n", &format!("[levels]\n{lines}\n[domain]\n"), 1), "l.toml")
     };
+    let levels = |condition_time, budget, lemma| LevelSettings { condition_time, budget, lemma };
     let default = Problem::from_str(BASE, "l.toml").unwrap();
-    assert_eq!(default.levels, LevelSettings { condition_time: 60.0, budget: 150.0 });
-    let longer = with("condition_time = 200\nbudget = 900.5").unwrap();
-    assert_eq!(longer.levels, LevelSettings { condition_time: 200.0, budget: 900.5 });
-    assert_eq!(longer.quick().levels, LevelSettings { condition_time: 10.0, budget: 30.0 });
-    assert_eq!(with("budget = 5").unwrap().quick().levels, LevelSettings { condition_time: 10.0, budget: 5.0 });
+    assert_eq!(default.levels, levels(60.0, 150.0, Lemma::Seed));
+    let longer = with("condition_time = 200\nbudget = 900.5\nlemma = \"outside\"").unwrap();
+    assert_eq!(longer.levels, levels(200.0, 900.5, Lemma::Outside));
+    assert_eq!(longer.quick().levels, levels(10.0, 30.0, Lemma::Outside));
+    assert_eq!(with("budget = 5\nlemma = \"seed\"").unwrap().quick().levels, levels(10.0, 5.0, Lemma::Seed));
+    expect_error(
+        "[domain]\n",
+        "[levels]\nlemma = \"union\"\n[domain]\n",
+        11,
+        "`lemma` is seed or outside, not \"union\"",
+    );
     expect_error("[domain]\n", "[levels]\nbudget = 0\n[domain]\n", 11, "`budget` must be a positive number");
     expect_error("[domain]\n", "[levels]\ncondition_time = -1\n[domain]\n", 11, "`condition_time` must be a positive");
     expect_error("[domain]\n", "[levels]\ntime = 1\n[domain]\n", 11, "unknown field `time`");

@@ -229,6 +229,7 @@ fn nothing_is_proved_that_dense_sampling_refutes() {
                 Claim::Decrease { function: Function::V, lo, hi, epsilon: 0.0 },
                 Claim::Inclusion { level: lo, into: view.v_at_f(), bound: hi, strict: true },
                 Claim::Decrease { function: Function::Nu, lo: nu_lo, hi: nu_hi, epsilon: 0.0 },
+                Claim::DecreaseOutside { c2: nu_hi, hi, epsilon: 0.0 },
             ];
             for claim in claims {
                 for mode in [Enclosure::Both, Enclosure::SecondOrder] {
@@ -336,6 +337,7 @@ fn peer_largest_band_lies_between_the_two_published_levels() {
         subject: &subject,
         function: Function::V,
         lo: PEER_C1,
+        outside: None,
         epsilon: 0.0,
         tolerance: 1e-3,
         cap: f64::INFINITY,

@@ -94,6 +94,7 @@ pub fn ellipsoids(
         subject: &subject,
         function: Function::Nu,
         lo: c1,
+        outside: None,
         epsilon: DVP_EPSILON * c1,
         tolerance: 1e-3,
         cap: f64::INFINITY,

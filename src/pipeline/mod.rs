@@ -358,7 +358,7 @@ fn train_scored(
     let score = |omega: &Mlp| {
         let mut roa = neural::neural_roa(scenario, mode.method(), omega, e, &settings)?;
         let points = settings.volume_points.min(neural::SCORE_VOLUME_POINTS);
-        neural::measure_volume(&mut roa, scenario, omega, points);
+        neural::measure_volume(&mut roa, scenario, omega, e, points)?;
         let certified = roa.volume_fraction.value;
         verified.push(omega, roa);
         Ok(certified)
@@ -401,7 +401,7 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
                 Some(scored) => scored,
                 None => neural::neural_roa(scenario_problem, method, net, e, &settings)?,
             };
-            neural::measure_volume(&mut roa, scenario_problem, net, settings.volume_points);
+            neural::measure_volume(&mut roa, scenario_problem, net, e, settings.volume_points)?;
             bar.finish_and_clear();
             if let Some(c) = &roa.certificate {
                 roa.check = Some(save_checked(c, &out.join(format!("{method}_{}.json", e.scenario)))?);
@@ -448,6 +448,8 @@ fn report_json(
     let neural_entry = |r: &neural::NeuralRoa| {
         serde_json::json!({
             "certified": r.certified,
+            "lemma": r.lemma,
+            "levels": r.levels_text(),
             "omega1": r.omega1,
             "omega2": r.omega2,
             "epsilon": r.epsilon,
@@ -527,10 +529,9 @@ fn report_markdown(problem: &Problem, report: &serde_json::Value) -> String {
             let m = &s[method];
             let certified = m["certified"].as_bool() == Some(true);
             md.push_str(&format!(
-                "| {scenario} | {method} | {} | ω1 = {}, ω2 = {} | {} | {} |\n",
+                "| {scenario} | {method} | {} | {} | {} | {} |\n",
                 if certified { "yes" } else { "no" },
-                num(&m["omega1"]),
-                num(&m["omega2"]),
+                m["levels"].as_str().unwrap_or("—"),
                 if certified { frac(&m["volume_fraction"]) } else { "—".into() },
                 m["certificate"].as_str().unwrap_or("—")
             ));

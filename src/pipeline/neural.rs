@@ -2,12 +2,14 @@
 //! sampling of X_v × W, then the verifier on (c2w2_inclusion) and (dW), with bisection to the
 //! largest verified ω2. A certified W_ω2 = {x ∈ X_v : ω_nn(x) ≤ ω2} gets one certificate
 //! holding the whole chain E_c1 → E_c2 → W_ω2, so that `zubov check` proves all of it.
+//! With `[levels] lemma = "outside"` the decrease outside E_c2 alone certifies W_ω2 ∪ E_c2
+//! (`Claim::DecreaseOutside`): no ω1, no inclusion.
 
 use super::Ellipsoids;
 use crate::nn::Mlp;
-use crate::problem::Problem;
+use crate::problem::{Lemma, Problem};
 use crate::sim::{halton_points, Fraction};
-use crate::verify::certificate::Certificate;
+use crate::verify::certificate::{Certificate, ProvedClaim};
 use crate::verify::claims::{decrease, Claim, Function, ProblemView};
 use crate::verify::{
     band_top, largest_decrease_from, verify_claim, Atom, Band, Condition, ConditionSpec, Enclosure, Limits, Subject,
@@ -85,6 +87,7 @@ pub struct NeuralTimings {
 pub struct NeuralRoa {
     pub scenario: String,
     pub method: String,
+    pub lemma: Lemma,
     pub certified: bool,
     pub omega1: f64,
     pub omega2: Option<f64>,
@@ -93,7 +96,8 @@ pub struct NeuralRoa {
     /// Every verification attempt: which condition, at which levels, and its verdict.
     pub attempts: Vec<String>,
     pub volume_fraction: Fraction,
-    /// W_ω2's first volume points, and their simulation (set by `run` when certified).
+    /// The certified set's first volume points, and their simulation (set by `run` when
+    /// certified).
     #[serde(skip)]
     pub sample: Vec<Vec<f64>>,
     pub simulation: Option<super::SimulationCheck>,
@@ -102,6 +106,20 @@ pub struct NeuralRoa {
     pub certificate: Option<Certificate>,
     /// The certificate as re-checked from its file (set by `run` when certified).
     pub check: Option<super::Rechecked>,
+}
+
+impl NeuralRoa {
+    /// The levels in words: "ω1 = …, ω2 = …" (or "ω2 = … ∪ E_c2" under `Lemma::Outside`)
+    /// where certified; else the candidate ω1, or that there is none.
+    pub fn levels_text(&self) -> String {
+        match (self.omega2, self.lemma) {
+            (Some(w2), Lemma::Seed) if self.certified => format!("ω1 = {:.4e}, ω2 = {w2:.4e}", self.omega1),
+            (Some(w2), Lemma::Outside) if self.certified => format!("ω2 = {w2:.4e} ∪ E_c2"),
+            _ if self.lemma == Lemma::Outside => "nothing verified outside E_c2".into(),
+            _ if self.omega1.is_nan() => "no candidate levels".into(),
+            _ => format!("ω1 = {:.4e}", self.omega1),
+        }
+    }
 }
 
 /// Sample `[ω_nn(x), ν(x), ω_nn(f) − ω_nn(x)]` over X_v × W.
@@ -116,16 +134,26 @@ fn sampled_rows(view: &ProblemView, subject: &Subject, samples: usize) -> Result
     Ok((cond, rows))
 }
 
-/// ω̄1, ω̲1 and ω1 from samples (§VI-C.4); ω̄2 is the band search's own sampled candidate.
-fn candidates(cond: &Condition, rows: &[Vec<f64>], c2: f64) -> Result<Candidates, String> {
+/// ω̄1, the least sampled ω_nn outside E_c2 (the largest ω_nn where none is found).
+fn omega1_bar(rows: &[Vec<f64>], c2: f64) -> Result<f64, String> {
     // Row layout: [V(x) (premise), ν(x), V(f) − V(x)] (atoms 0, 1, 2).
-    let decrease_fails = |r: &[f64]| !cond.atom_holds(2, r[2]);
     let max_v = rows.iter().map(|r| r[0]).fold(f64::NEG_INFINITY, f64::max);
     if !max_v.is_finite() {
         return Err("ω_nn is not finite on the sampled points".into());
     }
     let bar1 = rows.iter().filter(|r| !(r[1] <= c2)).map(|r| r[0]).fold(f64::INFINITY, f64::min);
-    let omega1_bar = if bar1.is_finite() { bar1 } else { max_v };
+    Ok(if bar1.is_finite() { bar1 } else { max_v })
+}
+
+/// ω̄1, ω̲1 and ω1 from samples (§VI-C.4); ω̄2 is the band search's own sampled candidate.
+/// Under `Lemma::Outside` only ω̄1 (where its band's bisection starts).
+fn candidates(cond: &Condition, rows: &[Vec<f64>], c2: f64, lemma: Lemma) -> Result<Candidates, String> {
+    let omega1_bar = omega1_bar(rows, c2)?;
+    if lemma == Lemma::Outside {
+        let nan = f64::NAN;
+        return Ok(Candidates { omega1_bar, omega1_underline: nan, omega1: nan, omega2_bar: nan, samples: rows.len() });
+    }
+    let decrease_fails = |r: &[f64]| !cond.atom_holds(2, r[2]);
     let under = rows.iter().filter(|r| r[0] <= omega1_bar && decrease_fails(r)).map(|r| r[0]);
     let omega1_underline = under.fold(0.0, f64::max);
     if !(omega1_underline < omega1_bar) {
@@ -149,7 +177,7 @@ fn sample_candidates(problem: &Problem, omega: &Mlp, e: &Ellipsoids, samples: us
     let view = ProblemView::of(problem);
     let subject = Subject { network: Some(omega.clone()), nu: Some(e.nu.clone()) };
     let (cond, rows) = sampled_rows(&view, &subject, samples)?;
-    let found = candidates(&cond, &rows, e.c2);
+    let found = candidates(&cond, &rows, e.c2, problem.levels.lemma);
     Ok(Sampled { view, subject, found })
 }
 
@@ -172,6 +200,7 @@ pub fn neural_roa(
     let mut roa = NeuralRoa {
         scenario: e.scenario.clone(),
         method: method.to_string(),
+        lemma: problem.levels.lemma,
         certified: false,
         omega1: found.as_ref().map_or(f64::NAN, |c| c.omega1),
         omega2: None,
@@ -190,8 +219,18 @@ pub fn neural_roa(
         return Ok(roa);
     };
     let t = Instant::now();
-    let reach = Reach::new(problem, omega, e);
+    let reach = Reach::new(problem, omega, e)?;
     let limits = &settings.limits.within(settings.budget);
+    if roa.lemma == Lemma::Outside {
+        let (attempt, omega2_bar) =
+            certify_outside(&view, &subject, e, &reach, c.omega1_bar, limits, &mut roa.attempts)?;
+        roa.candidates.omega2_bar = omega2_bar;
+        if let Attempt::Certified(omega2, certificate) = attempt {
+            (roa.certified, roa.omega2, roa.certificate) = (true, Some(omega2), Some(*certificate));
+        }
+        roa.timings_s.verification = t.elapsed().as_secs_f64();
+        return Ok(roa);
+    }
     let (mut lo, mut hi) = (c.omega1_underline, c.omega1_bar);
     let mut omega1 = c.omega1;
     for _ in 0..settings.rounds {
@@ -219,16 +258,46 @@ pub fn neural_roa(
     Ok(roa)
 }
 
-/// The volume fraction of the certified W_ω2 by `volume_points` Halton points of X_v, and
-/// its first points for the simulation (nothing where nothing is certified).
-pub fn measure_volume(roa: &mut NeuralRoa, problem: &Problem, omega: &Mlp, volume_points: usize) {
+/// The volume fraction of the certified set (W_ω2, or W_ω2 ∪ E_c2 under `Lemma::Outside`)
+/// by `volume_points` Halton points of X_v, and its first points for the simulation (nothing
+/// where nothing is certified).
+pub fn measure_volume(
+    roa: &mut NeuralRoa,
+    problem: &Problem,
+    omega: &Mlp,
+    e: &Ellipsoids,
+    volume_points: usize,
+) -> Result<(), String> {
     let Some(omega2) = roa.omega2 else {
         (roa.volume_fraction, roa.sample) = (Fraction::of(0, volume_points.max(1)), Vec::new());
-        return;
+        return Ok(());
     };
     let points = halton_points(&problem.verify, volume_points);
-    let hits: Vec<bool> = points.par_iter().map(|x| omega.forward(x) <= omega2).collect();
+    let in_e_c2 = InEc2::new(problem, e, roa.lemma)?;
+    let hits: Vec<bool> = points.par_iter().map(|x| omega.forward(x) <= omega2 || in_e_c2.at(x)).collect();
     (roa.volume_fraction, roa.sample) = super::fraction_and_sample(&points, hits.into_iter());
+    Ok(())
+}
+
+/// Membership in E_c2 = {ν ≤ c2} where the lemma adds E_c2 to the certified set; never
+/// under the seed's.
+struct InEc2 {
+    nu: Option<crate::problem::expr::Tape>,
+    c2: f64,
+}
+
+impl InEc2 {
+    fn new(problem: &Problem, e: &Ellipsoids, lemma: Lemma) -> Result<InEc2, String> {
+        let nu = match lemma {
+            Lemma::Seed => None,
+            Lemma::Outside => Some(crate::problem::expr::Tape::compile(&[e.nu.expr(&problem.states)?], problem.n())),
+        };
+        Ok(InEc2 { nu, c2: e.c2 })
+    }
+
+    fn at(&self, x: &[f64]) -> bool {
+        self.nu.as_ref().is_some_and(|nu| nu.eval_one::<f64>(x) <= self.c2)
+    }
 }
 
 enum Attempt {
@@ -238,31 +307,38 @@ enum Attempt {
 }
 
 /// How much of X_v a level set of ω_nn can cover at most, against E_c2: ω_nn at Halton
-/// points of X_v, sorted.
+/// points of X_v, sorted, and whether each lies in E_c2 where the lemma adds E_c2 to the set.
 struct Reach {
-    omega: Vec<f64>,
+    omega: Vec<(f64, bool)>,
     e_c2: f64,
 }
 
 impl Reach {
-    fn new(problem: &Problem, omega: &Mlp, e: &Ellipsoids) -> Reach {
+    fn new(problem: &Problem, omega: &Mlp, e: &Ellipsoids) -> Result<Reach, String> {
         let points = halton_points(&problem.verify, REACH_POINTS);
-        let mut values: Vec<f64> = points.par_iter().map(|x| omega.forward(x)).collect();
-        values.sort_by(f64::total_cmp);
-        Reach { omega: values, e_c2: e.volume_fraction_c2.value }
+        let in_e_c2 = InEc2::new(problem, e, problem.levels.lemma)?;
+        let mut values: Vec<(f64, bool)> = points.par_iter().map(|x| (omega.forward(x), in_e_c2.at(x))).collect();
+        values.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // Under the seed's lemma E_c2's measured fraction; where E_c2 is part of the set, its
+        // fraction of these points, so that any level that adds a point counts.
+        let e_c2 = match problem.levels.lemma {
+            Lemma::Seed => e.volume_fraction_c2.value,
+            Lemma::Outside => values.iter().filter(|v| v.1).count() as f64 / values.len().max(1) as f64,
+        };
+        Ok(Reach { omega: values, e_c2 })
     }
 
-    /// The sampled fraction of X_v where ω_nn ≤ `level`.
+    /// The sampled fraction of X_v in the set that `level` certifies: where ω_nn ≤ `level`
+    /// (or in E_c2, where the lemma adds it).
     fn below(&self, level: f64) -> f64 {
-        self.omega.partition_point(|&v| v <= level) as f64 / self.omega.len().max(1) as f64
+        let at_or_below = self.omega.partition_point(|&(v, _)| v <= level);
+        let added = self.omega[at_or_below..].iter().filter(|&&(_, inside)| inside).count();
+        (at_or_below + added) as f64 / self.omega.len().max(1) as f64
     }
 }
 
 /// (dW) on [ω1, ω2] for the largest ω2 that verifies, then (c2w2_inclusion) at (ω1, c2, ω2);
-/// with the sampled candidate ω̄2 the band search started from. The band is not searched
-/// where the largest set it could certify, {ω_nn ≤ ω̄2}, covers less of X_v than E_c2 by
-/// sampling: no level in it can enlarge the certified region (12 s of refuted attempts on
-/// the two-machine example's nominal network under Scenario 2).
+/// with the sampled candidate ω̄2 the band search started from.
 fn certify_at(
     view: &ProblemView,
     subject: &Subject,
@@ -272,39 +348,12 @@ fn certify_at(
     limits: &Limits,
     log: &mut Vec<String>,
 ) -> Result<(Attempt, f64), String> {
-    let band = Band {
-        view,
-        subject,
-        function: Function::V,
-        lo: omega1,
-        epsilon: DW_EPSILON,
-        tolerance: BAND_TOLERANCE,
-        cap: f64::INFINITY,
-    };
-    let top = band_top(&band)?;
-    let most = reach.below(top.level);
-    if most < reach.e_c2 {
-        let level = top.level;
-        log.push(format!(
-            "(dW) on [{omega1:e}, {level:e}] not searched: ω_nn <= {level:e} on {most:.3} of X_v by sampling, less than E_c2's {:.3}",
-            reach.e_c2
-        ));
-        return Ok((Attempt::BandFailed, level));
-    }
-    let first = log.len();
-    let found = largest_decrease_from(&band, top, Enclosure::default(), limits, &mut |hi, _, o| {
-        log.push(format!("(dW) on [{omega1:e}, {hi:e}]: {}", o.verdict()));
-    })?;
-    let candidate = found.candidate;
-    if found.candidate_violated {
-        log.insert(first, format!("(dW) on [{omega1:e}, {candidate:e}]: violated at a sampled point, not searched"));
-    }
-    let (Some(omega2), Some(band_proof)) = (found.best, found.proved.and_then(|v| v.proved)) else {
+    let band = dw_band(view, subject, omega1, None);
+    let label = |hi: f64| format!("(dW) on [{omega1:e}, {hi:e}]");
+    let (found, candidate) = largest_band(&band, reach, limits, log, &label)?;
+    let Some((omega2, band_proof)) = found.filter(|&(omega2, _)| omega2 > omega1) else {
         return Ok((Attempt::BandFailed, candidate));
     };
-    if !(omega2 > omega1) {
-        return Ok((Attempt::BandFailed, candidate));
-    }
     let inclusion = Claim::LevelInclusion { omega1, c2: e.c2, omega2 };
     let v = verify_claim(view, subject, &inclusion, Enclosure::default(), limits)?;
     let verdict = v.verdict();
@@ -312,22 +361,108 @@ fn certify_at(
     let Some(inclusion_proof) = v.proved else {
         return Ok((Attempt::InclusionFailed, candidate));
     };
+    Ok((
+        Attempt::Certified(omega2, Box::new(chain_certificate(view, subject, e, [inclusion_proof, band_proof]))),
+        candidate,
+    ))
+}
+
+/// (dW) outside E_c2 (`Claim::DecreaseOutside`) up to the largest ω2 that verifies, the
+/// bisection starting from `floor` (ω̄1: below it, the set is E_c2 by sampling); with the
+/// sampled candidate ω̄2.
+fn certify_outside(
+    view: &ProblemView,
+    subject: &Subject,
+    e: &Ellipsoids,
+    reach: &Reach,
+    floor: f64,
+    limits: &Limits,
+    log: &mut Vec<String>,
+) -> Result<(Attempt, f64), String> {
+    let band = dw_band(view, subject, floor, Some(e.c2));
+    let label = |hi: f64| format!("(dW) outside E_c2 up to {hi:e}");
+    let (found, candidate) = largest_band(&band, reach, limits, log, &label)?;
+    Ok(match found {
+        Some((omega2, proof)) => {
+            (Attempt::Certified(omega2, Box::new(chain_certificate(view, subject, e, [proof]))), candidate)
+        }
+        None => (Attempt::BandFailed, candidate),
+    })
+}
+
+/// The (dW) band of ω_nn from `lo` (or outside {ν ≤ c2}).
+fn dw_band<'a>(view: &'a ProblemView, subject: &'a Subject, lo: f64, outside: Option<f64>) -> Band<'a> {
+    Band {
+        view,
+        subject,
+        function: Function::V,
+        lo,
+        outside,
+        epsilon: DW_EPSILON,
+        tolerance: BAND_TOLERANCE,
+        cap: f64::INFINITY,
+    }
+}
+
+/// E_c2's certificate with `proofs` added: the whole chain E_c1 → E_c2 → the network's set.
+fn chain_certificate<const N: usize>(
+    view: &ProblemView,
+    subject: &Subject,
+    e: &Ellipsoids,
+    proofs: [ProvedClaim; N],
+) -> Certificate {
     let mut claims = e.certificate_c2.claims.clone();
-    claims.push(inclusion_proof);
-    claims.push(band_proof);
-    Ok((Attempt::Certified(omega2, Box::new(Certificate::new(view, subject, claims))), candidate))
+    claims.extend(proofs);
+    Certificate::new(view, subject, claims)
+}
+
+/// The band's largest verified top and its proof (None where none verifies), with the sampled
+/// candidate it started from; every attempt goes into `log`, named by `label(top)`. The band
+/// is not searched where the largest set it could certify covers no more of X_v than E_c2 by
+/// sampling: no level in it can enlarge the certified region (12 s of refuted attempts on the
+/// two-machine example's nominal network under Scenario 2).
+fn largest_band(
+    band: &Band,
+    reach: &Reach,
+    limits: &Limits,
+    log: &mut Vec<String>,
+    label: &dyn Fn(f64) -> String,
+) -> Result<(Option<(f64, ProvedClaim)>, f64), String> {
+    let top = band_top(band)?;
+    let most = reach.below(top.level);
+    if !(most > reach.e_c2) {
+        log.push(format!(
+            "{} not searched: its set covers {most:.3} of X_v by sampling, no more than E_c2's {:.3}",
+            label(top.level),
+            reach.e_c2
+        ));
+        return Ok((None, top.level));
+    }
+    let first = log.len();
+    let found = largest_decrease_from(band, top, Enclosure::default(), limits, &mut |hi, _, o| {
+        log.push(format!("{}: {}", label(hi), o.verdict()));
+    })?;
+    let candidate = found.candidate;
+    if found.candidate_violated {
+        log.insert(first, format!("{}: violated at a sampled point, not searched", label(candidate)));
+    }
+    let proved = found.best.zip(found.proved.and_then(|v| v.proved));
+    Ok((proved, candidate))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// The sampled reach counts the points at or below a level; a band is worth searching
-    /// only where that fraction is at least E_c2's.
+    /// The sampled reach counts the points at or below a level, and under the lemma that adds
+    /// E_c2 those in E_c2 above it too; a band is worth searching only where that fraction
+    /// exceeds E_c2's.
     #[test]
-    fn the_reach_of_a_level_is_the_sampled_fraction_at_or_below_it() {
-        let reach = Reach { omega: vec![0.1, 0.2, 0.2, 0.4], e_c2: 0.5 };
-        assert_eq!([0.05, 0.1, 0.2, 0.3, 0.4].map(|l| reach.below(l)), [0.0, 0.25, 0.75, 0.75, 1.0]);
-        assert!(reach.below(0.15) < reach.e_c2 && !(reach.below(0.2) < reach.e_c2));
+    fn the_reach_of_a_level_is_the_sampled_fraction_of_its_set() {
+        let seed = Reach { omega: [0.1, 0.2, 0.2, 0.4].map(|v| (v, false)).to_vec(), e_c2: 0.5 };
+        assert_eq!([0.05, 0.1, 0.2, 0.3, 0.4].map(|l| seed.below(l)), [0.0, 0.25, 0.75, 0.75, 1.0]);
+        assert!(!(seed.below(0.15) > seed.e_c2) && seed.below(0.2) > seed.e_c2);
+        let outside = Reach { omega: vec![(0.1, true), (0.2, false), (0.3, true), (0.4, false)], e_c2: 0.5 };
+        assert_eq!([0.0, 0.1, 0.2, 0.3, 0.4].map(|l| outside.below(l)), [0.5, 0.5, 0.75, 0.75, 1.0]);
     }
 }

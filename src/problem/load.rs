@@ -5,7 +5,7 @@ use super::control::{self, Control, ControlGain};
 use super::expr::{parse, parse_literal, Expr, Tape};
 use super::spec::*;
 use super::{
-    DoaSettings, Embedding, GammaMode, Initial, LevelSettings, Problem, Restarts, SignalKind, TrainSettings,
+    DoaSettings, Embedding, GammaMode, Initial, Lemma, LevelSettings, Problem, Restarts, SignalKind, TrainSettings,
     ValueSettings,
 };
 use crate::num::Interval;
@@ -579,9 +579,16 @@ fn level_settings(ctx: &Ctx, spec: &FileSpec) -> Result<LevelSettings> {
         return Ok(default);
     };
     let l = l.get_ref();
+    let lemma = match l.lemma.as_ref().map(|t| (t.get_ref().as_str(), t.span())) {
+        None => default.lemma,
+        Some(("seed", _)) => Lemma::Seed,
+        Some(("outside", _)) => Lemma::Outside,
+        Some((other, span)) => return ctx.fail(span, format!("`lemma` is seed or outside, not \"{other}\"")),
+    };
     Ok(LevelSettings {
         condition_time: positive_real(ctx, &l.condition_time, default.condition_time, "condition_time")?,
         budget: positive_real(ctx, &l.budget, default.budget, "budget")?,
+        lemma,
     })
 }
 

@@ -135,11 +135,23 @@ pub struct LevelSettings {
     /// The whole verification of one network under one scenario (every band and inclusion
     /// tried); past it no further attempt starts.
     pub budget: f64,
+    pub lemma: Lemma,
+}
+
+/// Which conditions certify a network's sublevel set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Lemma {
+    /// The seed's §VI-C.3: (c2w2_inclusion) and (dW) on ω1 ≤ ω_nn ≤ ω2; W_ω2 is certified.
+    Seed,
+    /// (dW) on ω_nn ≤ ω2 outside E_c2 alone (`Claim::DecreaseOutside`); W_ω2 ∪ E_c2 is
+    /// certified.
+    Outside,
 }
 
 impl Default for LevelSettings {
     fn default() -> LevelSettings {
-        LevelSettings { condition_time: 60.0, budget: 150.0 }
+        LevelSettings { condition_time: 60.0, budget: 150.0, lemma: Lemma::Seed }
     }
 }
 

@@ -135,6 +135,7 @@ pub struct LossWeightsSpec {
 pub struct LevelsSpec {
     pub condition_time: Option<Spanned<f64>>,
     pub budget: Option<Spanned<f64>>,
+    pub lemma: Option<Spanned<String>>,
 }
 
 #[derive(Deserialize)]

@@ -144,7 +144,8 @@ struct Chain {
 }
 
 /// The part of a claim that is not a condition: the theorem behind E_c1, the link from E_c1
-/// to a decrease band of ν (E_c2), and from E_c2 through (c2w2_inclusion) and (dW) to W_ω2.
+/// to a decrease band of ν (E_c2), and from E_c2 through (c2w2_inclusion) and (dW) to W_ω2,
+/// or through the decrease outside E_c2 to W_ω2 ∪ E_c2.
 fn check_chain(cert: &Certificate, claim: &Claim, chain: &mut Chain, report: &mut CheckReport) -> Result<(), String> {
     let view = &cert.problem;
     match claim {
@@ -190,6 +191,16 @@ fn check_chain(cert: &Certificate, claim: &Claim, chain: &mut Chain, report: &mu
             report.established.push(claim.describe());
             report.established.push(format!(
                 "W = {{x in X_v : V(x) <= {hi}}} is a safe robust ROA within X ∩ X_v (seed §VI-C.3, from E_c2)"
+            ));
+        }
+        // Outside E_c2, V drops by ε a step and stays in X ∩ X_v; V is bounded on the box X_v,
+        // so every such trajectory enters E_c2 in finitely many steps, and E_c2 is invariant.
+        Claim::DecreaseOutside { c2, hi, epsilon } if *epsilon > 0.0 && chain.c2.is_some_and(|c| *c2 <= c) => {
+            let e_c2 = chain.c2.unwrap_or(*c2);
+            report.established.push(claim.describe());
+            report.established.push(format!(
+                "W = {{x in X_v : V(x) <= {hi}}} ∪ {{x in X_v : nu(x) <= {e_c2}}} is a safe robust ROA within X ∩ X_v \
+                 (the decrease outside E_c2, from E_c2)"
             ));
         }
         other => report.established.push(other.describe()),

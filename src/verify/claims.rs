@@ -117,6 +117,10 @@ pub enum Claim {
     /// The seed's (c2w2_inclusion): for x ∈ X_v, w ∈ W with V(x) ≤ ω1: ν(x) ≤ c2 and
     /// V(f(x, w)) ≤ ω2.
     LevelInclusion { omega1: f64, c2: f64, omega2: f64 },
+    /// (dW) outside E_c2, in place of the seed's (c2w2_inclusion) and (dW): for x ∈ X_v,
+    /// w ∈ W with V(x) ≤ hi and ν(x) ≥ c2: V(f(x, w)) − V(x) ≤ −ε, g_i(x) < 1 and f(x, w) in
+    /// the open box X_v. With E_c2 a safe robust ROA, {V ≤ hi} ∪ E_c2 is one (`check_chain`).
+    DecreaseOutside { c2: f64, hi: f64, epsilon: f64 },
 }
 
 impl Claim {
@@ -136,6 +140,9 @@ impl Claim {
             Claim::InitialGiven { c1 } => format!("E_c1 = {{x : nu(x) <= {c1}}} is a safe robust ROA (assumed)"),
             Claim::LevelInclusion { omega1, c2, omega2 } => {
                 format!("V(x) <= {omega1}  =>  nu(x) <= {c2}, V(f(x,w)) <= {omega2}")
+            }
+            Claim::DecreaseOutside { c2, hi, epsilon } => {
+                format!("V(x) <= {hi}, nu(x) >= {c2}  =>  V(f(x,w)) - V(x) <= -{epsilon}, g(x) < 1, f(x,w) in X_v")
             }
         }
     }
@@ -169,12 +176,32 @@ impl Claim {
                     Atom::at_most(view.v_at_f(), *omega2, false),
                 ],
             }],
+            Claim::DecreaseOutside { c2, hi, epsilon } => vec![decrease_outside(view, *c2, *hi, *epsilon)],
         }
     }
 }
 
-/// The decrease band `lo ≤ V ≤ hi` (hi may be +∞ for sampling the whole band).
+/// The premise atom `lo ≤ F(x) ≤ hi` (either end may be open: None, or an infinite `hi`).
+fn level_atom(view: &ProblemView, function: Function, lo: Option<f64>, hi: f64) -> Atom {
+    Atom { expr: view.at_x(function), lo, hi: hi.is_finite().then_some(hi), strict: false }
+}
+
+/// The decrease band `lo ≤ F ≤ hi` (hi may be +∞ for sampling the whole band).
 pub fn decrease(view: &ProblemView, function: Function, lo: f64, hi: f64, epsilon: f64) -> ConditionSpec {
+    decrease_where(view, function, vec![level_atom(view, function, Some(lo), hi)], epsilon)
+}
+
+/// The decrease of V where `V ≤ hi` outside the open ellipsoid `ν < c2` (`Claim::DecreaseOutside`;
+/// hi may be +∞ for sampling).
+pub fn decrease_outside(view: &ProblemView, c2: f64, hi: f64, epsilon: f64) -> ConditionSpec {
+    let premise =
+        vec![level_atom(view, Function::V, None, hi), level_atom(view, Function::Nu, Some(c2), f64::INFINITY)];
+    ConditionSpec { name: "decrease_outside".into(), ..decrease_where(view, Function::V, premise, epsilon) }
+}
+
+/// F(f(x, w)) − F(x) ≤ −ε (< 0 when ε = 0), g_i(x) < 1 and f(x, w) in the open box X_v, where
+/// `premise` holds; the premise's first atom is F(x)'s level.
+fn decrease_where(view: &ProblemView, function: Function, premise: Vec<Atom>, epsilon: f64) -> ConditionSpec {
     let bound = if epsilon == 0.0 { 0.0 } else { -epsilon };
     let difference = match function {
         Function::V => format!("{} - {}", view.at_f(function), view.at_x(function)),
@@ -187,16 +214,5 @@ pub fn decrease(view: &ProblemView, function: Function, lo: f64, hi: f64, epsilo
     let mut conclusion = vec![Atom::at_most(difference, bound, epsilon == 0.0)];
     conclusion.extend(view.safe.iter().map(|g| Atom::at_most(g.clone(), 1.0, true)));
     conclusion.extend(view.map.iter().zip(&view.verify).map(|(f, [lo, hi])| Atom::between(f.clone(), *lo, *hi, true)));
-    ConditionSpec {
-        name: "decrease".into(),
-        variables: view.variables(),
-        domain: view.domain(),
-        premise: vec![Atom {
-            expr: view.at_x(function),
-            lo: Some(lo),
-            hi: hi.is_finite().then_some(hi),
-            strict: false,
-        }],
-        conclusion,
-    }
+    ConditionSpec { name: "decrease".into(), variables: view.variables(), domain: view.domain(), premise, conclusion }
 }

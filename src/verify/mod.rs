@@ -271,19 +271,15 @@ pub struct SampledTop {
 }
 
 /// Sampled candidate for the top of a decrease band (seed §VI-C.4, the c̄2 / ω̄2 estimate):
-/// the smallest V(x) ≥ lo among Halton points of X_v × W where a conclusion fails, or the
-/// largest V seen if none fails.
-pub fn decrease_candidate(
-    view: &claims::ProblemView,
-    functions: &Functions,
-    function: claims::Function,
-    lo: f64,
-    epsilon: f64,
-    samples: usize,
-) -> Result<SampledTop, String> {
+/// the smallest level F(x) ≥ `band.lo` among Halton points of X_v × W where the band's
+/// premise holds and a conclusion fails, or the largest level seen if none fails.
+pub fn decrease_candidate(band: &Band, samples: usize) -> Result<SampledTop, String> {
     use rayon::prelude::*;
-    let cond = Condition::compile(claims::decrease(view, function, lo, f64::INFINITY, epsilon), functions)?;
+    let lo = band.lo;
+    let spec = band.claim(f64::INFINITY).conditions(band.view).remove(0);
+    let cond = Condition::compile(spec, &band.subject.functions(&band.view.states)?)?;
     let points = crate::sim::halton_points(&cond.spec.domain, samples);
+    let np = cond.n_premise();
     let (violating, largest) = points
         .par_chunks(512)
         .map_init(
@@ -292,12 +288,13 @@ pub fn decrease_candidate(
                 let (mut violating, mut largest) = (f64::INFINITY, f64::NEG_INFINITY);
                 for p in chunk {
                     cond.tape.eval(p, regs, out);
+                    // The premise's first atom is the level (`claims::decrease_where`).
                     let v = out[0];
-                    if !(v >= lo) {
+                    if !(v >= lo) || !(0..np).all(|j| cond.atom_holds(j, out[j])) {
                         continue;
                     }
                     largest = largest.max(v);
-                    if (1..out.len()).any(|j| !cond.atom_holds(j, out[j])) {
+                    if (np..out.len()).any(|j| !cond.atom_holds(j, out[j])) {
                         violating = violating.min(v);
                     }
                 }
@@ -310,7 +307,7 @@ pub fn decrease_candidate(
     } else if largest.is_finite() {
         Ok(SampledTop { level: largest, violated: false })
     } else {
-        Err(format!("no sampled point of X_v has V >= {lo}"))
+        Err(format!("no sampled point of X_v where the band's premise holds has level >= {lo}"))
     }
 }
 
@@ -397,17 +394,32 @@ pub struct LargestBand {
     pub proved: Option<Verified>,
 }
 
-/// A decrease band whose top is to be found: `lo ≤ F(x) ≤ ?` for F = `function` of `subject`.
+/// A decrease band whose top is to be found: `lo ≤ F(x) ≤ ?` for F = `function` of `subject`;
+/// or, with `outside`, V(x) ≤ ? where ν(x) ≥ c2 (`Claim::DecreaseOutside`).
 pub struct Band<'a> {
     pub view: &'a claims::ProblemView,
     pub subject: &'a Subject,
     pub function: claims::Function,
+    /// The band's bottom; with `outside`, only where the bisection starts (no premise bound).
     pub lo: f64,
+    /// c2 of `Claim::DecreaseOutside` (`function` is then V).
+    pub outside: Option<f64>,
     pub epsilon: f64,
     /// The bisection stops when the bracket is within this fraction of the band's width.
     pub tolerance: f64,
     /// The top is searched at or below this level (∞: wherever sampling puts it).
     pub cap: f64,
+}
+
+impl Band<'_> {
+    /// The claim that the band holds up to `hi`.
+    pub fn claim(&self, hi: f64) -> claims::Claim {
+        let (function, lo, epsilon) = (self.function, self.lo, self.epsilon);
+        match self.outside {
+            None => claims::Claim::Decrease { function, lo, hi, epsilon },
+            Some(c2) => claims::Claim::DecreaseOutside { c2, hi, epsilon },
+        }
+    }
 }
 
 /// `--decrease LO:max`: the sampled candidate for the top of the band, then bisection to the
@@ -424,8 +436,8 @@ pub fn largest_decrease(
 /// The band's sampled top (`decrease_candidate`), at most its `cap`; a capped top is not a
 /// sampled violation.
 pub fn band_top(band: &Band) -> Result<SampledTop, String> {
-    let Band { view, subject, function, lo, epsilon, cap, .. } = *band;
-    let top = decrease_candidate(view, &subject.functions(&view.states)?, function, lo, epsilon, 200_000)?;
+    let top = decrease_candidate(band, 200_000)?;
+    let cap = band.cap;
     Ok(if top.level <= cap { top } else { SampledTop { level: cap, violated: false } })
 }
 
@@ -437,7 +449,7 @@ pub fn largest_decrease_from(
     limits: &Limits,
     each: &mut dyn FnMut(f64, &Condition, &Outcome),
 ) -> Result<LargestBand, String> {
-    let Band { view, subject, function, lo, epsilon, tolerance, .. } = *band;
+    let Band { view, subject, lo, tolerance, .. } = *band;
     use crate::levels::{largest_level, LevelVerdict};
     // A search at a level a sampled point already violates could only refute it, at the cost
     // of a full search (4 s of a 16 s band search on the rational example).
@@ -445,7 +457,7 @@ pub fn largest_decrease_from(
     let mut proved: Option<Verified> = None;
     let mut error = None;
     let (best, attempts) = largest_level(lo, candidate, candidate_violated, tolerance, |hi| {
-        let claim = claims::Claim::Decrease { function, lo, hi, epsilon };
+        let claim = band.claim(hi);
         // Each level above the best proved one builds on that proof's tree.
         let prior = proved.as_ref().and_then(|v| match v.outcomes.last() {
             Some((cond, Outcome::Proved { tree, hints, shares, reopenable, .. })) => {
