@@ -205,6 +205,11 @@ fn the_seed_examples_load_with_the_seed_sizes() {
     assert_eq!(control.method, "lqr");
     assert!(control.spectral_radius < 1.0);
     assert_eq!(rod.safe.len(), 4);
+    // The variant certified by the decrease outside E_c2: the same closed loop and sizes.
+    let variant = example("rigid_rod_outside");
+    assert_eq!(variant.levels.lemma, zubov::problem::Lemma::Outside);
+    assert_eq!((&variant.map, &variant.safe, variant.train.data_points), (&rod.map, &rod.safe, 7000));
+    assert!((variant.train.physics_weight, variant.train.monotone_weight) == (10.0, 10.0));
 
     let rational = example("rational");
     assert_eq!((rational.value.horizon, rational.train.collocation_points), (1000, 30000));
