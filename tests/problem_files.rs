@@ -131,12 +131,15 @@ fn other_mistakes_are_errors() {
     expect_error("[domain]\n", "[control]\ngain = [[1, 2]]\n[domain]\n", 10, "declares no `input`");
 }
 
+/// BASE with `[section]` holding `lines`, put before `[domain]`.
+fn with_section(section: &str, lines: &str) -> Result<Problem, zubov::problem::ProblemError> {
+    Problem::from_str(&BASE.replacen("[domain]\n", &format!("[{section}]\n{lines}\n[domain]\n"), 1), "s.toml")
+}
+
 #[test]
 fn restarts_are_one_count_or_one_per_mode() {
     use zubov::problem::Restarts;
-    let with = |line: &str| {
-        Problem::from_str(&BASE.replacen("[domain]\n", &format!("[train]\n{line}\n[domain]\n"), 1), "r.toml")
-    };
+    let with = |line: &str| with_section("train", line);
     assert_eq!(Problem::from_str(BASE, "r.toml").unwrap().train.restarts, Restarts { nominal: 1, robust: 1 });
     assert_eq!(with("restarts = 3").unwrap().train.restarts, Restarts { nominal: 3, robust: 3 });
     assert_eq!(with("restarts = { robust = 2 }").unwrap().train.restarts, Restarts { nominal: 1, robust: 2 });
@@ -148,9 +151,7 @@ fn restarts_are_one_count_or_one_per_mode() {
 #[test]
 fn level_settings_default_parse_and_are_capped_by_quick() {
     use zubov::problem::{Lemma, LevelSettings};
-    let with = |lines: &str| {
-        Problem::from_str(&BASE.replacen("[domain]\n", &format!("[levels]\n{lines}\n[domain]\n"), 1), "l.toml")
-    };
+    let with = |lines: &str| with_section("levels", lines);
     let levels = |condition_time, budget, lemma| LevelSettings { condition_time, budget, lemma };
     let default = Problem::from_str(BASE, "l.toml").unwrap();
     assert_eq!(default.levels, levels(60.0, 150.0, Lemma::Seed));

@@ -109,6 +109,11 @@ pub struct NeuralRoa {
 }
 
 impl NeuralRoa {
+    /// The set up to `omega2` is certified by `certificate`.
+    fn certify(&mut self, omega2: f64, certificate: Certificate) {
+        (self.certified, self.omega2, self.certificate) = (true, Some(omega2), Some(certificate));
+    }
+
     /// The levels in words: "ω1 = …, ω2 = …" (or "ω2 = … ∪ E_c2" under `Lemma::Outside`)
     /// where certified; else the candidate ω1, or that there is none.
     pub fn levels_text(&self) -> String {
@@ -226,7 +231,7 @@ pub fn neural_roa(
             certify_outside(&view, &subject, e, &reach, c.omega1_bar, limits, &mut roa.attempts)?;
         roa.candidates.omega2_bar = omega2_bar;
         if let Attempt::Certified(omega2, certificate) = attempt {
-            (roa.certified, roa.omega2, roa.certificate) = (true, Some(omega2), Some(*certificate));
+            roa.certify(omega2, *certificate);
         }
         roa.timings_s.verification = t.elapsed().as_secs_f64();
         return Ok(roa);
@@ -242,10 +247,8 @@ pub fn neural_roa(
         roa.candidates.omega2_bar = omega2_bar;
         match attempt {
             Attempt::Certified(omega2, certificate) => {
-                roa.certified = true;
                 roa.omega1 = omega1;
-                roa.omega2 = Some(omega2);
-                roa.certificate = Some(*certificate);
+                roa.certify(omega2, *certificate);
                 break;
             }
             // The band fails at its bottom: ω1 must rise; the inclusion fails: ω1 must fall.

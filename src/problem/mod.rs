@@ -127,7 +127,8 @@ pub struct DoaSettings {
     pub signals: usize,
 }
 
-/// How long the verification of a network's levels may run (`[levels]`), in seconds.
+/// How a network's levels are verified (`[levels]`): the time limits, in seconds, and the
+/// lemma whose conditions are searched.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LevelSettings {
     /// One condition's search; past it the search ends unknown.
