@@ -13,7 +13,7 @@ use zubov::pipeline::{self, SimulateSummary};
 use zubov::problem::Problem;
 use zubov::verify::certificate::{check, Certificate};
 use zubov::verify::claims::{Claim, Function, ProblemView};
-use zubov::verify::{largest_decrease, smt2, verify_claim, Band, Enclosure, Limits, Outcome, Subject, Verified};
+use zubov::verify::{largest_decrease, smt2, verify_claim, Band, Enclosure, Limits, Nu, Outcome, Subject, Verified};
 
 /// `println!` that ends the process quietly, with the status a SIGPIPE would give, when
 /// stdout is closed (`zubov check CERT.json | head -1`) instead of panicking.
@@ -107,12 +107,20 @@ struct VerifyArgs {
     #[arg(long)]
     network: PathBuf,
     /// LO ≤ V ≤ HI ⇒ V∘f − V ≤ −ε (< 0 when ε = 0), g < 1, f ∈ X_v. `LO:max` finds the
-    /// largest HI that verifies.
+    /// largest HI that verifies. With --outside: `HI`, or `LO:max` with LO where the search
+    /// starts.
     #[arg(long, value_name = "LO:HI")]
     decrease: Option<String>,
     /// The required decrease ε of --decrease (0: strict decrease).
     #[arg(long, default_value_t = 0.0)]
     epsilon: f64,
+    /// --decrease outside E_c2 = {ν < C2} instead of above LO: V ≤ HI ∧ ν ≥ C2 ⇒ the same
+    /// conclusions (`[levels] lemma = "outside"`). Needs --nu.
+    #[arg(long, value_name = "C2")]
+    outside: Option<f64>,
+    /// A certificate whose ν --outside uses (an E_c2 certificate of `zubov run`: e_c2_robust.json).
+    #[arg(long, value_name = "CERTIFICATE")]
+    nu: Option<PathBuf>,
     /// V ≤ LEVEL ⇒ the --into inequality.
     #[arg(long, value_name = "LEVEL")]
     inclusion: Option<f64>,
@@ -395,10 +403,16 @@ fn print_summary(s: &SimulateSummary, dir: &Path) {
     say!("\nwritten to {}", dir.display());
 }
 
-/// The claim the flags ask for; `None` for the level search of `--decrease LO:max`.
-fn claim_of(args: &VerifyArgs) -> Result<(Claim, bool), String> {
-    match (&args.decrease, args.inclusion, &args.into) {
-        (Some(band), None, None) => {
+/// The claim the flags ask for, and for the level search of `--decrease LO:max` the LO it
+/// starts from (the claim's top is then ∞).
+fn claim_of(args: &VerifyArgs) -> Result<(Claim, Option<f64>), String> {
+    if args.outside.is_some() != args.nu.is_some() {
+        return Err("--outside C2 and --nu CERTIFICATE go together".into());
+    }
+    match (&args.decrease, args.inclusion, &args.into, args.outside) {
+        (Some(band), None, None, Some(c2)) => outside_claim_of(band, c2, args.epsilon),
+        (_, _, _, Some(_)) => Err("--outside needs --decrease HI or --decrease LO:max".into()),
+        (Some(band), None, None, None) => {
             let (lo, hi) = band.split_once(':').ok_or("--decrease takes LO:HI or LO:max")?;
             let lo: f64 = lo.trim().parse().map_err(|_| format!("--decrease: `{lo}` is not a number"))?;
             let search_max = hi.trim() == "max";
@@ -413,15 +427,39 @@ fn claim_of(args: &VerifyArgs) -> Result<(Claim, bool), String> {
             if !search_max && !(lo < hi) {
                 return Err(format!("--decrease: LO = {lo} must be below HI = {hi}"));
             }
-            Ok((Claim::Decrease { function: Function::V, lo, hi, epsilon: args.epsilon }, search_max))
+            Ok((Claim::Decrease { function: Function::V, lo, hi, epsilon: args.epsilon }, search_max.then_some(lo)))
         }
-        (None, Some(level), Some(into)) => {
+        (None, Some(level), Some(into), None) => {
             let (expr, bound, strict) = split_inequality(into)?;
-            Ok((Claim::Inclusion { level, into: expr, bound, strict }, false))
+            Ok((Claim::Inclusion { level, into: expr, bound, strict }, None))
         }
-        (None, Some(_), None) => Err("--inclusion needs --into \"EXPR < C\"".into()),
+        (None, Some(_), None, None) => Err("--inclusion needs --into \"EXPR < C\"".into()),
         _ => Err("give either --decrease LO:HI or --inclusion LEVEL --into \"EXPR < C\"".into()),
     }
+}
+
+/// `--decrease HI --outside C2`, or `LO:max` (LO: where the search starts); the claim's
+/// `hi` is ∞ for the search.
+fn outside_claim_of(band: &str, c2: f64, epsilon: f64) -> Result<(Claim, Option<f64>), String> {
+    let number = |t: &str| t.trim().parse::<f64>().map_err(|_| format!("--decrease: `{t}` is not a number"));
+    if !(c2 > 0.0) || !c2.is_finite() {
+        return Err(format!("--outside: C2 = {c2} must be a positive number"));
+    }
+    if !(epsilon >= 0.0) {
+        return Err("--epsilon must be >= 0".into());
+    }
+    match band.split_once(':') {
+        Some((lo, hi)) if hi.trim() == "max" => {
+            Ok((Claim::DecreaseOutside { c2, hi: f64::INFINITY, epsilon }, Some(number(lo)?)))
+        }
+        Some(_) => Err("with --outside, --decrease takes HI or LO:max (the claim has no lower level)".into()),
+        None => Ok((Claim::DecreaseOutside { c2, hi: number(band)?, epsilon }, None)),
+    }
+}
+
+/// The ν of the certificate `path` (--nu).
+fn nu_of(path: &Path) -> Result<Nu, String> {
+    Certificate::load(path)?.subject.nu.ok_or_else(|| format!("{}: the certificate has no nu", path.display()))
 }
 
 fn split_inequality(text: &str) -> Result<(String, f64, bool), String> {
@@ -449,48 +487,44 @@ fn verify(args: &VerifyArgs) -> Result<(), Failure> {
         )));
     }
     let view = ProblemView::of(&problem);
-    let (claim, search_max) = claim_of(args)?;
+    let (claim, search_from) = claim_of(args)?;
+    let subject = Subject { network: Some(network), nu: args.nu.as_deref().map(nu_of).transpose()? };
     let limits = Limits {
         max_boxes: args.max_boxes,
         time: Duration::from_secs_f64(args.time_limit.max(0.0)),
         samples: args.samples,
         ..Limits::default()
     };
-    let verified = if search_max {
-        let Claim::Decrease { lo, epsilon, .. } = claim else { unreachable!("max is only for --decrease") };
-        largest_band(&view, &network, lo, epsilon, args.enclosure, &limits)?
+    let verified = if let Some(lo) = search_from {
+        largest_band(&view, &subject, &claim, lo, args.enclosure, &limits)?
     } else {
         say!("claim     {}", claim.describe());
-        let v = verify_claim(&view, &Subject::network(&network), &claim, args.enclosure, &limits)?;
+        let v = verify_claim(&view, &subject, &claim, args.enclosure, &limits)?;
         print_verified(&v);
         v
     };
     finish(verified, args.out.clone().unwrap_or_else(|| PathBuf::from("certificate.json")))
 }
 
-/// `--decrease LO:max`: the sampled candidate, then bisection to the largest proved level.
+/// `--decrease LO:max` (with or without --outside): the sampled candidate, then bisection to
+/// the largest proved level of `claim`'s kind.
 fn largest_band(
     view: &ProblemView,
-    network: &Mlp,
+    subject: &Subject,
+    claim: &Claim,
     lo: f64,
-    epsilon: f64,
     mode: Enclosure,
     limits: &Limits,
 ) -> Result<Verified, String> {
+    let (outside, epsilon) = match *claim {
+        Claim::Decrease { epsilon, .. } => (None, epsilon),
+        Claim::DecreaseOutside { c2, epsilon, .. } => (Some(c2), epsilon),
+        _ => unreachable!("a level search is only for --decrease"),
+    };
     let mut each = |hi: f64, _: &zubov::verify::Condition, outcome: &Outcome| {
         say!("  hi = {hi:<22} {:<8} {}", outcome.verdict(), stats_line(outcome));
     };
-    let subject = Subject::network(network);
-    let band = Band {
-        view,
-        subject: &subject,
-        function: Function::V,
-        lo,
-        outside: None,
-        epsilon,
-        tolerance: 1e-3,
-        cap: f64::INFINITY,
-    };
+    let band = Band { view, subject, function: Function::V, lo, outside, epsilon, tolerance: 1e-3, cap: f64::INFINITY };
     let band = largest_decrease(&band, mode, limits, &mut each)?;
     let violated =
         if band.candidate_violated { " (violated at a sampled point: the search starts below it)" } else { "" };
@@ -516,9 +550,16 @@ fn print_verified(v: &Verified) {
                 }
                 let values = cond.values_at(point);
                 for (j, (atom, value)) in cond.atoms().iter().zip(values).enumerate() {
-                    let role = if j < cond.n_premise() { "premise" } else { "conclusion" };
+                    let np = cond.n_premise();
+                    let role = if j < np {
+                        "premise"
+                    } else if j < np + cond.alternatives().len() {
+                        "conclusion"
+                    } else {
+                        "or"
+                    };
                     let ok = if cond.atom_holds(j, value) { "holds" } else { "FAILS" };
-                    say!("  {role:<10} {ok:<5} value {value:e}: {}", shorten(&atom.describe()));
+                    say!("  {role:<10} {ok:<5} value {value:e}: {}", shorten(&atom.describe_own()));
                 }
             }
             Outcome::Unknown { reason, .. } => say!("  {reason}"),

@@ -89,3 +89,42 @@ fn verify_exit_codes_say_proved_refuted_unknown_and_bad_input() {
     assert!(String::from_utf8_lossy(&bad_expr.stderr).contains("undeclared name `zz`"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn verify_outside_e_c2_reads_nu_from_a_certificate() {
+    let dir = std::env::temp_dir().join(format!("zubov-cli-outside-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // ν = the quadratic that {V ≤ 0.126953125} lies in (the peer's inclusion), so outside
+    // {ν < 0.859…} V > 0.1269…: the peer band's verdicts carry over, proved up to 0.4765625
+    // and refuted at 0.478515625 (where the step does not enter {ν < 0.859…} either).
+    let quadratic = "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2";
+    let inclusion = dir.join("inclusion.json");
+    let into = format!("{quadratic} < 0.8591392713297208");
+    let proved = peer_args(&["--inclusion", "0.126953125", "--into", &into, "--out", inclusion.to_str().unwrap()]);
+    assert_eq!(proved.status.code(), Some(0));
+    let mut nu: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&inclusion).unwrap()).unwrap();
+    nu["nu"] = serde_json::json!({ "kind": "given", "expr": quadratic });
+    let nu_file = dir.join("nu.json");
+    std::fs::write(&nu_file, nu.to_string()).unwrap();
+    let (nu_path, out) = (nu_file.to_str().unwrap(), dir.join("outside.json"));
+    let outside = |hi: &str| {
+        let c2 = ["--outside", "0.8591392713297208", "--nu", nu_path, "--out", out.to_str().unwrap()];
+        peer_args(&[&["--decrease", hi][..], &c2].concat())
+    };
+    let ok = outside("0.4765625");
+    let text = String::from_utf8_lossy(&ok.stdout);
+    assert_eq!(ok.status.code(), Some(0), "{text}");
+    assert!(text.contains("or nu(f(x,w)) < 0.8591392713297208"), "{text}");
+    assert_eq!(zubov().arg("check").arg(&out).output().unwrap().status.code(), Some(0));
+    let refuted = outside("0.478515625");
+    assert_eq!(refuted.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&refuted.stdout).contains("or         FAILS"));
+
+    for bad in [
+        &["--decrease", "0.2:0.3", "--outside", "0.8", "--nu", nu_path][..],
+        &["--decrease", "0.3", "--outside", "0.8"],
+    ] {
+        assert_eq!(peer_args(bad).status.code(), Some(2), "{bad:?}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -38,7 +38,7 @@ fn enclosures_at(cond: &Condition, point: &[f64]) -> Vec<Interval> {
 #[test]
 fn a_true_property_is_proved_and_a_false_one_refuted_with_a_real_point() {
     // On the disc x1² + x2² ≤ 1/2, max(x1 + x2) = 1.
-    let disc = || vec![Atom { expr: "x1^2 + x2^2".into(), lo: None, hi: Some(0.5), strict: false }];
+    let disc = || vec![Atom::at_most("x1^2 + x2^2", 0.5, false)];
     let dom = vec![[-1.0, 1.0], [-1.0, 1.0]];
     let truth = condition(disc(), vec![Atom::at_most("x1 + x2", 1.01, true)], &["x1", "x2"], dom.clone());
     assert!(matches!(search(&truth, Enclosure::Both, &quick_limits()), Outcome::Proved { .. }));
@@ -181,6 +181,41 @@ fn a_robust_decrease_over_a_disturbance_is_proved() {
     assert!(e[1].lo > -0.007);
 }
 
+#[test]
+fn a_conclusion_holds_where_its_alternative_does() {
+    // On [−1, 1]: x ≤ 0.2 or x ≥ 0.1 holds everywhere; x ≤ 0.2 alone fails above 0.2, and
+    // x ≤ 0.2 or x ≥ 0.5 fails on (0.2, 0.5).
+    let either =
+        |alternative: f64| vec![Atom::at_most("x", 0.2, false).or(Atom::between("x", alternative, 2.0, false))];
+    let dom = vec![[-1.0, 1.0]];
+    let truth = condition(vec![], either(0.1), &["x"], dom.clone());
+    assert!(matches!(search(&truth, Enclosure::default(), &quick_limits()), Outcome::Proved { .. }));
+    let alone = condition(vec![], vec![Atom::at_most("x", 0.2, false)], &["x"], dom.clone());
+    assert!(matches!(search(&alone, Enclosure::default(), &quick_limits()), Outcome::Refuted { .. }));
+    let gap = condition(vec![], either(0.5), &["x"], dom);
+    let Outcome::Refuted { point, .. } = search(&gap, Enclosure::default(), &quick_limits()) else {
+        panic!("should be refuted in the gap")
+    };
+    assert!(point[0] > 0.2 && point[0] < 0.5, "{point:?}");
+    assert!(violated_at(&gap, &enclosures_at(&gap, &point)));
+}
+
+#[test]
+fn an_alternative_may_not_stand_in_a_premise_or_have_its_own() {
+    let spec = |premise: Vec<Atom>, conclusion: Vec<Atom>| ConditionSpec {
+        name: "test".into(),
+        variables: vec!["x".into()],
+        domain: vec![[-1.0, 1.0]],
+        premise,
+        conclusion,
+    };
+    let a = || Atom::at_most("x", 0.2, false);
+    let in_premise = spec(vec![a().or(a())], vec![a()]);
+    assert!(Condition::compile(in_premise, &Functions::default()).unwrap_err().contains("alternative"));
+    let nested = spec(vec![], vec![a().or(a().or(a()))]);
+    assert!(Condition::compile(nested, &Functions::default()).unwrap_err().contains("one of its own"));
+}
+
 fn random_network(seed: u64, inputs: usize, width: usize) -> Mlp {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
@@ -242,10 +277,7 @@ fn nothing_is_proved_that_dense_sampling_refutes() {
                         }
                         Outcome::Refuted { point, .. } => {
                             refuted += 1;
-                            let e = enclosures_at(cond, point);
-                            let np = cond.n_premise();
-                            assert!((0..np).all(|j| within(&cond.atoms()[j], e[j])));
-                            assert!((np..e.len()).any(|j| outside(&cond.atoms()[j], e[j])));
+                            assert!(violated_at(cond, &enclosures_at(cond, point)), "{name}: {claim:?} at {point:?}");
                         }
                         Outcome::Unknown { .. } => {}
                     }
@@ -261,12 +293,15 @@ fn assert_not_refuted_by_sampling(cond: &Condition, seed: u64, what: &str) {
     let mut pts = halton_points(&cond.spec.domain, 60_000);
     pts.extend(uniform_points(&cond.spec.domain, 60_000, seed));
     for p in &pts {
-        let e = enclosures_at(cond, p);
-        let np = cond.n_premise();
-        let premise = (0..np).all(|j| within(&cond.atoms()[j], e[j]));
-        let violated = (np..e.len()).any(|j| outside(&cond.atoms()[j], e[j]));
-        assert!(!(premise && violated), "{what}: proved but refuted at {p:?}");
+        assert!(!violated_at(cond, &enclosures_at(cond, p)), "{what}: proved but refuted at {p:?}");
     }
+}
+
+/// Whether the atoms' enclosures `e` at a point show the premise holding and some
+/// conclusion failing, on its own atom and on its alternative's.
+fn violated_at(cond: &Condition, e: &[Interval]) -> bool {
+    let (atoms, np) = (cond.atoms(), cond.n_premise());
+    (0..np).all(|j| within(&atoms[j], e[j])) && cond.some_conclusion_fails(|i| outside(&atoms[np + i], e[np + i]))
 }
 
 fn within(a: &Atom, e: Interval) -> bool {

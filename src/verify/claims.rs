@@ -118,8 +118,9 @@ pub enum Claim {
     /// V(f(x, w)) ≤ ω2.
     LevelInclusion { omega1: f64, c2: f64, omega2: f64 },
     /// (dW) outside E_c2, in place of the seed's (c2w2_inclusion) and (dW): for x ∈ X_v,
-    /// w ∈ W with V(x) ≤ hi and ν(x) ≥ c2: V(f(x, w)) − V(x) ≤ −ε, g_i(x) < 1 and f(x, w) in
-    /// the open box X_v. With E_c2 a safe robust ROA, {V ≤ hi} ∪ E_c2 is one (`check_chain`).
+    /// w ∈ W with V(x) ≤ hi and ν(x) ≥ c2: V(f(x, w)) − V(x) ≤ −ε or ν(f(x, w)) < c2 (a step
+    /// into E_c2), g_i(x) < 1 and f(x, w) in the open box X_v. With E_c2 a safe robust ROA,
+    /// {V ≤ hi} ∪ E_c2 is one (`check_chain`).
     DecreaseOutside { c2: f64, hi: f64, epsilon: f64 },
 }
 
@@ -142,7 +143,8 @@ impl Claim {
                 format!("V(x) <= {omega1}  =>  nu(x) <= {c2}, V(f(x,w)) <= {omega2}")
             }
             Claim::DecreaseOutside { c2, hi, epsilon } => {
-                format!("V(x) <= {hi}, nu(x) >= {c2}  =>  V(f(x,w)) - V(x) <= -{epsilon}, g(x) < 1, f(x,w) in X_v")
+                let step = format!("V(f(x,w)) - V(x) <= -{epsilon} or nu(f(x,w)) < {c2}");
+                format!("V(x) <= {hi}, nu(x) >= {c2}  =>  {step}, g(x) < 1, f(x,w) in X_v")
             }
         }
     }
@@ -183,7 +185,7 @@ impl Claim {
 
 /// The premise atom `lo ≤ F(x) ≤ hi` (either end may be open: None, or an infinite `hi`).
 fn level_atom(view: &ProblemView, function: Function, lo: Option<f64>, hi: f64) -> Atom {
-    Atom { expr: view.at_x(function), lo, hi: hi.is_finite().then_some(hi), strict: false }
+    Atom { expr: view.at_x(function), lo, hi: hi.is_finite().then_some(hi), strict: false, or: None }
 }
 
 /// The decrease band `lo ≤ F ≤ hi` (hi may be +∞ for sampling the whole band).
@@ -191,12 +193,15 @@ pub fn decrease(view: &ProblemView, function: Function, lo: f64, hi: f64, epsilo
     decrease_where(view, function, vec![level_atom(view, function, Some(lo), hi)], epsilon)
 }
 
-/// The decrease of V where `V ≤ hi` outside the open ellipsoid `ν < c2` (`Claim::DecreaseOutside`;
-/// hi may be +∞ for sampling).
+/// The decrease of V where `V ≤ hi` outside the open ellipsoid `ν < c2`, or a step into it
+/// (`Claim::DecreaseOutside`; hi may be +∞ for sampling).
 pub fn decrease_outside(view: &ProblemView, c2: f64, hi: f64, epsilon: f64) -> ConditionSpec {
     let premise =
         vec![level_atom(view, Function::V, None, hi), level_atom(view, Function::Nu, Some(c2), f64::INFINITY)];
-    ConditionSpec { name: "decrease_outside".into(), ..decrease_where(view, Function::V, premise, epsilon) }
+    let mut spec = decrease_where(view, Function::V, premise, epsilon);
+    let into_e_c2 = Atom::at_most(view.at_f(Function::Nu), c2, true);
+    spec.conclusion[0] = spec.conclusion[0].clone().or(into_e_c2);
+    ConditionSpec { name: "decrease_outside".into(), ..spec }
 }
 
 /// F(f(x, w)) − F(x) ≤ −ε (< 0 when ε = 0), g_i(x) < 1 and f(x, w) in the open box X_v, where

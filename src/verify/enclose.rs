@@ -560,10 +560,15 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             let above = !(0..np).any(|j| below_lower_bound(&atoms[j], self.enclosures[j]));
             return Some(BoxStatus::PremiseInfeasible { above, form });
         }
-        if self.concludes && (np..atoms.len()).all(|j| relation(&atoms[j], self.enclosures[j]) == Relation::Inside) {
+        if self.concludes && self.cond.concludes(|i| self.relation_of(np + i) == Relation::Inside) {
             return Some(BoxStatus::Proved { form });
         }
         None
+    }
+
+    /// How atom `j`'s enclosure relates to its bounds.
+    fn relation_of(&self, j: usize) -> Relation {
+        relation(&self.atoms[j], self.enclosures[j])
     }
 
     /// Where `bx` touches the boundary of the domain: its centre moved onto each face it
@@ -590,6 +595,23 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         points
     }
 
+    /// The atoms not yet decided on the box: the premise's not known to hold, and those of
+    /// each conclusion that holds neither on its own atom nor on its alternative's.
+    fn undecided(&self) -> Vec<usize> {
+        let np = self.n_premise;
+        let open = |j: usize| self.relation_of(j) != Relation::Inside;
+        let mut undecided: Vec<usize> = (0..np).filter(|&j| open(j)).collect();
+        if self.concludes {
+            for (i, alt) in self.cond.alternatives().iter().enumerate() {
+                let clause: Vec<usize> = std::iter::once(np + i).chain(alt.map(|a| np + a)).collect();
+                if clause.iter().all(|&j| open(j)) {
+                    undecided.extend(clause);
+                }
+            }
+        }
+        undecided
+    }
+
     /// Whether `point` is a counterexample: a quick f64 screen, then the full check.
     pub fn refutes(&mut self, point: &[f64]) -> bool {
         let tape = self.tape;
@@ -597,7 +619,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let np = self.n_premise;
         let atoms = &self.atoms;
         let candidate = (0..np).all(|j| holds_f64(&atoms[j], self.f64_out[j]))
-            && (np..atoms.len()).any(|j| !holds_f64(&atoms[j], self.f64_out[j]));
+            && self.cond.some_conclusion_fails(|i| !holds_f64(&atoms[np + i], self.f64_out[np + i]));
         if !candidate {
             return false;
         }
@@ -612,13 +634,14 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let np = self.n_premise;
         let atoms = &self.atoms;
         let premise = (0..np).all(|j| relation(&atoms[j], self.point_out[j]) == Relation::Inside);
-        let fails = (np..atoms.len()).any(|j| relation(&atoms[j], self.point_out[j]) == Relation::Outside);
+        let fails =
+            self.cond.some_conclusion_fails(|i| relation(&atoms[np + i], self.point_out[np + i]) == Relation::Outside);
         if !(premise && fails) {
             return false;
         }
         self.tape.eval(centre, &mut self.f64_regs, &mut self.f64_out);
         let premise_f64 = (0..np).all(|j| holds_f64(&atoms[j], self.f64_out[j]));
-        let fails_f64 = (np..atoms.len()).any(|j| !holds_f64(&atoms[j], self.f64_out[j]));
+        let fails_f64 = self.cond.some_conclusion_fails(|i| !holds_f64(&atoms[np + i], self.f64_out[np + i]));
         premise_f64 && fails_f64
     }
 
@@ -626,9 +649,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// relative width without gradients). `None` when nothing is wide enough to split.
     fn split_dimension(&self, bx: &[Interval], gradients: bool) -> Option<usize> {
         let domain = &self.cond.spec.domain;
-        let undecided: Vec<usize> = (0..self.atoms.len())
-            .filter(|&j| relation(&self.atoms[j], self.enclosures[j]) != Relation::Inside)
-            .collect();
+        let undecided = self.undecided();
         // Score: (width × slope of the undecided atoms, relative width), compared in order.
         let mut best: Option<(usize, (f64, f64))> = None;
         for (i, b) in bx.iter().enumerate() {

@@ -17,7 +17,8 @@ use crate::nn::Mlp;
 use crate::problem::expr::{parse_with, Expr, Tape};
 use serde::{Deserialize, Serialize};
 
-/// `lo ≤ expr ≤ hi` (strict: `lo < expr < hi`); a missing bound is no constraint.
+/// `lo ≤ expr ≤ hi` (strict: `lo < expr < hi`); a missing bound is no constraint. A
+/// conclusion atom may have an alternative (`or`): it then holds where either does.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Atom {
     pub expr: String,
@@ -27,19 +28,34 @@ pub struct Atom {
     pub hi: Option<f64>,
     #[serde(default)]
     pub strict: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub or: Option<Box<Atom>>,
 }
 
 impl Atom {
     pub fn at_most(expr: impl Into<String>, hi: f64, strict: bool) -> Atom {
-        Atom { expr: expr.into(), lo: None, hi: Some(hi), strict }
+        Atom { expr: expr.into(), lo: None, hi: Some(hi), strict, or: None }
     }
 
     pub fn between(expr: impl Into<String>, lo: f64, hi: f64, strict: bool) -> Atom {
-        Atom { expr: expr.into(), lo: Some(lo), hi: Some(hi), strict }
+        Atom { expr: expr.into(), lo: Some(lo), hi: Some(hi), strict, or: None }
     }
 
-    /// The bounds as text, e.g. `0.1 <= V(x1, x2) <= 0.4` or `g < 1`.
+    /// This atom or `alternative`.
+    pub fn or(self, alternative: Atom) -> Atom {
+        Atom { or: Some(Box::new(alternative)), ..self }
+    }
+
+    /// The bounds as text, e.g. `0.1 <= V(x1, x2) <= 0.4` or `g < 1`, and the alternative's.
     pub fn describe(&self) -> String {
+        match &self.or {
+            Some(alternative) => format!("{} or {}", self.describe_own(), alternative.describe()),
+            None => self.describe_own(),
+        }
+    }
+
+    /// The atom's own bounds as text, without its alternative.
+    pub fn describe_own(&self) -> String {
         let op = if self.strict { "<" } else { "<=" };
         match (self.lo, self.hi) {
             (Some(lo), Some(hi)) => format!("{lo} {op} {} {op} {hi}", self.expr),
@@ -182,18 +198,22 @@ impl Functions {
     }
 }
 
-/// A condition compiled to one tape: outputs are the premise atoms, then the conclusions.
+/// A condition compiled to one tape: outputs are the premise atoms, then the conclusions,
+/// then the conclusions' alternatives.
 #[derive(Clone, Debug)]
 pub struct Condition {
     pub spec: ConditionSpec,
     tape: Tape,
-    /// The premise atoms alone, and the conclusions alone: the checker evaluates only the
-    /// part that a leaf's hint says closes it.
+    /// The premise atoms alone, and the conclusions with their alternatives alone: the
+    /// checker evaluates only the part that a leaf's hint says closes it.
     premise_tape: Tape,
     conclusion_tape: Tape,
     /// Each atom's bounds, in tape-output order.
     atoms: Vec<Atom>,
     n_premise: usize,
+    /// Per conclusion, its alternative's index among the conclusion part's atoms (those
+    /// after the premise's).
+    alternatives: Vec<Option<usize>>,
 }
 
 impl Condition {
@@ -209,12 +229,31 @@ impl Condition {
         if let Some([lo, hi]) = spec.domain.iter().find(|[lo, hi]| !(lo <= hi) || !lo.is_finite() || !hi.is_finite()) {
             return Err(format!("condition `{}`: bad domain interval [{lo}, {hi}]", spec.name));
         }
-        if let Some(a) = spec.premise.iter().find(|a| a.strict) {
-            return Err(format!("condition `{}`: premise `{}` may not be strict", spec.name, a.expr));
+        if let Some(a) = spec.premise.iter().find(|a| a.strict || a.or.is_some()) {
+            return Err(format!(
+                "condition `{}`: premise `{}` may not be strict or have an alternative",
+                spec.name, a.expr
+            ));
+        }
+        if let Some(a) = spec.conclusion.iter().filter_map(|a| a.or.as_deref()).find(|alt| alt.or.is_some()) {
+            return Err(format!("condition `{}`: alternative `{}` may not have one of its own", spec.name, a.expr));
         }
         let resolve = |name: &str| spec.variables.iter().position(|v| v == name).map(Expr::Var);
         let hook = |name: &str, args: Vec<Expr>| functions.call(name, args);
-        let atoms: Vec<Atom> = spec.premise.iter().chain(&spec.conclusion).cloned().collect();
+        let extra: Vec<&Atom> = spec.conclusion.iter().filter_map(|a| a.or.as_deref()).collect();
+        // The alternatives follow the conclusions, in the conclusions' order.
+        let mut next = spec.conclusion.len();
+        let alternatives = spec
+            .conclusion
+            .iter()
+            .map(|a| {
+                a.or.as_ref().map(|_| {
+                    next += 1;
+                    next - 1
+                })
+            })
+            .collect();
+        let atoms: Vec<Atom> = spec.premise.iter().chain(&spec.conclusion).chain(extra).cloned().collect();
         let exprs = atoms
             .iter()
             .map(|a| {
@@ -229,6 +268,7 @@ impl Condition {
             conclusion_tape: Tape::compile(&exprs[np..], n),
             n_premise: np,
             atoms,
+            alternatives,
             spec,
         })
     }
@@ -259,6 +299,30 @@ impl Condition {
     /// Whether the f64 value `v` of atom `j` satisfies it.
     pub fn atom_holds(&self, j: usize, v: f64) -> bool {
         enclose::holds_f64(&self.atoms[j], v)
+    }
+
+    /// Per conclusion, its alternative's index among the conclusion part's atoms.
+    pub fn alternatives(&self) -> &[Option<usize>] {
+        &self.alternatives
+    }
+
+    /// Whether every conclusion holds, on its own atom or its alternative's, by `holds`
+    /// (of an index among the conclusion part's atoms).
+    pub fn concludes(&self, holds: impl Fn(usize) -> bool) -> bool {
+        self.alternatives.iter().enumerate().all(|(i, alt)| holds(i) || alt.is_some_and(&holds))
+    }
+
+    /// Whether some conclusion fails, on its own atom and on its alternative's, by `fails`.
+    pub fn some_conclusion_fails(&self, fails: impl Fn(usize) -> bool) -> bool {
+        self.alternatives.iter().enumerate().any(|(i, alt)| fails(i) && alt.is_none_or(&fails))
+    }
+
+    /// Whether the premise holds and some conclusion fails at a point, from every atom's
+    /// f64 value there (`values_at`).
+    pub fn violated_by(&self, values: &[f64]) -> bool {
+        let np = self.n_premise;
+        (0..np).all(|j| self.atom_holds(j, values[j]))
+            && self.some_conclusion_fails(|i| !self.atom_holds(np + i, values[np + i]))
     }
 }
 
@@ -294,7 +358,7 @@ pub fn decrease_candidate(band: &Band, samples: usize) -> Result<SampledTop, Str
                         continue;
                     }
                     largest = largest.max(v);
-                    if (np..out.len()).any(|j| !cond.atom_holds(j, out[j])) {
+                    if cond.violated_by(out) {
                         violating = violating.min(v);
                     }
                 }

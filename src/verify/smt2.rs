@@ -37,7 +37,14 @@ fn query(spec: &ConditionSpec, cert: &Certificate) -> Result<String, String> {
     for a in &spec.premise {
         out.push_str(&format!("(assert {})\n", bounds(a, &term(a)?)));
     }
-    let conclusions = spec.conclusion.iter().map(|a| Ok(bounds(a, &term(a)?))).collect::<Result<Vec<_>, String>>()?;
+    let conclusion = |a: &Atom| -> Result<String, String> {
+        let own = bounds(a, &term(a)?);
+        Ok(match a.or.as_deref() {
+            Some(alt) => format!("(or {own} {})", bounds(alt, &term(alt)?)),
+            None => own,
+        })
+    };
+    let conclusions = spec.conclusion.iter().map(conclusion).collect::<Result<Vec<_>, String>>()?;
     out.push_str(&format!("(assert (not (and {})))\n(check-sat)\n(exit)\n", conclusions.join(" ")));
     Ok(out)
 }
