@@ -115,7 +115,8 @@ struct VerifyArgs {
     #[arg(long, default_value_t = 0.0)]
     epsilon: f64,
     /// --decrease outside E_c2 = {ν < C2} instead of above LO: V ≤ HI ∧ ν ≥ C2 ⇒ the same
-    /// conclusions (`[levels] lemma = "outside"`). Needs --nu.
+    /// conclusions, the decrease or else a step into E_c2, ν(f) < C2 (`[levels] lemma =
+    /// "outside"`). Needs --nu.
     #[arg(long, value_name = "C2")]
     outside: Option<f64>,
     /// A certificate whose ν --outside uses (an E_c2 certificate of `zubov run`: e_c2_robust.json).

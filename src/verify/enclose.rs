@@ -603,9 +603,10 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let mut undecided: Vec<usize> = (0..np).filter(|&j| open(j)).collect();
         if self.concludes {
             for (i, alt) in self.cond.alternatives().iter().enumerate() {
-                let clause: Vec<usize> = std::iter::once(np + i).chain(alt.map(|a| np + a)).collect();
-                if clause.iter().all(|&j| open(j)) {
-                    undecided.extend(clause);
+                let (own, alt) = (np + i, alt.map(|a| np + a));
+                if open(own) && alt.is_none_or(open) {
+                    undecided.push(own);
+                    undecided.extend(alt);
                 }
             }
         }
