@@ -177,11 +177,16 @@ fn polynomial_end_to_end_with_the_decrease_outside_e_c2() {
             }
         }
     }
+    // The plots' legends name the certified sets as unions.
+    let legends: String =
+        ["roa_nominal.svg", "roa_robust.svg"].iter().map(|f| std::fs::read_to_string(dir.join(f)).unwrap()).collect();
+    assert!(legends.contains("∪ E_c2"), "no union in the plots' legends");
     std::fs::remove_dir_all(&dir).ok();
 }
 
 /// The decrease outside {ν ≤ 2 c2}, more than the proved E_c2: its condition still checks
-/// (its premise only shrank) but the chain does not hold, so no ROA is established from it.
+/// (its premise only shrank, and the step into the ellipsoid it allows only grew) but the
+/// chain does not hold, so no ROA is established from it.
 fn outside_a_larger_ellipsoid_proves_no_roa(cert: &Certificate) {
     let mut bad = cert.clone();
     let last = bad.claims.last_mut().unwrap();
