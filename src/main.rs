@@ -410,21 +410,17 @@ fn claim_of(args: &VerifyArgs) -> Result<(Claim, Option<f64>), String> {
     if args.outside.is_some() != args.nu.is_some() {
         return Err("--outside C2 and --nu CERTIFICATE go together".into());
     }
+    if args.decrease.is_some() && !(args.epsilon >= 0.0) {
+        return Err("--epsilon must be >= 0".into());
+    }
     match (&args.decrease, args.inclusion, &args.into, args.outside) {
         (Some(band), None, None, Some(c2)) => outside_claim_of(band, c2, args.epsilon),
         (_, _, _, Some(_)) => Err("--outside needs --decrease HI or --decrease LO:max".into()),
         (Some(band), None, None, None) => {
             let (lo, hi) = band.split_once(':').ok_or("--decrease takes LO:HI or LO:max")?;
-            let lo: f64 = lo.trim().parse().map_err(|_| format!("--decrease: `{lo}` is not a number"))?;
+            let lo = decrease_level(lo)?;
             let search_max = hi.trim() == "max";
-            let hi: f64 = if search_max {
-                f64::INFINITY
-            } else {
-                hi.trim().parse().map_err(|_| format!("--decrease: `{hi}` is not a number"))?
-            };
-            if !(args.epsilon >= 0.0) {
-                return Err("--epsilon must be >= 0".into());
-            }
+            let hi = if search_max { f64::INFINITY } else { decrease_level(hi)? };
             if !search_max && !(lo < hi) {
                 return Err(format!("--decrease: LO = {lo} must be below HI = {hi}"));
             }
@@ -442,20 +438,21 @@ fn claim_of(args: &VerifyArgs) -> Result<(Claim, Option<f64>), String> {
 /// `--decrease HI --outside C2`, or `LO:max` (LO: where the search starts); the claim's
 /// `hi` is ∞ for the search.
 fn outside_claim_of(band: &str, c2: f64, epsilon: f64) -> Result<(Claim, Option<f64>), String> {
-    let number = |t: &str| t.trim().parse::<f64>().map_err(|_| format!("--decrease: `{t}` is not a number"));
     if !(c2 > 0.0) || !c2.is_finite() {
         return Err(format!("--outside: C2 = {c2} must be a positive number"));
     }
-    if !(epsilon >= 0.0) {
-        return Err("--epsilon must be >= 0".into());
-    }
     match band.split_once(':') {
         Some((lo, hi)) if hi.trim() == "max" => {
-            Ok((Claim::DecreaseOutside { c2, hi: f64::INFINITY, epsilon }, Some(number(lo)?)))
+            Ok((Claim::DecreaseOutside { c2, hi: f64::INFINITY, epsilon }, Some(decrease_level(lo)?)))
         }
         Some(_) => Err("with --outside, --decrease takes HI or LO:max (the claim has no lower level)".into()),
-        None => Ok((Claim::DecreaseOutside { c2, hi: number(band)?, epsilon }, None)),
+        None => Ok((Claim::DecreaseOutside { c2, hi: decrease_level(band)?, epsilon }, None)),
     }
+}
+
+/// A level of --decrease.
+fn decrease_level(text: &str) -> Result<f64, String> {
+    text.trim().parse().map_err(|_| format!("--decrease: `{text}` is not a number"))
 }
 
 /// The ν of the certificate `path` (--nu).

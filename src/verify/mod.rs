@@ -316,14 +316,6 @@ impl Condition {
     pub fn some_conclusion_fails(&self, fails: impl Fn(usize) -> bool) -> bool {
         self.alternatives.iter().enumerate().any(|(i, alt)| fails(i) && alt.is_none_or(&fails))
     }
-
-    /// Whether the premise holds and some conclusion fails at a point, from every atom's
-    /// f64 value there (`values_at`).
-    pub fn violated_by(&self, values: &[f64]) -> bool {
-        let np = self.n_premise;
-        (0..np).all(|j| self.atom_holds(j, values[j]))
-            && self.some_conclusion_fails(|i| !self.atom_holds(np + i, values[np + i]))
-    }
 }
 
 /// The sampled top of a decrease band: its level, and whether a sampled point at that level
@@ -358,7 +350,7 @@ pub fn decrease_candidate(band: &Band, samples: usize) -> Result<SampledTop, Str
                         continue;
                     }
                     largest = largest.max(v);
-                    if cond.violated_by(out) {
+                    if cond.some_conclusion_fails(|i| !cond.atom_holds(np + i, out[np + i])) {
                         violating = violating.min(v);
                     }
                 }
