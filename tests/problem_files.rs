@@ -211,6 +211,12 @@ fn the_seed_examples_load_with_the_seed_sizes() {
     assert_eq!(variant.levels.lemma, zubov::problem::Lemma::Outside);
     assert_eq!((&variant.map, &variant.safe, variant.train.data_points), (&rod.map, &rod.safe, 7000));
     assert!((variant.train.physics_weight, variant.train.monotone_weight) == (10.0, 10.0));
+    // Its X_v is the safe box shrunk by 1 %: every face of the safe box (g1, g2 or g3 = 1) is
+    // outside X, so a sublevel set that reaches one cannot be certified.
+    assert_eq!(variant.learn, rod.learn);
+    for (v, l) in variant.verify.iter().zip(&variant.learn) {
+        assert!((v[0] - 0.99 * l[0]).abs() < 1e-12 && (v[1] - 0.99 * l[1]).abs() < 1e-12, "{v:?} in {l:?}");
+    }
 
     let rational = example("rational");
     assert_eq!((rational.value.horizon, rational.train.collocation_points), (1000, 30000));
