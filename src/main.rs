@@ -189,6 +189,17 @@ fn load(path: Option<&Path>, quick: bool) -> Result<Problem, String> {
     Ok(if quick { p.quick() } else { p })
 }
 
+/// A warning for each face of X_v outside X that the empirical DOA comes near.
+fn warn_faces(faces: &[String]) {
+    for face in faces {
+        eprintln!(
+            "warning: the empirical DOA comes within 1 % of the face {face} of the verification box, which lies \
+             outside the safe set X: no certified set contains a point of it, so sets stop short of it \
+             (README, \"The verification box\"); take [domain] verify a little inside"
+        );
+    }
+}
+
 fn out_dir(out: Option<PathBuf>, problem: &Problem) -> PathBuf {
     out.unwrap_or_else(|| Path::new("out").join(&problem.name))
 }
@@ -261,6 +272,7 @@ fn print_rechecks(o: &pipeline::RunOutput) {
 
 /// The final table of `run`: every scenario × method, then the stage times.
 fn print_run(o: &pipeline::RunOutput) {
+    warn_faces(&o.simulation.faces_outside_x_near_doa);
     let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
     say!("scenario  method      certified  levels                              volume of X_v");
     for (k, e) in o.ellipsoids.iter().enumerate() {
@@ -375,6 +387,7 @@ fn print_ellipsoids(results: &[pipeline::Ellipsoids]) {
 }
 
 fn print_summary(s: &SimulateSummary, dir: &Path) {
+    warn_faces(&s.faces_outside_x_near_doa);
     say!("problem           {}", s.problem);
     say!(
         "value data        {} points × {} trajectories × {} steps, mean W = {:.4}",

@@ -261,3 +261,31 @@ learn = [[-1, 1]]
     let pp = (1.44 + (1.44f64.powi(2) + 4.0).sqrt()) / 2.0;
     assert!((k - 1.2 * pp / (1.0 + pp)).abs() < 1e-9, "K = {k}");
 }
+
+#[test]
+fn faces_of_the_verification_box_outside_the_safe_set_are_found() {
+    let faces = |p: &Problem| p.faces_outside_safe_set().iter().map(|f| f.to_string()).collect::<Vec<_>>();
+    // X = {x1^2 + x2^2 < 1} inside X_v = [-0.7, 0.7]^2: no face is outside X.
+    assert!(faces(&Problem::from_str(BASE, "f.toml").unwrap()).is_empty());
+    // The box [-1, 1] x [-0.5, 0.5] under X = {x2^2/4 < 1, x1^2 < 1}: the faces x1 = ±1 are
+    // on X's boundary, the faces x2 = ±0.5 inside X.
+    let boxed = BASE
+        .replace(r#"g = ["x1^2 + x2^2"]"#, r#"g = ["x2^2/4", "x1^2"]"#)
+        .replace("learn = [[-0.7, 0.7], [-0.7, 0.7]]", "learn = [[-1, 1], [-0.5, 0.5]]");
+    assert_eq!(
+        faces(&Problem::from_str(&boxed, "f.toml").unwrap()),
+        ["x1 = -1 (g2 >= 1 on it)", "x1 = 1 (g2 >= 1 on it)"]
+    );
+    // A face only partly outside X is not reported: x1 = 1 under X = {x1^2 + x2^2 < 1.1}.
+    let partly = boxed.replace(r#"g = ["x2^2/4", "x1^2"]"#, r#"g = ["(x1^2 + x2^2)/1.1"]"#);
+    assert!(faces(&Problem::from_str(&partly, "f.toml").unwrap()).is_empty());
+    // The rod on its safe box: all six faces (g1, g2, g3 = 1); on the variant's shrunk box
+    // only x1 = ±0.99·π/4, where the torque bound u^2/5^2 < 1 fails everywhere.
+    let rod = example("rigid_rod");
+    let mut on_safe_box = rod.clone();
+    on_safe_box.verify = rod.learn.clone();
+    assert_eq!(faces(&on_safe_box).len(), 6);
+    let shrunk = faces(&example("rigid_rod_outside"));
+    assert_eq!(shrunk.len(), 2);
+    assert!(shrunk.iter().all(|f| f.starts_with("x1 = ") && f.ends_with("(g4 >= 1 on it)")), "{shrunk:?}");
+}

@@ -34,6 +34,9 @@ pub struct SimulateSummary {
     pub empirical_doa_fraction: Fraction,
     /// The same with the constraint X alone (X_v ignored).
     pub empirical_doa_fraction_x_only: Fraction,
+    /// The faces of X_v outside X (`Problem::faces_outside_safe_set`) that the empirical DOA
+    /// (with X alone) comes within `FACE_NEARNESS` of: each caps the certified sets.
+    pub faces_outside_x_near_doa: Vec<String>,
     pub timings_s: Timings,
 }
 
@@ -116,7 +119,7 @@ fn simulate_with_nu(
     };
 
     let t = Instant::now();
-    let (doa, doa_x) = empirical_doa_fractions(problem);
+    let doa = empirical_doa_of(problem);
     timings.empirical_doa = t.elapsed().as_secs_f64();
     timings.total = start.elapsed().as_secs_f64();
 
@@ -126,8 +129,9 @@ fn simulate_with_nu(
         trajectories: problem.value.trajectories,
         horizon: problem.value.horizon,
         mean_value: data.values.iter().sum::<f64>() / data.values.len().max(1) as f64,
-        empirical_doa_fraction: doa,
-        empirical_doa_fraction_x_only: doa_x,
+        empirical_doa_fraction: doa.in_x_and_xv,
+        empirical_doa_fraction_x_only: doa.in_x,
+        faces_outside_x_near_doa: doa.faces_reached.iter().map(|f| f.to_string()).collect(),
         timings_s: timings,
     };
     write_json(out, "simulate.json", &summary)?;
@@ -159,12 +163,33 @@ pub fn value_data_for(problem: &Problem, nu: &Expr, points: Vec<Vec<f64>>, label
     ValueData { points, values, seconds: t.elapsed().as_secs_f64() }
 }
 
-/// The empirical DOA (DESIGN §5) over Halton points of X_v: with X ∩ X_v, and with X alone.
-pub fn empirical_doa_fractions(problem: &Problem) -> (Fraction, Fraction) {
+/// How near (a fraction of the axis's width) a DOA point must come to a face of X_v outside
+/// X for the face to be reported.
+pub const FACE_NEARNESS: f64 = 0.01;
+
+/// The empirical DOA (DESIGN §5) over Halton points of X_v.
+pub struct EmpiricalDoa {
+    /// With X ∩ X_v, and with X alone.
+    pub in_x_and_xv: Fraction,
+    pub in_x: Fraction,
+    /// The faces of X_v outside X that a point of the DOA with X alone comes near.
+    pub faces_reached: Vec<crate::problem::Face>,
+}
+
+pub fn empirical_doa_of(problem: &Problem) -> EmpiricalDoa {
     let points = halton_points(&problem.verify, problem.doa.points);
     let outcomes = with_bar(points.len(), "empirical DOA", |tick| empirical_doa_at(problem, &points, tick));
     let count = |f: fn(&sim::DoaOutcome) -> bool| outcomes.iter().filter(|o| f(o)).count();
-    (Fraction::of(count(|o| o.in_x_and_xv), points.len()), Fraction::of(count(|o| o.in_x), points.len()))
+    let inside: Vec<&Vec<f64>> = points.iter().zip(&outcomes).filter(|(_, o)| o.in_x).map(|(x, _)| x).collect();
+    let near = |face: &crate::problem::Face| {
+        let [lo, hi] = problem.verify[face.axis];
+        inside.iter().any(|x| (x[face.axis] - face.at).abs() <= FACE_NEARNESS * (hi - lo))
+    };
+    EmpiricalDoa {
+        in_x_and_xv: Fraction::of(count(|o| o.in_x_and_xv), points.len()),
+        in_x: Fraction::of(count(|o| o.in_x), points.len()),
+        faces_reached: problem.faces_outside_safe_set().into_iter().filter(near).collect(),
+    }
 }
 
 /// The empirical DOA's verdict at each point: `problem`'s `[doa]` settings and signal mix.
@@ -420,7 +445,7 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     }
     let trainings = vec![nominal.summary, robust.summary];
     // Scenario 1's own yardstick: the empirical DOA with W reduced to its centre.
-    let doa = [empirical_doa_fractions(&scenario_problems[0]).0, sim.empirical_doa_fraction];
+    let doa = [empirical_doa_of(&scenario_problems[0]).in_x_and_xv, sim.empirical_doa_fraction];
     let total_seconds = start.elapsed().as_secs_f64();
     let stages = StageSeconds { training: training_seconds, total: total_seconds };
     let report = report_json(problem, &ellipsoids, &sim, &doa, &trainings, &roas, stages);
@@ -489,6 +514,7 @@ fn report_json(
         "scenarios": {"nominal": scenario(0), "robust": scenario(1)},
         "empirical_doa_fraction": sim.empirical_doa_fraction,
         "empirical_doa_fraction_x_only": sim.empirical_doa_fraction_x_only,
+        "faces_outside_x_near_doa": sim.faces_outside_x_near_doa,
         "training": trainings,
         "timings_s": {
             // The robust network's value data are the simulate stage's, counted once.

@@ -184,6 +184,22 @@ pub struct Problem {
     pub equilibrium_warning: Option<String>,
 }
 
+/// A face `x[axis] = at` of X_v on which g_`g` ≥ 1 (`Problem::faces_outside_safe_set`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Face {
+    pub axis: usize,
+    pub at: f64,
+    /// The index of the safe-set function that is at least 1 on the face.
+    pub g: usize,
+    pub state: String,
+}
+
+impl std::fmt::Display for Face {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} = {} (g{} >= 1 on it)", self.state, self.at, self.g + 1)
+    }
+}
+
 /// The two-machine example, embedded so that `zubov` runs with no file.
 pub const TWO_MACHINE: &str = include_str!("../../examples/two_machine.toml");
 
@@ -253,6 +269,25 @@ impl Problem {
                 (n..n + m).all(|v| !d.depends_on(v))
             })
         })
+    }
+
+    /// The faces of X_v on which some g_i is at least 1 everywhere, so that the whole face
+    /// lies outside X (up to 1e-9, for a face on X's boundary whose bound rounds below 1). A
+    /// certified set never contains a point of such a face, so one that the DOA approaches
+    /// caps every set that grows towards it (README, "The verification box").
+    pub fn faces_outside_safe_set(&self) -> Vec<Face> {
+        use crate::num::Interval;
+        let whole: Vec<Interval> = self.verify.iter().map(|&[lo, hi]| Interval::new(lo, hi)).collect();
+        let mut faces = Vec::new();
+        for (axis, &[lo, hi]) in self.verify.iter().enumerate() {
+            for at in [lo, hi] {
+                let mut face = whole.clone();
+                face[axis] = Interval::point(at);
+                let outside = self.safe.iter().position(|g| g.eval::<Interval>(&face).lo >= 1.0 - 1e-9);
+                faces.extend(outside.map(|g| Face { axis, at, g, state: self.states[axis].clone() }));
+            }
+        }
+        faces
     }
 
     /// Sizes reduced for `--quick` runs (tests, smoke checks): a tenth of the points and
