@@ -30,14 +30,15 @@ pub struct RoaSets<'a> {
     pub networks: &'a [&'a Mlp; 2],
 }
 
-/// (label, colour) of each boundary, in legend order.
+/// (label, colour) of each boundary, in legend order. A network's entry is its certified
+/// set: W_ω2, or W_ω2 ∪ E_c2 under the lemma outside E_c2 (the SVG's text says which).
 const ENTRIES: [(&str, Rgb); 6] = [
     ("empirical DOA", [200, 235, 200]),
     ("safe set X", [220, 30, 30]),
     ("E_c1", [240, 150, 20]),
     ("E_c2", [0, 0, 0]),
-    ("nominal NN W_ω2", [30, 90, 220]),
-    ("robust NN W_ω2", [200, 0, 200]),
+    ("nominal NN set", [30, 90, 220]),
+    ("robust NN set", [200, 0, 200]),
 ];
 
 pub fn write_roa_plots(out: &Path, sets: &RoaSets, quick: bool) -> Result<(), String> {
