@@ -193,9 +193,10 @@ fn load(path: Option<&Path>, quick: bool) -> Result<Problem, String> {
 fn warn_faces(faces: &[String]) {
     for face in faces {
         eprintln!(
-            "warning: the empirical DOA comes within 1 % of the face {face} of the verification box, which lies \
+            "warning: the empirical DOA comes within {} % of the face {face} of the verification box, which lies \
              outside the safe set X: no certified set contains a point of it, so sets stop short of it \
-             (README, \"The verification box\"); take [domain] verify a little inside"
+             (README, \"The verification box\"); take [domain] verify a little inside",
+            100.0 * pipeline::FACE_NEARNESS
         );
     }
 }

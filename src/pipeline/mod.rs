@@ -187,7 +187,7 @@ pub fn empirical_doa_of(problem: &Problem) -> EmpiricalDoa {
     };
     EmpiricalDoa {
         in_x_and_xv: Fraction::of(count(|o| o.in_x_and_xv), points.len()),
-        in_x: Fraction::of(count(|o| o.in_x), points.len()),
+        in_x: Fraction::of(inside.len(), points.len()),
         faces_reached: problem.faces_outside_safe_set().into_iter().filter(near).collect(),
     }
 }
