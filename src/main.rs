@@ -201,6 +201,31 @@ fn warn_faces(faces: &[String]) {
     }
 }
 
+/// A warning when the value data crowd near 0 or 1 where the trajectories stay in X, with
+/// the factor on α that would centre them (`sim::ValueSpread`).
+fn warn_spread(s: &SimulateSummary) {
+    let v = &s.value_spread;
+    if v.is_well_spread() {
+        return;
+    }
+    let why = if v.median > 0.5 {
+        format!(
+            "{:.0} % of them at or above {}: the network can hardly tell the DOA from its outside, where W = 1",
+            100.0 * v.saturated_fraction,
+            zubov::sim::spread::SATURATED
+        )
+    } else {
+        "the values inside the DOA lie below a network's error, and W jumps to 1 at its edge".to_string()
+    };
+    let factor = v.rounded_factor();
+    eprintln!(
+        "warning: the median W where the trajectories stay in X is {:.3}; {why}, which caps the certified sets. \
+         Multiplying alpha by {factor} would move the median to about 0.5 (W becomes 1 - (1 - W)^{factor}): \
+         alpha = \"{factor}*({})\" (README, \"The scale of alpha\")",
+        v.median, s.alpha
+    );
+}
+
 fn out_dir(out: Option<PathBuf>, problem: &Problem) -> PathBuf {
     out.unwrap_or_else(|| Path::new("out").join(&problem.name))
 }
@@ -274,6 +299,7 @@ fn print_rechecks(o: &pipeline::RunOutput) {
 /// The final table of `run`: every scenario × method, then the stage times.
 fn print_run(o: &pipeline::RunOutput) {
     warn_faces(&o.simulation.faces_outside_x_near_doa);
+    warn_spread(&o.simulation);
     let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
     say!("scenario  method      certified  levels                              volume of X_v");
     for (k, e) in o.ellipsoids.iter().enumerate() {
@@ -389,6 +415,7 @@ fn print_ellipsoids(results: &[pipeline::Ellipsoids]) {
 
 fn print_summary(s: &SimulateSummary, dir: &Path) {
     warn_faces(&s.faces_outside_x_near_doa);
+    warn_spread(s);
     say!("problem           {}", s.problem);
     say!(
         "value data        {} points × {} trajectories × {} steps, mean W = {:.4}",
@@ -396,6 +423,12 @@ fn print_summary(s: &SimulateSummary, dir: &Path) {
         s.trajectories,
         s.horizon,
         s.mean_value
+    );
+    let v = &s.value_spread;
+    say!(
+        "                  W < 1 (every trajectory stays in X) at {:.1} % of them, median W there {:.3}",
+        100.0 * v.staying_fraction,
+        v.median
     );
     let f = &s.empirical_doa_fraction;
     let fx = &s.empirical_doa_fraction_x_only;

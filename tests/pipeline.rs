@@ -94,6 +94,10 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
     assert!(stage <= times["total"].as_f64().unwrap(), "{times}");
     assert_eq!(times["value_data"].as_f64().unwrap(), per_network("value_data").iter().sum::<f64>());
     assert!(fraction_ok(&report["empirical_doa_fraction"]));
+    // The seed's examples spread their value data well (README, The scale of alpha).
+    let spread = &report["value_spread"];
+    let median = spread["median"].as_f64().unwrap();
+    assert!(spread["staying"].as_u64().unwrap() > 0 && (0.1..=0.9).contains(&median), "{spread}");
     for file in ["report.md", "roa_nominal.png", "roa_robust.svg", "network_robust.json", "omega_nominal.json"] {
         assert!(dir.join(file).exists(), "{file}");
     }

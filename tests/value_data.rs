@@ -3,7 +3,7 @@
 
 use zubov::lyapunov::initial_nu;
 use zubov::problem::Problem;
-use zubov::sim::{doa_at, padded, uniform_points, value_at, value_data, DoaCriterion, Kernel, Signals};
+use zubov::sim::{doa_at, padded, uniform_points, value_at, value_data, DoaCriterion, Kernel, Signals, ValueSpread};
 
 fn problem(text: &str) -> Problem {
     Problem::from_str(text, "test.toml").unwrap_or_else(|e| panic!("{e}"))
@@ -44,6 +44,42 @@ fn scalar_linear_map_matches_the_closed_form() {
         let got = value_at(&kernel, &signals, 50, &[x]);
         assert!((got - exact).abs() <= 2e-9, "x = {x}: {got} vs {exact}");
     }
+}
+
+/// W̃ at 2 000 uniform points of the learning box.
+fn spread_of(p: &Problem) -> ValueSpread {
+    let (kernel, signals) = kernel_and_signals(p);
+    let points = uniform_points(&p.learn, 2000, 5);
+    ValueSpread::of(&value_data(&kernel, &signals, p.value.horizon, &points, &|| {}))
+}
+
+#[test]
+fn the_suggested_alpha_centres_the_value_data() {
+    // alpha = 2 x^2 on x+ = 0.9 x: the sum is about 10.5 x^2, so W̃ is within 1e-4 of 1
+    // for most of [-2, 2].
+    let steep = problem(&SCALAR_LINEAR.replace("alpha = \"x^2\"", "alpha = \"2*x^2\""));
+    assert_eq!(steep.value.alpha_text, "2*x^2");
+    let before = spread_of(&steep);
+    assert!(!before.is_well_spread() && before.median > 0.99, "{before:?}");
+    // The line the warning suggests, simulated afresh: the median moves to about 0.5. Not
+    // exactly: the points beyond |x| = 1.95 had sums of 40 or more, which W̃ cannot tell
+    // from leaving X (1 in f64), and now count among those that stay (0.538 here).
+    let line = format!("alpha = \"{}*({})\"", before.rounded_factor(), steep.value.alpha_text);
+    let centred = problem(&SCALAR_LINEAR.replace("alpha = \"x^2\"", &line));
+    let after = spread_of(&centred);
+    assert!(after.is_well_spread() && (after.median - 0.5).abs() < 0.05, "{line}: {after:?}");
+    assert!(after.staying > before.staying && after.staying == 2000);
+}
+
+#[test]
+fn the_van_der_pol_example_is_centred_where_the_default_alpha_is_not() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/van_der_pol.toml");
+    let shipped = Problem::from_file(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
+    let text = std::fs::read_to_string(path).unwrap();
+    let default = problem(&text.replace("alpha = \"0.155*(0.1*nu)\"", "alpha = \"0.1*nu\""));
+    let (crowded, centred) = (spread_of(&default.quick()), spread_of(&shipped.quick()));
+    assert!(!crowded.is_well_spread() && crowded.median > 0.95, "{crowded:?}");
+    assert!(centred.is_well_spread() && (centred.median - 0.5).abs() < 0.1, "{centred:?}");
 }
 
 const PARAMETRIC: &str = r#"name = "parametric"

@@ -16,7 +16,9 @@ use crate::problem::expr::Expr;
 use crate::problem::Problem;
 use crate::progress;
 use crate::report;
-use crate::sim::{self, empirical_doa, halton_points, padded, uniform_points, value_data, Fraction, Kernel, Signals};
+use crate::sim::{
+    self, empirical_doa, halton_points, padded, uniform_points, value_data, Fraction, Kernel, Signals, ValueSpread,
+};
 use crate::verify::certificate::{check, Certificate};
 use std::path::Path;
 use std::sync::Mutex;
@@ -37,6 +39,11 @@ pub struct SimulateSummary {
     /// The faces of X_v outside X (`Problem::faces_outside_safe_set`) that the empirical DOA
     /// (with X alone) comes within `FACE_NEARNESS` of: each caps the certified sets.
     pub faces_outside_x_near_doa: Vec<String>,
+    /// α as the problem states it (`nu` its initial Lyapunov function), and how the value
+    /// data spread where the trajectories stay in X (`sim::ValueSpread`): a median near 0 or
+    /// 1 says α's scale caps the certified sets.
+    pub alpha: String,
+    pub value_spread: ValueSpread,
     pub timings_s: Timings,
 }
 
@@ -132,6 +139,8 @@ fn simulate_with_nu(
         empirical_doa_fraction: doa.in_x_and_xv,
         empirical_doa_fraction_x_only: doa.in_x,
         faces_outside_x_near_doa: doa.faces_reached.iter().map(|f| f.to_string()).collect(),
+        alpha: problem.value.alpha_text.clone(),
+        value_spread: ValueSpread::of(&data.values),
         timings_s: timings,
     };
     write_json(out, "simulate.json", &summary)?;
@@ -515,6 +524,7 @@ fn report_json(
         "empirical_doa_fraction": sim.empirical_doa_fraction,
         "empirical_doa_fraction_x_only": sim.empirical_doa_fraction_x_only,
         "faces_outside_x_near_doa": sim.faces_outside_x_near_doa,
+        "value_spread": sim.value_spread,
         "training": trainings,
         "timings_s": {
             // The robust network's value data are the simulate stage's, counted once.

@@ -502,10 +502,9 @@ fn value_settings(
         ValueSpec { alpha: None, horizon: None, trajectories: None, embedding: None, signals: None, seed: None };
     let v = spec.value.as_ref().map(|v| v.get_ref()).unwrap_or(&empty);
     let scope = Scope { names: alpha_names, allowed };
-    let alpha = match &v.alpha {
-        Some(t) => expression(ctx, t, &scope)?,
-        None => expression(ctx, &Spanned::new(0..0, "0.1*nu".to_string()), &scope)?,
-    };
+    let default_alpha = Spanned::new(0..0, "0.1*nu".to_string());
+    let alpha_spec = v.alpha.as_ref().unwrap_or(&default_alpha);
+    let alpha = expression(ctx, alpha_spec, &scope)?;
     let embedding = match v.embedding.as_ref().map(|t| (t.get_ref().as_str(), t.span())) {
         None | Some(("auto", _)) => Embedding::Auto,
         Some(("point", _)) => Embedding::Point,
@@ -526,6 +525,7 @@ fn value_settings(
     };
     Ok(ValueSettings {
         alpha,
+        alpha_text: alpha_spec.get_ref().clone(),
         horizon: positive(ctx, &v.horizon, 500, "horizon")?,
         trajectories: positive(ctx, &v.trajectories, 1000, "trajectories")?,
         embedding,

@@ -54,6 +54,8 @@ pub enum Initial {
 #[derive(Clone, Debug)]
 pub struct ValueSettings {
     pub alpha: Expr,
+    /// α as the file writes it, for messages.
+    pub alpha_text: String,
     pub horizon: usize,
     pub trajectories: usize,
     pub embedding: Embedding,

@@ -7,9 +7,11 @@
 
 mod sampling;
 mod signals;
+pub mod spread;
 
 pub use sampling::{halton_points, uniform_points};
 pub use signals::Signals;
+pub use spread::{rescaled, ValueSpread};
 
 use crate::num::{nan_max, Pack};
 use crate::problem::expr::{Expr, Registers, Tape};
