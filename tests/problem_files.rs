@@ -225,6 +225,28 @@ fn the_seed_examples_load_with_the_seed_sizes() {
 }
 
 #[test]
+fn every_example_file_loads_under_its_own_name() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    let expected =
+        ["pendulum", "polynomial", "rational", "rigid_rod", "rigid_rod_outside", "two_machine", "van_der_pol"];
+    assert_eq!(names, expected);
+    for name in &names {
+        assert_eq!(&example(name).name, name, "the file's name key");
+    }
+    // The files outside the seed: a closed loop with two disturbances, and an open one.
+    let pendulum = example("pendulum");
+    assert_eq!((pendulum.m(), pendulum.control.as_ref().unwrap().method), (2, "lqr"));
+    assert!(example("van_der_pol").control.is_none());
+}
+
+#[test]
 fn the_embedded_example_is_the_two_machine_file() {
     let p = Problem::two_machine();
     assert_eq!(p.name, "two_machine");

@@ -122,12 +122,15 @@ mod tests {
             prop_assert!(sorted.windows(2).all(|w| w[0] <= w[1]));
         }
 
-        /// Rescaling is the same as scaling the sum of W̃ = 1 − exp(−sum).
+        /// Rescaling is the same as scaling the sum of W̃ = 1 − exp(−sum), up to what W̃
+        /// kept of it: rounding W̃ costs 1 − W̃ a relative ε/(1 − W̃), which the factor
+        /// carries into the exponent.
         #[test]
         fn rescaling_scales_the_sum(sum in 1e-4..20.0_f64, factor in 0.01..50.0_f64) {
             let value = -f64::exp_m1(-sum);
             let direct = -f64::exp_m1(-factor * sum);
-            prop_assert!((rescaled(value, factor) - direct).abs() <= 1e-12);
+            let kept = f64::EPSILON / (1.0 - value);
+            prop_assert!((rescaled(value, factor) - direct).abs() <= 4.0 * factor * kept * (1.0 - direct) + 1e-15);
         }
     }
 }
