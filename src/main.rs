@@ -189,43 +189,6 @@ fn load(path: Option<&Path>, quick: bool) -> Result<Problem, String> {
     Ok(if quick { p.quick() } else { p })
 }
 
-/// A warning for each face of X_v outside X that the empirical DOA comes near.
-fn warn_faces(faces: &[String]) {
-    for face in faces {
-        eprintln!(
-            "warning: the empirical DOA comes within {} % of the face {face} of the verification box, which lies \
-             outside the safe set X: no certified set contains a point of it, so sets stop short of it \
-             (README, \"The verification box\"); take [domain] verify a little inside",
-            100.0 * pipeline::FACE_NEARNESS
-        );
-    }
-}
-
-/// A warning when the value data crowd near 0 or 1 where the trajectories stay in X, with
-/// the factor on α that would centre them (`sim::ValueSpread`).
-fn warn_spread(s: &SimulateSummary) {
-    let v = &s.value_spread;
-    if v.is_well_spread() {
-        return;
-    }
-    let why = if v.median > 0.5 {
-        format!(
-            "{:.0} % of them at or above {}: the network can hardly tell the DOA from its outside, where W = 1",
-            100.0 * v.saturated_fraction,
-            zubov::sim::spread::SATURATED
-        )
-    } else {
-        "the values inside the DOA lie below a network's error, and W jumps to 1 at its edge".to_string()
-    };
-    let factor = v.rounded_factor();
-    eprintln!(
-        "warning: the median W where the trajectories stay in X is {:.3}; {why}, which caps the certified sets. \
-         Multiplying alpha by {factor} would move the median to about 0.5 (W becomes 1 - (1 - W)^{factor}): \
-         alpha = \"{factor}*({})\" (README, \"The scale of alpha\")",
-        v.median, s.alpha
-    );
-}
-
 fn out_dir(out: Option<PathBuf>, problem: &Problem) -> PathBuf {
     out.unwrap_or_else(|| Path::new("out").join(&problem.name))
 }
@@ -298,8 +261,6 @@ fn print_rechecks(o: &pipeline::RunOutput) {
 
 /// The final table of `run`: every scenario × method, then the stage times.
 fn print_run(o: &pipeline::RunOutput) {
-    warn_faces(&o.simulation.faces_outside_x_near_doa);
-    warn_spread(&o.simulation);
     let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
     say!("scenario  method      certified  levels                              volume of X_v");
     for (k, e) in o.ellipsoids.iter().enumerate() {
@@ -414,8 +375,9 @@ fn print_ellipsoids(results: &[pipeline::Ellipsoids]) {
 }
 
 fn print_summary(s: &SimulateSummary, dir: &Path) {
-    warn_faces(&s.faces_outside_x_near_doa);
-    warn_spread(s);
+    for warning in s.warnings() {
+        eprintln!("warning: {warning}");
+    }
     say!("problem           {}", s.problem);
     say!(
         "value data        {} points × {} trajectories × {} steps, mean W = {:.4}",

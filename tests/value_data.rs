@@ -72,14 +72,27 @@ fn the_suggested_alpha_centres_the_value_data() {
 }
 
 #[test]
-fn the_van_der_pol_example_is_centred_where_the_default_alpha_is_not() {
+fn the_line_the_warning_suggests_silences_it() {
+    // van_der_pol.toml with the default alpha: `zubov simulate` (at --quick sizes) warns that
+    // the value data crowd near 1 and names a line; that line in the file ends the warning.
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/van_der_pol.toml");
-    let shipped = Problem::from_file(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
     let text = std::fs::read_to_string(path).unwrap();
-    let default = problem(&text.replace("alpha = \"0.155*(0.1*nu)\"", "alpha = \"0.1*nu\""));
-    let (crowded, centred) = (spread_of(&default.quick()), spread_of(&shipped.quick()));
-    assert!(!crowded.is_well_spread() && crowded.median > 0.95, "{crowded:?}");
-    assert!(centred.is_well_spread() && (centred.median - 0.5).abs() < 0.1, "{centred:?}");
+    let shipped_line = "alpha = \"0.155*(0.1*nu)\"";
+    assert!(text.contains(shipped_line));
+    let default = text.replace(shipped_line, "alpha = \"0.1*nu\"");
+    let out = std::env::temp_dir().join(format!("zubov-spread-{}", std::process::id()));
+    let simulate = |text: &str| zubov::pipeline::simulate(&problem(text).quick(), &out, true).unwrap();
+    let crowded = simulate(&default);
+    let warnings = crowded.warnings();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(crowded.value_spread.median > 0.95, "{:?}", crowded.value_spread);
+    let start = warnings[0].find("alpha = \"").expect("a line to paste");
+    let line = &warnings[0][start..warnings[0].find(" (README").unwrap()];
+    assert_eq!(line, format!("alpha = \"{}*(0.1*nu)\"", crowded.value_spread.rounded_factor()));
+    let centred = simulate(&default.replace("alpha = \"0.1*nu\"", line));
+    assert!(centred.warnings().is_empty(), "{:?}", centred.warnings());
+    assert!((centred.value_spread.median - 0.5).abs() < 0.05, "{:?}", centred.value_spread);
+    std::fs::remove_dir_all(&out).ok();
 }
 
 const PARAMETRIC: &str = r#"name = "parametric"

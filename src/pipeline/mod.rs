@@ -47,6 +47,46 @@ pub struct SimulateSummary {
     pub timings_s: Timings,
 }
 
+impl SimulateSummary {
+    /// What the simulation says caps the certified sets before any network is trained: each
+    /// face of X_v outside X that the empirical DOA comes near, and value data crowding near
+    /// 0 or 1 (`sim::ValueSpread`), with the factor on α that would centre them.
+    pub fn warnings(&self) -> Vec<String> {
+        let faces = self.faces_outside_x_near_doa.iter().map(|face| {
+            format!(
+                "the empirical DOA comes within {} % of the face {face} of the verification box, which lies \
+                 outside the safe set X: no certified set contains a point of it, so sets stop short of it \
+                 (README, \"The verification box\"); take [domain] verify a little inside",
+                100.0 * FACE_NEARNESS
+            )
+        });
+        faces.chain(self.spread_warning()).collect()
+    }
+
+    fn spread_warning(&self) -> Option<String> {
+        let v = &self.value_spread;
+        if v.is_well_spread() {
+            return None;
+        }
+        let why = if v.median > 0.5 {
+            format!(
+                "{:.0} % of them at or above {}: the network can hardly tell the DOA from its outside, where W = 1",
+                100.0 * v.saturated_fraction,
+                sim::spread::SATURATED
+            )
+        } else {
+            "the values inside the DOA lie below a network's error, and W jumps to 1 at its edge".to_string()
+        };
+        let factor = v.rounded_factor();
+        Some(format!(
+            "the median W where the trajectories stay in X is {:.3}; {why}, which caps the certified sets. \
+             Multiplying alpha by {factor} would move the median to about 0.5 (W becomes 1 - (1 - W)^{factor}): \
+             alpha = \"{factor}*({})\" (README, \"The scale of alpha\")",
+            v.median, self.alpha
+        ))
+    }
+}
+
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Timings {
     pub value_data: f64,
@@ -409,6 +449,10 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     let nu_of = |e: &Ellipsoids| e.nu.expr(&problem.states);
     // The robust ν of the ellipsoid stage is the ν that `alpha` names: no second LMI.
     let (sim, values) = simulate_with_nu(problem, &nu_of(&ellipsoids[1])?, out, quick)?;
+    // Said now, not after the training: the user may stop and mend the file.
+    for warning in sim.warnings() {
+        eprintln!("warning: {warning}");
+    }
     let scenario_problems = scenarios(problem).map(|(_, p)| p);
     // Each network trains with its own scenario's ν, and its restarts are compared there.
     let verified = Verified::default();
