@@ -79,7 +79,8 @@ fn main() {
         problem.train.restarts = zubov::problem::Restarts::both(1);
         let nu = Mode::Robust.nu(&problem).expect("ν");
         let s = &problem.train;
-        let data = value_data_for(&problem, &nu, uniform_points(&problem.learn, s.data_points, s.seed), "value data");
+        let data = value_data_for(&problem, &nu, uniform_points(&problem.learn, s.data_points, s.seed), "value data")
+            .expect("value data");
         let data_seconds = data.seconds;
         let t = train(&problem, Mode::Robust, &nu, Some(data), None).expect("training");
         let reached = t.curve.iter().find(|c| c.loss.total <= seed_loss).map(|c| c.seconds);

@@ -91,7 +91,11 @@ fn an_origin_that_is_not_an_equilibrium_for_every_w_is_an_error() {
 fn other_mistakes_are_errors() {
     expect_error("constants = { dt = 0.2 }", "constants = { x1 = 0.2 }", 5, "`x1` is declared twice");
     expect_error("constants = { dt = 0.2 }", "constants = { pi = 0.2 }", 5, "reserved");
-    expect_error("g = [\"x1^2 + x2^2\"]", "g = [\"x1^2 + w\"]", 9, "may not depend on a disturbance");
+    expect_error("g = [\"x1^2 + x2^2\"]", "g = [\"x1^2 + w\"]", 9, "the safe set may not depend on a disturbance");
+    expect_error("[domain]\n", "[value]\nalpha = \"w*nu\"\n[domain]\n", 11, "alpha may not depend on a disturbance");
+    // α must vanish at the origin (else W̃ = 1 everywhere); an interval bound decides.
+    expect_error("[domain]\n", "[value]\nalpha = \"nu + 0.1\"\n[domain]\n", 11, "alpha(0) = 0.100000 is not 0");
+    expect_error("[domain]\n", "[value]\nalpha = \"cos(x1)\"\n[domain]\n", 11, "alpha(0) = 1.000000 is not 0");
     expect_error(
         "[domain]\n",
         "[value]\nembedding = \"sphere\"\n[domain]\n",

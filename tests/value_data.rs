@@ -95,6 +95,20 @@ fn the_line_the_warning_suggests_silences_it() {
     std::fs::remove_dir_all(&out).ok();
 }
 
+#[test]
+fn an_alpha_negative_or_zero_away_from_the_origin_is_an_error() {
+    // The value data never count a step's α below 0, so a negative α would pass silently
+    // as 0: each is refused at the first sample point where α ≤ 0.
+    let out = std::env::temp_dir().join(format!("zubov-alpha-{}", std::process::id()));
+    for (alpha, what) in [("-x^2", "is -"), ("x", "is -"), ("0*x", "is 0.0000e0")] {
+        let p = problem(&SCALAR_LINEAR.replace("alpha = \"x^2\"", &format!("alpha = \"{alpha}\"")));
+        let err = zubov::pipeline::simulate(&p.quick(), &out, true).expect_err(alpha);
+        assert!(err.contains(&format!("[value] alpha = \"{alpha}\" {what}")), "{err}");
+        assert!(err.contains("must be positive away from the origin"), "{err}");
+    }
+    std::fs::remove_dir_all(&out).ok();
+}
+
 const PARAMETRIC: &str = r#"name = "parametric"
 [system]
 state = ["x"]

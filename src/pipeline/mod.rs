@@ -78,6 +78,9 @@ impl SimulateSummary {
             "the values inside the DOA lie below a network's error, and W jumps to 1 at its edge".to_string()
         };
         let factor = v.rounded_factor();
+        if !factor.is_finite() {
+            return Some(format!("the median W where the trajectories stay in X is {:.3}; {why}", v.median));
+        }
         Some(format!(
             "the median W where the trajectories stay in X is {:.3}; {why}, which caps the certified sets. \
              Multiplying alpha by {factor} would move the median to about 0.5 (W becomes 1 - (1 - W)^{factor}): \
@@ -148,7 +151,7 @@ fn simulate_with_nu(
     create_out(out)?;
     let mut timings = Timings::default();
     let points = uniform_points(&problem.learn, problem.train.data_points, problem.train.seed);
-    let data = value_data_for(problem, nu, points, "value data");
+    let data = value_data_for(problem, nu, points, "value data")?;
     timings.value_data = data.seconds;
     report::write_value_csv(&out.join("value_data.csv"), problem, &data.points, &data.values)
         .map_err(write_error(out))?;
@@ -156,7 +159,7 @@ fn simulate_with_nu(
     let grid = if problem.n() == 2 {
         let t = Instant::now();
         let side = heat_map_side(quick);
-        let grid = value_data_for(problem, nu, grid_points(&problem.learn, side), "heat map");
+        let grid = value_data_for(problem, nu, grid_points(&problem.learn, side), "heat map")?;
         report::write_heat_map(&out.join("value.png"), problem, &problem.learn, side, &grid.values)
             .map_err(write_error(out))?;
         timings.heat_map = t.elapsed().as_secs_f64();
@@ -203,13 +206,34 @@ pub struct ValueData {
 }
 
 /// W̃_Ns of `problem` (α naming `nu`) at `points`, with a progress bar labelled `label`.
-pub fn value_data_for(problem: &Problem, nu: &Expr, points: Vec<Vec<f64>>, label: &str) -> ValueData {
+pub fn value_data_for(problem: &Problem, nu: &Expr, points: Vec<Vec<f64>>, label: &str) -> Result<ValueData, String> {
     let t = Instant::now();
-    let kernel = Kernel::new(problem, Some(&problem.alpha_expr(nu)));
+    let alpha = problem.alpha_expr(nu);
+    check_alpha_positive(problem, &alpha, &points)?;
+    let kernel = Kernel::new(problem, Some(&alpha));
     let v = &problem.value;
     let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
     let values = with_bar(points.len(), label, |tick| value_data(&kernel, &signals, v.horizon, &points, tick));
-    ValueData { points, values, seconds: t.elapsed().as_secs_f64() }
+    Ok(ValueData { points, values, seconds: t.elapsed().as_secs_f64() })
+}
+
+/// An error at the first of `points` other than the origin where α ≤ 0 (or undefined): the
+/// value data take the largest α over the trajectories at each step and never less than 0,
+/// so such an α would silently count as 0, and W̃ would stay 0 where trajectories converge.
+fn check_alpha_positive(problem: &Problem, alpha: &Expr, points: &[Vec<f64>]) -> Result<(), String> {
+    let tape = crate::problem::expr::Tape::compile(std::slice::from_ref(alpha), problem.n());
+    let bad = points.iter().find(|x| x.iter().any(|&c| c != 0.0) && !(tape.eval_one::<f64>(x) > 0.0));
+    match bad {
+        None => Ok(()),
+        Some(x) => Err(format!(
+            "{}: [value] alpha = \"{}\" is {:.4e} at x = ({}): alpha must be positive away from the origin \
+             (seed §V), e.g. a positive multiple of nu",
+            problem.name,
+            problem.value.alpha_text,
+            tape.eval_one::<f64>(x),
+            x.iter().map(|c| format!("{c:.4}")).collect::<Vec<_>>().join(", ")
+        )),
+    }
 }
 
 /// How near (a fraction of the axis's width) a DOA point must come to a face of X_v outside

@@ -205,11 +205,12 @@ pub fn train(
     let embedder = Embedder::new(&p, mode.embedding(&p))?;
     let mut timings = TrainTimings::default();
 
-    let data = data.unwrap_or_else(|| {
-        value_data_for(&p, nu, uniform_points(&p.learn, settings.data_points, settings.seed), "value data")
-    });
+    let data = match data {
+        Some(data) => data,
+        None => value_data_for(&p, nu, uniform_points(&p.learn, settings.data_points, settings.seed), "value data")?,
+    };
     let held_points = (settings.data_points / 5).max(100);
-    let held = value_data_for(&p, nu, uniform_points(&p.learn, held_points, settings.seed ^ 0x4e1d), "held-out data");
+    let held = value_data_for(&p, nu, uniform_points(&p.learn, held_points, settings.seed ^ 0x4e1d), "held-out data")?;
     timings.value_data = data.seconds + held.seconds;
 
     let t = Instant::now();
@@ -385,7 +386,10 @@ pub fn train_stage(
     if problem.n() == 2 {
         let p = mode.problem(problem);
         let side = super::heat_map_side(quick);
-        let truth = grid.unwrap_or_else(|| value_data_for(&p, nu, grid_points(&p.learn, side), "level sets"));
+        let truth = match grid {
+            Some(grid) => grid,
+            None => value_data_for(&p, nu, grid_points(&p.learn, side), "level sets")?,
+        };
         let net: Vec<f64> = truth.points.iter().map(|x| trained.omega.forward(x)).collect();
         report::write_level_sets(&out.join(format!("levels_{m}.png")), &p, side, &truth.values, &net).map_err(&io)?;
     }

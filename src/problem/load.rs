@@ -165,9 +165,10 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
     let mut map = map_texts.iter().map(|t| expression(ctx, t, &map_scope)).collect::<Result<Vec<_>>>()?;
 
     // The safe set: no disturbances.
-    let no_w = |e: &Expr| -> Option<&'static str> {
-        e.any_var(&|v| v >= n && v < n + m).then_some("the safe set may not depend on a disturbance")
+    let no_w_in = |what: &'static str| {
+        move |e: &Expr| -> Option<&'static str> { e.any_var(&|v| v >= n && v < n + m).then_some(what) }
     };
+    let no_w = no_w_in("the safe set may not depend on a disturbance");
     let safe_scope = Scope { names: &names, allowed: &no_w };
     let (mut safe, gamma, gamma0) = match &spec.safe {
         None => (Vec::new(), GammaMode::Max, 1.0),
@@ -200,8 +201,8 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
     let nu_slot = n_vars;
     let mut alpha_names = names.clone();
     alpha_names.insert("nu".into(), Expr::Var(nu_slot));
-    let initial = initial(ctx, &spec, &names, n, m, &no_w)?;
-    let mut value = value_settings(ctx, &spec, &alpha_names, &no_w)?;
+    let initial = initial(ctx, &spec, &names, n, m, &no_w_in("nu may not depend on a disturbance"))?;
+    let mut value = value_settings(ctx, &spec, &alpha_names, &no_w_in("alpha may not depend on a disturbance"))?;
     if let Some(c) = &control {
         value.alpha = value.alpha.substitute(&c.law(n, m));
     }
@@ -505,6 +506,18 @@ fn value_settings(
     let default_alpha = Spanned::new(0..0, "0.1*nu".to_string());
     let alpha_spec = v.alpha.as_ref().unwrap_or(&default_alpha);
     let alpha = expression(ctx, alpha_spec, &scope)?;
+    // At the origin (x = 0, nu = 0) α must vanish: else Σ α grows every step and W̃ = 1 everywhere.
+    // (Every variable's slot, nu's included, is below the number of names.)
+    let at_origin: Interval = alpha.eval(&vec![Interval::ZERO; alpha_names.len()]);
+    if !at_origin.contains_zero() {
+        return ctx.fail(
+            alpha_spec.span(),
+            format!(
+                "alpha(0) = {:.6} is not 0: alpha must vanish at the origin (seed §V), e.g. 0.1*nu",
+                at_origin.mid()
+            ),
+        );
+    }
     let embedding = match v.embedding.as_ref().map(|t| (t.get_ref().as_str(), t.span())) {
         None | Some(("auto", _)) => Embedding::Auto,
         Some(("point", _)) => Embedding::Point,
