@@ -242,12 +242,29 @@ fn every_example_file_loads_under_its_own_name() {
         ["pendulum", "polynomial", "rational", "rigid_rod", "rigid_rod_outside", "two_machine", "van_der_pol"];
     assert_eq!(names, expected);
     for name in &names {
-        assert_eq!(&example(name).name, name, "the file's name key");
+        let p = example(name);
+        assert_eq!(&p.name, name, "the file's name key");
+        assert!(p.verify_beyond_learn().is_empty(), "{name}: {:?}", p.verify_beyond_learn());
     }
     // The files outside the seed: a closed loop with two disturbances, and an open one.
     let pendulum = example("pendulum");
     assert_eq!((pendulum.m(), pendulum.control.as_ref().unwrap().method), (2, "lqr"));
     assert!(example("van_der_pol").control.is_none());
+}
+
+#[test]
+fn a_verification_box_beyond_the_learning_box_is_named_per_axis() {
+    let wider = BASE.replace(
+        "learn = [[-0.7, 0.7], [-0.7, 0.7]]",
+        "learn = [[-0.7, 0.7], [-0.7, 0.7]]\nverify = [[-0.7, 0.7], [-0.5, 0.9]]",
+    );
+    let p = Problem::from_str(&wider, "w.toml").unwrap();
+    assert_eq!(p.verify_beyond_learn(), ["x2 in [-0.5, 0.9] beyond [-0.7, 0.7]"]);
+    let inside = BASE.replace(
+        "learn = [[-0.7, 0.7], [-0.7, 0.7]]",
+        "learn = [[-0.7, 0.7], [-0.7, 0.7]]\nverify = [[-0.7, 0.6], [-0.5, 0.7]]",
+    );
+    assert!(Problem::from_str(&inside, "i.toml").unwrap().verify_beyond_learn().is_empty());
 }
 
 #[test]

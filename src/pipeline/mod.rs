@@ -39,6 +39,8 @@ pub struct SimulateSummary {
     /// The faces of X_v outside X (`Problem::faces_outside_safe_set`) that the empirical DOA
     /// (with X alone) comes within `FACE_NEARNESS` of: each caps the certified sets.
     pub faces_outside_x_near_doa: Vec<String>,
+    /// The axes on which X_v reaches beyond X_learn (`Problem::verify_beyond_learn`).
+    pub verify_beyond_learn: Vec<String>,
     /// α as the problem states it (`nu` its initial Lyapunov function), and how the value
     /// data spread where the trajectories stay in X (`sim::ValueSpread`): a median near 0 or
     /// 1 says α's scale caps the certified sets.
@@ -60,7 +62,13 @@ impl SimulateSummary {
                 100.0 * FACE_NEARNESS
             )
         });
-        faces.chain(self.spread_warning()).collect()
+        let beyond = self.verify_beyond_learn.iter().map(|axis| {
+            format!(
+                "the verification box reaches beyond the learning box ({axis}): the network is trained on \
+                 [domain] learn only and extrapolates outside it, so its level sets there are guesses"
+            )
+        });
+        beyond.chain(faces).chain(self.spread_warning()).collect()
     }
 
     fn spread_warning(&self) -> Option<String> {
@@ -182,6 +190,7 @@ fn simulate_with_nu(
         empirical_doa_fraction: doa.in_x_and_xv,
         empirical_doa_fraction_x_only: doa.in_x,
         faces_outside_x_near_doa: doa.faces_reached.iter().map(|f| f.to_string()).collect(),
+        verify_beyond_learn: problem.verify_beyond_learn(),
         alpha: problem.value.alpha_text.clone(),
         value_spread: ValueSpread::of(&data.values),
         timings_s: timings,
@@ -592,6 +601,7 @@ fn report_json(
         "empirical_doa_fraction": sim.empirical_doa_fraction,
         "empirical_doa_fraction_x_only": sim.empirical_doa_fraction_x_only,
         "faces_outside_x_near_doa": sim.faces_outside_x_near_doa,
+        "verify_beyond_learn": sim.verify_beyond_learn,
         "value_spread": sim.value_spread,
         "training": trainings,
         "timings_s": {

@@ -273,6 +273,19 @@ impl Problem {
         })
     }
 
+    /// The axes on which X_v reaches beyond X_learn, as "x1 in [-4, 4] beyond [-3, 3]": the
+    /// network is trained on X_learn only, and there it extrapolates.
+    pub fn verify_beyond_learn(&self) -> Vec<String> {
+        let beyond = |k: usize| self.verify[k][0] < self.learn[k][0] || self.verify[k][1] > self.learn[k][1];
+        (0..self.n())
+            .filter(|&k| beyond(k))
+            .map(|k| {
+                let ([a, b], [c, d]) = (self.verify[k], self.learn[k]);
+                format!("{} in [{a}, {b}] beyond [{c}, {d}]", self.states[k])
+            })
+            .collect()
+    }
+
     /// The faces of X_v on which some g_i is at least 1 everywhere, so that the whole face
     /// lies outside X (up to 1e-9, for a face on X's boundary whose bound rounds below 1). A
     /// certified set never contains a point of such a face, so one that the DOA approaches
