@@ -253,6 +253,18 @@ fn every_example_file_loads_under_its_own_name() {
 }
 
 #[test]
+fn alpha_is_scaled_by_default_only_where_the_file_gives_none() {
+    let scaled = |text: &str| Problem::from_str(text, "s.toml").unwrap().value.scale_alpha;
+    assert!(scaled(BASE), "no alpha: the default 0.1*nu, centred");
+    assert_eq!(Problem::from_str(BASE, "s.toml").unwrap().value.alpha_text, "0.1*nu");
+    let given = BASE.replace("[domain]\n", "[value]\nalpha = \"0.1*nu\"\n[domain]\n");
+    assert!(!scaled(&given), "a given alpha keeps its scale");
+    assert!(scaled(&given.replace("alpha = \"0.1*nu\"\n", "alpha = \"0.1*nu\"\nscale_alpha = true\n")));
+    assert!(!scaled(&BASE.replace("[domain]\n", "[value]\nscale_alpha = false\n[domain]\n")));
+    expect_error("[domain]\n", "[value]\nscale_alpha = \"yes\"\n[domain]\n", 11, "invalid type");
+}
+
+#[test]
 fn a_verification_box_beyond_the_learning_box_is_named_per_axis() {
     let wider = BASE.replace(
         "learn = [[-0.7, 0.7], [-0.7, 0.7]]",

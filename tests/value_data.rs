@@ -96,6 +96,30 @@ fn the_line_the_warning_suggests_silences_it() {
 }
 
 #[test]
+fn without_an_alpha_the_default_is_centred_before_the_value_data() {
+    // van_der_pol.toml without its alpha line: 0.1*nu, whose value data crowd near 1 (the
+    // test above), is scaled by the pilot's factor, and the value data come out centred.
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/van_der_pol.toml");
+    let text = std::fs::read_to_string(path).unwrap().replace("alpha = \"0.155*(0.1*nu)\"\n", "");
+    let out = std::env::temp_dir().join(format!("zubov-centred-{}", std::process::id()));
+    let s = zubov::pipeline::simulate(&problem(&text).quick(), &out, true).unwrap();
+    let scaling = s.alpha_scaling.as_ref().expect("scaled");
+    assert!(scaling.pilot_median > 0.95 && scaling.factor > 0.05 && scaling.factor < 0.3, "{scaling:?}");
+    assert_eq!(s.alpha, format!("{}*(0.1*nu)", scaling.factor));
+    assert!(s.warnings().is_empty(), "{:?}", s.warnings());
+    assert!((s.value_spread.median - 0.5).abs() < 0.1, "{:?}", s.value_spread);
+    // A file that gives alpha keeps it.
+    let kept = zubov::pipeline::simulate(
+        &problem(&text.replace("[value]\n", "[value]\nalpha = \"0.2*nu\"\n")).quick(),
+        &out,
+        true,
+    )
+    .unwrap();
+    assert!(kept.alpha_scaling.is_none() && kept.alpha == "0.2*nu");
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
 fn an_alpha_negative_or_zero_away_from_the_origin_is_an_error() {
     // The value data never count a step's α below 0, so a negative α would pass silently
     // as 0: each is refused at the first sample point where α ≤ 0.

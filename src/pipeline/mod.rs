@@ -45,6 +45,8 @@ pub struct SimulateSummary {
     /// data spread where the trajectories stay in X (`sim::ValueSpread`): a median near 0 or
     /// 1 says α's scale caps the certified sets.
     pub alpha: String,
+    /// How α was scaled before the value data, where `[value] scale_alpha` asked for it.
+    pub alpha_scaling: Option<AlphaScaling>,
     pub value_spread: ValueSpread,
     pub timings_s: Timings,
 }
@@ -144,7 +146,46 @@ fn heat_map_side(quick: bool) -> usize {
 /// `zubov simulate`: value data at N_d points of X_learn, a heat map for 2-D problems, and
 /// the empirical DOA fraction of X_v. Writes into `out`.
 pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSummary, String> {
-    Ok(simulate_with_nu(problem, &initial_nu(problem)?, out, quick)?.0)
+    let nu = initial_nu(problem)?;
+    let (problem, scaling) = centre_alpha(problem, &nu)?;
+    Ok(simulate_with_nu(&problem, &nu, scaling, out, quick)?.0)
+}
+
+/// How `centre_alpha` scaled α: the factor, and the pilot's size and median W̃ before it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AlphaScaling {
+    pub factor: f64,
+    pub pilot_points: usize,
+    pub pilot_median: f64,
+}
+
+/// The most points of the pilot value data that choose α's factor.
+const PILOT_POINTS: usize = 1000;
+
+/// The problem with α multiplied by the factor that moves the median W̃ of a pilot sample to
+/// about 0.5 (`ValueSpread::alpha_factor`, three digits), where `[value] scale_alpha` asks
+/// for it (the default when the file gives no α); else the problem as it is. The pilot: W̃
+/// with `nu` (the robust one, as `simulate` and `run` use it) at up to `PILOT_POINTS`
+/// uniform points of X_learn drawn apart from the training's. A pilot of which no sample
+/// stays in X keeps α's scale.
+pub fn centre_alpha(problem: &Problem, nu: &Expr) -> Result<(Problem, Option<AlphaScaling>), String> {
+    if !problem.value.scale_alpha {
+        return Ok((problem.clone(), None));
+    }
+    let count = PILOT_POINTS.min(problem.train.data_points);
+    let points = uniform_points(&problem.learn, count, problem.train.seed ^ 0x9170);
+    let spread = ValueSpread::of(&value_data_for(problem, nu, points, "alpha's scale")?.values);
+    let factor = Some(spread.rounded_factor()).filter(|f| spread.staying > 0 && f.is_finite()).unwrap_or(1.0);
+    let mut scaled = problem.clone();
+    scaled.value.alpha = Expr::mul(Expr::num(factor), problem.value.alpha.clone());
+    scaled.value.alpha_text = format!("{factor}*({})", problem.value.alpha_text);
+    scaled.value.scale_alpha = false;
+    eprintln!(
+        "alpha scaled by {factor} to centre the value data (median W {:.3} where the trajectories stay in X, at \
+         {count} pilot points): alpha = \"{}\"",
+        spread.median, scaled.value.alpha_text
+    );
+    Ok((scaled, Some(AlphaScaling { factor, pilot_points: count, pilot_median: spread.median })))
 }
 
 /// `simulate` with ν (named by `alpha`) already known, e.g. from the ellipsoid stage.
@@ -152,6 +193,7 @@ pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSu
 fn simulate_with_nu(
     problem: &Problem,
     nu: &Expr,
+    alpha_scaling: Option<AlphaScaling>,
     out: &Path,
     quick: bool,
 ) -> Result<(SimulateSummary, Simulated), String> {
@@ -192,6 +234,7 @@ fn simulate_with_nu(
         faces_outside_x_near_doa: doa.faces_reached.iter().map(|f| f.to_string()).collect(),
         verify_beyond_learn: problem.verify_beyond_learn(),
         alpha: problem.value.alpha_text.clone(),
+        alpha_scaling,
         value_spread: ValueSpread::of(&data.values),
         timings_s: timings,
     };
@@ -415,6 +458,9 @@ pub struct RunOutput {
 /// compared as `run` compares them, against this mode's E_c2, which is computed for that
 /// (and not written).
 pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool) -> Result<train::Trained, String> {
+    // α's scale from the robust ν, as `simulate` and `run` choose it, for either mode.
+    let (problem, _) = centre_alpha(problem, &train::Mode::Robust.nu(problem)?)?;
+    let problem = &problem;
     if mode.restarts(problem) == 1 {
         return train::train_stage(problem, mode, &mode.nu(problem)?, None, None, out, quick);
     }
@@ -480,8 +526,12 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     let start = Instant::now();
     let mut ellipsoids = ellipsoid_stage(problem, out, quick)?;
     let nu_of = |e: &Ellipsoids| e.nu.expr(&problem.states);
-    // The robust ν of the ellipsoid stage is the ν that `alpha` names: no second LMI.
-    let (sim, values) = simulate_with_nu(problem, &nu_of(&ellipsoids[1])?, out, quick)?;
+    // The robust ν of the ellipsoid stage is the ν that `alpha` names: no second LMI. α's
+    // scale, where it is to be centred, is chosen once here for both networks.
+    let nu = nu_of(&ellipsoids[1])?;
+    let (problem, scaling) = centre_alpha(problem, &nu)?;
+    let problem = &problem;
+    let (sim, values) = simulate_with_nu(problem, &nu, scaling, out, quick)?;
     // Said now, not after the training: the user may stop and mend the file.
     for warning in sim.warnings() {
         eprintln!("warning: {warning}");
@@ -602,6 +652,8 @@ fn report_json(
         "empirical_doa_fraction_x_only": sim.empirical_doa_fraction_x_only,
         "faces_outside_x_near_doa": sim.faces_outside_x_near_doa,
         "verify_beyond_learn": sim.verify_beyond_learn,
+        "alpha": sim.alpha,
+        "alpha_scaling": sim.alpha_scaling,
         "value_spread": sim.value_spread,
         "training": trainings,
         "timings_s": {

@@ -499,8 +499,15 @@ fn value_settings(
     allowed: &dyn Fn(&Expr) -> Option<&'static str>,
 ) -> Result<ValueSettings> {
     let default_seed = spec.train.as_ref().and_then(|t| t.get_ref().seed.as_ref()).map(|s| *s.get_ref()).unwrap_or(1);
-    let empty =
-        ValueSpec { alpha: None, horizon: None, trajectories: None, embedding: None, signals: None, seed: None };
+    let empty = ValueSpec {
+        alpha: None,
+        scale_alpha: None,
+        horizon: None,
+        trajectories: None,
+        embedding: None,
+        signals: None,
+        seed: None,
+    };
     let v = spec.value.as_ref().map(|v| v.get_ref()).unwrap_or(&empty);
     let scope = Scope { names: alpha_names, allowed };
     let default_alpha = Spanned::new(0..0, "0.1*nu".to_string());
@@ -539,6 +546,8 @@ fn value_settings(
     Ok(ValueSettings {
         alpha,
         alpha_text: alpha_spec.get_ref().clone(),
+        // The scale of a given α is the user's; the default's is centred (README, The scale of alpha).
+        scale_alpha: v.scale_alpha.as_ref().map_or(v.alpha.is_none(), |s| *s.get_ref()),
         horizon: positive(ctx, &v.horizon, 500, "horizon")?,
         trajectories: positive(ctx, &v.trajectories, 1000, "trajectories")?,
         embedding,

@@ -56,6 +56,10 @@ pub struct ValueSettings {
     pub alpha: Expr,
     /// α as the file writes it, for messages.
     pub alpha_text: String,
+    /// Whether α is multiplied, before any value data are used, by the factor that moves
+    /// the median W̃ of a pilot sample to about 0.5 (`pipeline::centre_alpha`). Default:
+    /// when the file gives no α.
+    pub scale_alpha: bool,
     pub horizon: usize,
     pub trajectories: usize,
     pub embedding: Embedding,

@@ -83,6 +83,7 @@ pub struct InitialSpec {
 #[serde(deny_unknown_fields)]
 pub struct ValueSpec {
     pub alpha: Option<Text>,
+    pub scale_alpha: Option<Spanned<bool>>,
     pub horizon: Option<Spanned<i64>>,
     pub trajectories: Option<Spanned<i64>>,
     pub embedding: Option<Text>,
