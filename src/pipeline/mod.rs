@@ -41,20 +41,22 @@ pub struct SimulateSummary {
     pub faces_outside_x_near_doa: Vec<String>,
     /// The axes on which X_v reaches beyond X_learn (`Problem::verify_beyond_learn`).
     pub verify_beyond_learn: Vec<String>,
-    /// α as the problem states it (`nu` its initial Lyapunov function), and how the value
-    /// data spread where the trajectories stay in X (`sim::ValueSpread`): a median near 0 or
-    /// 1 says α's scale caps the certified sets.
+    /// α as the value data used it (`nu` the initial Lyapunov function): the file's, or
+    /// scaled (`alpha_scaling`).
     pub alpha: String,
     /// How α was scaled before the value data, where `[value] scale_alpha` asked for it.
     pub alpha_scaling: Option<AlphaScaling>,
+    /// How the value data spread where the trajectories stay in X (`sim::ValueSpread`): a
+    /// median near 0 or 1 says α's scale caps the certified sets.
     pub value_spread: ValueSpread,
     pub timings_s: Timings,
 }
 
 impl SimulateSummary {
     /// What the simulation says caps the certified sets before any network is trained: each
-    /// face of X_v outside X that the empirical DOA comes near, and value data crowding near
-    /// 0 or 1 (`sim::ValueSpread`), with the factor on α that would centre them.
+    /// axis on which X_v reaches beyond X_learn, each face of X_v outside X that the
+    /// empirical DOA comes near, and value data crowding near 0 or 1 (`sim::ValueSpread`),
+    /// with the factor on α that would centre them.
     pub fn warnings(&self) -> Vec<String> {
         let faces = self.faces_outside_x_near_doa.iter().map(|face| {
             format!(
@@ -274,15 +276,14 @@ pub fn value_data_for(problem: &Problem, nu: &Expr, points: Vec<Vec<f64>>, label
 /// so such an α would silently count as 0, and W̃ would stay 0 where trajectories converge.
 fn check_alpha_positive(problem: &Problem, alpha: &Expr, points: &[Vec<f64>]) -> Result<(), String> {
     let tape = crate::problem::expr::Tape::compile(std::slice::from_ref(alpha), problem.n());
-    let bad = points.iter().find(|x| x.iter().any(|&c| c != 0.0) && !(tape.eval_one::<f64>(x) > 0.0));
-    match bad {
+    let away_from_origin = points.iter().filter(|x| x.iter().any(|&c| c != 0.0));
+    match away_from_origin.map(|x| (x, tape.eval_one::<f64>(x))).find(|(_, a)| !(*a > 0.0)) {
         None => Ok(()),
-        Some(x) => Err(format!(
-            "{}: [value] alpha = \"{}\" is {:.4e} at x = ({}): alpha must be positive away from the origin \
+        Some((x, a)) => Err(format!(
+            "{}: [value] alpha = \"{}\" is {a:.4e} at x = ({}): alpha must be positive away from the origin \
              (seed §V), e.g. a positive multiple of nu",
             problem.name,
             problem.value.alpha_text,
-            tape.eval_one::<f64>(x),
             x.iter().map(|c| format!("{c:.4}")).collect::<Vec<_>>().join(", ")
         )),
     }
