@@ -124,6 +124,8 @@ pub struct TrainSummary {
     pub data_points: usize,
     pub collocation_points: usize,
     pub trajectories: usize,
+    /// α as the value data and the Zubov residual used it (scaled where the file asked).
+    pub alpha: String,
     pub weights: [f64; 3],
     /// The initialisation of the network kept.
     pub seed: u64,
@@ -286,6 +288,7 @@ pub fn train(
         data_points: data.points.len(),
         collocation_points: samples.xi.len(),
         trajectories: p.value.trajectories,
+        alpha: p.value.alpha_text.clone(),
         weights: [weights.data, weights.physics, weights.monotone],
         seed,
         restarts: if restarts.len() > 1 { restarts } else { Vec::new() },
