@@ -89,15 +89,15 @@ impl SimulateSummary {
         } else {
             "the values inside the DOA lie below a network's error, and W jumps to 1 at its edge".to_string()
         };
+        let said = format!("the median W where the trajectories stay in X is {:.3}; {why}", v.median);
         let factor = v.rounded_factor();
         if !factor.is_finite() {
-            return Some(format!("the median W where the trajectories stay in X is {:.3}; {why}", v.median));
+            return Some(said);
         }
         Some(format!(
-            "the median W where the trajectories stay in X is {:.3}; {why}, which caps the certified sets. \
-             Multiplying alpha by {factor} would move the median to about 0.5 (W becomes 1 - (1 - W)^{factor}): \
-             alpha = \"{factor}*({})\" (README, \"The scale of alpha\")",
-            v.median, self.alpha
+            "{said}, which caps the certified sets. Multiplying alpha by {factor} would move the median to about \
+             0.5 (W becomes 1 - (1 - W)^{factor}): alpha = \"{factor}*({})\" (README, \"The scale of alpha\")",
+            self.alpha
         ))
     }
 }
@@ -149,7 +149,7 @@ fn heat_map_side(quick: bool) -> usize {
 /// the empirical DOA fraction of X_v. Writes into `out`.
 pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSummary, String> {
     let nu = initial_nu(problem)?;
-    let (problem, scaling) = centre_alpha(problem, &nu)?;
+    let (problem, scaling) = centre_alpha(problem, || Ok(nu.clone()))?;
     Ok(simulate_with_nu(&problem, &nu, scaling, out, quick)?.0)
 }
 
@@ -167,16 +167,19 @@ const PILOT_POINTS: usize = 1000;
 /// The problem with α multiplied by the factor that moves the median W̃ of a pilot sample to
 /// about 0.5 (`ValueSpread::alpha_factor`, three digits), where `[value] scale_alpha` asks
 /// for it (the default when the file gives no α); else the problem as it is. The pilot: W̃
-/// with `nu` (the robust one, as `simulate` and `run` use it) at up to `PILOT_POINTS`
-/// uniform points of X_learn drawn apart from the training's. A pilot of which no sample
-/// stays in X keeps α's scale.
-pub fn centre_alpha(problem: &Problem, nu: &Expr) -> Result<(Problem, Option<AlphaScaling>), String> {
+/// with `nu` (the robust one, as `simulate` and `run` use it; asked for only when there is a
+/// pilot) at up to `PILOT_POINTS` uniform points of X_learn drawn apart from the training's.
+/// A pilot of which no sample stays in X keeps α's scale.
+pub fn centre_alpha(
+    problem: &Problem,
+    nu: impl FnOnce() -> Result<Expr, String>,
+) -> Result<(Problem, Option<AlphaScaling>), String> {
     if !problem.value.scale_alpha {
         return Ok((problem.clone(), None));
     }
     let count = PILOT_POINTS.min(problem.train.data_points);
     let points = uniform_points(&problem.learn, count, problem.train.seed ^ 0x9170);
-    let spread = ValueSpread::of(&value_data_for(problem, nu, points, "alpha's scale")?.values);
+    let spread = ValueSpread::of(&value_data_for(problem, &nu()?, points, "alpha's scale")?.values);
     let factor = Some(spread.rounded_factor()).filter(|f| spread.staying > 0 && f.is_finite()).unwrap_or(1.0);
     let mut scaled = problem.clone();
     scaled.value.alpha = Expr::mul(Expr::num(factor), problem.value.alpha.clone());
@@ -460,7 +463,7 @@ pub struct RunOutput {
 /// (and not written).
 pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool) -> Result<train::Trained, String> {
     // α's scale from the robust ν, as `simulate` and `run` choose it, for either mode.
-    let (problem, _) = centre_alpha(problem, &train::Mode::Robust.nu(problem)?)?;
+    let (problem, _) = centre_alpha(problem, || train::Mode::Robust.nu(problem))?;
     let problem = &problem;
     if mode.restarts(problem) == 1 {
         return train::train_stage(problem, mode, &mode.nu(problem)?, None, None, out, quick);
@@ -530,7 +533,7 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     // The robust ν of the ellipsoid stage is the ν that `alpha` names: no second LMI. α's
     // scale, where it is to be centred, is chosen once here for both networks.
     let nu = nu_of(&ellipsoids[1])?;
-    let (problem, scaling) = centre_alpha(problem, &nu)?;
+    let (problem, scaling) = centre_alpha(problem, || Ok(nu.clone()))?;
     let problem = &problem;
     let (sim, values) = simulate_with_nu(problem, &nu, scaling, out, quick)?;
     // Said now, not after the training: the user may stop and mend the file.

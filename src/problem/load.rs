@@ -499,15 +499,7 @@ fn value_settings(
     allowed: &dyn Fn(&Expr) -> Option<&'static str>,
 ) -> Result<ValueSettings> {
     let default_seed = spec.train.as_ref().and_then(|t| t.get_ref().seed.as_ref()).map(|s| *s.get_ref()).unwrap_or(1);
-    let empty = ValueSpec {
-        alpha: None,
-        scale_alpha: None,
-        horizon: None,
-        trajectories: None,
-        embedding: None,
-        signals: None,
-        seed: None,
-    };
+    let empty = ValueSpec::default();
     let v = spec.value.as_ref().map(|v| v.get_ref()).unwrap_or(&empty);
     let scope = Scope { names: alpha_names, allowed };
     let default_alpha = Spanned::new(0..0, "0.1*nu".to_string());

@@ -79,7 +79,7 @@ pub struct InitialSpec {
     pub box_: Option<BoxSpec>,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct ValueSpec {
     pub alpha: Option<Text>,

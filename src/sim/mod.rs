@@ -11,7 +11,7 @@ pub mod spread;
 
 pub use sampling::{halton_points, uniform_points};
 pub use signals::Signals;
-pub use spread::{rescaled, ValueSpread};
+pub use spread::ValueSpread;
 
 use crate::num::{nan_max, Pack};
 use crate::problem::expr::{Expr, Registers, Tape};
