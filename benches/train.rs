@@ -11,7 +11,7 @@ use std::path::Path;
 use std::time::Instant;
 use zubov::nn::fit::initial_network;
 use zubov::nn::train::{parameters, Objective, Samples, Shape, Weights};
-use zubov::pipeline::train::{train, Mode};
+use zubov::pipeline::train::{train, Guidance, Mode};
 use zubov::pipeline::value_data_for;
 use zubov::problem::Problem;
 use zubov::sim::uniform_points;
@@ -82,7 +82,7 @@ fn main() {
         let data = value_data_for(&problem, &nu, uniform_points(&problem.learn, s.data_points, s.seed), "value data")
             .expect("value data");
         let data_seconds = data.seconds;
-        let t = train(&problem, Mode::Robust, &nu, Some(data), None).expect("training");
+        let t = train(&problem, Mode::Robust, &nu, Some(data), Guidance::default()).expect("training");
         let reached = t.curve.iter().find(|c| c.loss.total <= seed_loss).map(|c| c.seconds);
         let m = &t.summary;
         println!(

@@ -336,6 +336,16 @@ fn train(path: &Path, mode: pipeline::train::Mode, out: Option<PathBuf>, quick: 
             s.seed
         );
     }
+    if let Some(r) = &s.refinement {
+        let level = |l: Option<f64>| l.map_or("none".to_string(), |l| format!("{l:.4}"));
+        let each: Vec<String> =
+            r.rounds.iter().map(|k| format!("{}: {} ({:.4})", k.round, level(k.lowest_level), k.reach)).collect();
+        say!(
+            "  refinement, per round the lowest counterexample (and the sampled reach below it): {}; kept round {}",
+            each.join(", "),
+            r.kept
+        );
+    }
     say!(
         "  times: value data {:.2} s, embedding {:.2} s, training {:.2} s, total {:.2} s",
         s.timings_s.value_data,

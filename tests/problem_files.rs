@@ -153,6 +153,27 @@ fn restarts_are_one_count_or_one_per_mode() {
 }
 
 #[test]
+fn refinement_settings_default_parse_are_checked_and_capped_by_quick() {
+    use zubov::problem::Refine;
+    let with = |line: &str| with_section("train", line);
+    let default = Refine { rounds: 0, iterations: 2000, points: 500 };
+    assert_eq!(Problem::from_str(BASE, "r.toml").unwrap().train.refine, default);
+    assert_eq!(with("refine = { rounds = 3 }").unwrap().train.refine, Refine { rounds: 3, ..default });
+    let all = with("refine = { rounds = 5, iterations = 4000, points = 80 }").unwrap();
+    assert_eq!(all.train.refine, Refine { rounds: 5, iterations: 4000, points: 80 });
+    assert_eq!(all.quick().train.refine, Refine { rounds: 2, iterations: 300, points: 80 });
+    let bad = |line: &str, what: &str| {
+        let err = with(line).expect_err(line);
+        assert!(err.message.contains(what), "{line}: {err}");
+        assert_eq!(err.line, 11, "{err}");
+    };
+    bad("refine = { rounds = -1 }", "`refine.rounds` must be a non-negative integer");
+    bad("refine = { points = 0 }", "`refine.points` must be a positive integer");
+    bad("refine = { iterations = 0 }", "`refine.iterations` must be a positive integer");
+    bad("refine = { round = 2 }", "unknown field `round`");
+}
+
+#[test]
 fn level_settings_default_parse_and_are_capped_by_quick() {
     use zubov::problem::{Lemma, LevelSettings};
     let with = |lines: &str| with_section("levels", lines);

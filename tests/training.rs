@@ -5,7 +5,7 @@ use std::process::Command;
 use zubov::embed::{Embedder, Xi};
 use zubov::nn::train::zubov_residual;
 use zubov::nn::Mlp;
-use zubov::pipeline::train::{train, Mode};
+use zubov::pipeline::train::{train, Guidance, Mode};
 use zubov::problem::{Embedding, Problem};
 
 fn problem(text: &str) -> Problem {
@@ -112,12 +112,12 @@ fn max_error(net: &Mlp, exact: impl Fn(f64) -> f64) -> f64 {
 #[test]
 fn training_recovers_the_closed_form_value_functions() {
     let p = problem(LINEAR);
-    let t = train(&p, Mode::Robust, &Mode::Robust.nu(&p).unwrap(), None, None).unwrap();
+    let t = train(&p, Mode::Robust, &Mode::Robust.nu(&p).unwrap(), None, Guidance::default()).unwrap();
     let err = max_error(&t.omega, linear_exact);
     assert!(err <= 1e-3, "linear: max error {err}, loss {:?}", t.summary.loss);
 
     let p = problem(PARAMETRIC);
-    let t = train(&p, Mode::Robust, &Mode::Robust.nu(&p).unwrap(), None, None).unwrap();
+    let t = train(&p, Mode::Robust, &Mode::Robust.nu(&p).unwrap(), None, Guidance::default()).unwrap();
     assert_eq!(t.network.inputs(), 2);
     let err = max_error(&t.omega, |x| parametric_exact(&[x, 0.0]));
     assert!(err <= 1e-3, "parametric: max error {err}, loss {:?}", t.summary.loss);
@@ -131,7 +131,7 @@ fn training_recovers_the_closed_form_value_functions() {
 #[test]
 fn the_nominal_mode_trains_on_the_centre_of_w() {
     let p = problem(PARAMETRIC);
-    let t = train(&p, Mode::Nominal, &Mode::Nominal.nu(&p).unwrap(), None, None).unwrap();
+    let t = train(&p, Mode::Nominal, &Mode::Nominal.nu(&p).unwrap(), None, Guidance::default()).unwrap();
     assert_eq!((t.summary.trajectories, t.network.inputs()), (1, 1));
     // Nominal W: w = 0.5 always, V = x²/(1 − 0.25); the robust one would be larger.
     let err = max_error(&t.omega, linear_exact);
@@ -143,14 +143,14 @@ fn restarts_keep_the_network_the_score_rates_highest() {
     let mut p = problem(LINEAR);
     p.train.lbfgs_iterations = 200;
     let nu = Mode::Robust.nu(&p).unwrap();
-    let single = train(&p, Mode::Robust, &nu, None, None).unwrap();
+    let single = train(&p, Mode::Robust, &nu, None, Guidance::default()).unwrap();
     assert_eq!((single.summary.seed, single.summary.restarts.len()), (1, 0));
     p.train.restarts = zubov::problem::Restarts { nominal: 1, robust: 3 };
-    let missing = train(&p, Mode::Robust, &nu, None, None).err().unwrap_or_default();
+    let missing = train(&p, Mode::Robust, &nu, None, Guidance::default()).err().unwrap_or_default();
     assert!(missing.contains("need a score"), "{missing}");
     // A score that differs between initialisations: the value at 0.9.
     let score = |omega: &Mlp| Ok(omega.forward(&[0.9]));
-    let t = train(&p, Mode::Robust, &nu, None, Some(&score)).unwrap();
+    let t = train(&p, Mode::Robust, &nu, None, Guidance { score: Some(&score), ..Guidance::default() }).unwrap();
     let runs = &t.summary.restarts;
     assert_eq!(runs.iter().map(|r| r.seed).collect::<Vec<_>>(), [1, 2, 3]);
     // The first of the best (min_by keeps the first of equals; max_by the last).
@@ -163,8 +163,101 @@ fn restarts_keep_the_network_the_score_rates_highest() {
     assert_eq!(runs[0].score, single.omega.forward(&[0.9]));
     // Lowest instead of highest: another network is kept.
     let lowest = |omega: &Mlp| Ok(-omega.forward(&[0.9]));
-    let t_low = train(&p, Mode::Robust, &nu, None, Some(&lowest)).unwrap();
+    let t_low = train(&p, Mode::Robust, &nu, None, Guidance { score: Some(&lowest), ..Guidance::default() }).unwrap();
     assert_ne!(t_low.summary.seed, t.summary.seed);
+}
+
+/// The refinement continues from the trained network on the points its finder names, with
+/// their jittered copies added to the value data and the collocation points, round by round;
+/// it keeps the network whose search reaches furthest, stops where the finder names none,
+/// and the file's rounds need a finder.
+#[test]
+fn refinement_trains_on_the_counterexamples_it_is_given() {
+    use zubov::pipeline::train::Counterexamples;
+    let mut p = problem(LINEAR);
+    p.train.lbfgs_iterations = 200;
+    let nu = Mode::Robust.nu(&p).unwrap();
+    let plain = train(&p, Mode::Robust, &nu, None, Guidance::default()).unwrap();
+    p.train.refine = zubov::problem::Refine { rounds: 3, iterations: 300, points: 2 };
+    let missing = train(&p, Mode::Robust, &nu, None, Guidance::default()).err().unwrap_or_default();
+    assert!(missing.contains("refinement needs"), "{missing}");
+
+    // A finder with nothing to report: round 0 only, the network as trained, bit for bit.
+    let none = |_: &Mlp, _: usize, _: usize| Ok(Counterexamples::default());
+    let guidance = Guidance { counterexamples: Some(&none), ..Guidance::default() };
+    let same = train(&p, Mode::Robust, &nu, None, guidance).unwrap();
+    let refinement = same.summary.refinement.as_ref().unwrap();
+    assert_eq!((refinement.rounds.len(), refinement.kept), (1, 0));
+    assert_eq!(same.network, plain.network);
+
+    // "Counterexamples": the two grid points where ω_nn is farthest from the exact function;
+    // the reach is minus the largest error, so that the best fit is kept.
+    let rounds_seen = std::sync::Mutex::new(Vec::new());
+    let worst = |omega: &Mlp, keep: usize, round: usize| {
+        rounds_seen.lock().unwrap().push(round);
+        let mut errors: Vec<(f64, f64)> = grid().map(|x| ((omega.forward(&[x]) - linear_exact(x)).abs(), x)).collect();
+        errors.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let reach = -errors[0].0;
+        let points = errors.iter().take(keep).map(|&(_, x)| (omega.forward(&[x]), vec![x])).collect();
+        Ok(Counterexamples { points, reach })
+    };
+    let guidance = Guidance { counterexamples: Some(&worst), ..Guidance::default() };
+    let refined = train(&p, Mode::Robust, &nu, None, guidance).unwrap();
+    assert_eq!(*rounds_seen.lock().unwrap(), [0, 1, 2, 3]);
+    let refinement = refined.summary.refinement.as_ref().unwrap();
+    let rounds = &refinement.rounds;
+    assert_eq!(rounds.len(), 4);
+    assert_eq!(rounds[0].lbfgs_iterations, 0);
+    for (k, r) in rounds.iter().enumerate() {
+        // Each earlier round's two points with their four jittered copies, in both sample sets.
+        assert_eq!((r.round, r.counterexamples), (k, 2));
+        assert_eq!(r.data_points, plain.summary.data_points + 10 * k, "{r:?}");
+        assert_eq!(r.collocation_points, plain.summary.collocation_points + 10 * k, "{r:?}");
+        assert!(k == 0 || (r.lbfgs_iterations > 0 && r.lbfgs_iterations <= 300), "{r:?}");
+    }
+    // The kept network is the round of the largest reach, and its figures are the summary's.
+    let best = (0..4).fold(0, |b, k| if rounds[k].reach > rounds[b].reach { k } else { b });
+    assert_eq!(refinement.kept, best);
+    assert_eq!(-max_error(&refined.omega, linear_exact), rounds[best].reach);
+    assert_eq!(refined.summary.data_points, rounds[best].data_points);
+    assert_eq!(refined.summary.loss.total, rounds[best].loss);
+    // It went on from the trained network: more iterations on the same function fit it better.
+    assert!(best > 0 && rounds[best].reach > rounds[0].reach, "{rounds:?}");
+}
+
+/// `zubov train` with `[train] refine`: the mode's E_c2 is computed, the rounds are run
+/// against its level search's conditions and reported, the kept network is the one written,
+/// and the loss curve goes on through the rounds.
+#[test]
+fn train_refines_on_its_level_searchs_counterexamples() {
+    let dir = std::env::temp_dir().join(format!("zubov-refine-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let source = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/van_der_pol.toml");
+    let text = std::fs::read_to_string(source).unwrap().replace("[train]\n", "[train]\nrefine = { rounds = 2 }\n");
+    assert!(text.contains("refine = { rounds = 2 }"), "test setup: van_der_pol.toml has a [train] table");
+    let file = dir.join("vdp.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = zubov().arg("train").arg(&file).args(["--quick", "--out"]).arg(&dir).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("refinement, per round the lowest counterexample"), "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("train_robust.json")).unwrap()).unwrap();
+    let refinement = &summary["refinement"];
+    let rounds = refinement["rounds"].as_array().unwrap_or_else(|| panic!("{summary}"));
+    assert!((1..=3).contains(&rounds.len()), "{refinement}");
+    let kept = refinement["kept"].as_u64().unwrap() as usize;
+    let reach = |k: usize| rounds[k]["reach"].as_f64().unwrap();
+    assert!((0..rounds.len()).all(|k| reach(k) <= reach(kept)), "{refinement}");
+    assert_eq!(summary["loss"]["total"], rounds[kept]["loss"]);
+    assert_eq!(summary["data_points"], rounds[kept]["data_points"]);
+    for r in &rounds[1..] {
+        assert!(r["lbfgs_iterations"].as_u64().unwrap() > 0, "{r}");
+    }
+    let csv = std::fs::read_to_string(dir.join("loss_robust.csv")).unwrap();
+    let iterations = summary["adam_epochs"].as_u64().unwrap() + summary["lbfgs_iterations"].as_u64().unwrap();
+    assert!(rounds.len() == 1 || csv.lines().count() as u64 > iterations + 1, "the curve goes on through the rounds");
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 fn zubov() -> Command {

@@ -384,6 +384,40 @@ fn peer_largest_band_lies_between_the_two_published_levels() {
     check(band.proved.unwrap().certificate.as_ref().unwrap()).unwrap();
 }
 
+/// The sampled counterexamples the refinement trains on (`verify::band_violations`): at most
+/// `keep`, lowest level first, none below a level the verifier proved (the peer's band holds
+/// up to 0.4765625), each a real violation of the band, and the lowest one is the sampled
+/// candidate of the level search on the same points.
+#[test]
+fn band_violations_are_real_sorted_and_above_every_proved_level() {
+    let (view, net) = peer();
+    let subject = Subject::network(&net);
+    let band = zubov::verify::Band {
+        view: &view,
+        subject: &subject,
+        function: Function::V,
+        lo: PEER_C1,
+        outside: None,
+        epsilon: 0.0,
+        tolerance: 1e-3,
+        cap: f64::INFINITY,
+    };
+    let points = halton_points(&view.domain(), 200_000);
+    let found = zubov::verify::band_violations(&band, &points, 40).unwrap();
+    assert!(!found.is_empty() && found.len() <= 40, "{}", found.len());
+    assert!(found.windows(2).all(|p| p[0].0 <= p[1].0), "sorted by level");
+    let top = zubov::verify::decrease_candidate(&band, 200_000).unwrap();
+    assert!(top.violated);
+    assert_eq!(found[0].0, top.level);
+    let map = view.map_exprs().unwrap();
+    for (level, x) in &found {
+        assert!(*level >= 0.4765625, "below the proved band: {level} at {x:?}");
+        assert!((net.forward(x) - level).abs() < 1e-12, "the level is V(x) at {x:?}");
+        let image: Vec<f64> = map.iter().map(|f| f.eval::<f64>(x)).collect();
+        assert!(net.forward(&image) - level > 0.0, "V(f(x)) - V(x) <= 0 at {x:?}");
+    }
+}
+
 fn inclusion_certificate() -> Certificate {
     let (view, net) = peer();
     verify_claim(&view, &Subject::network(&net), &peer_inclusion(), Enclosure::default(), &Limits::default())

@@ -364,6 +364,20 @@ impl Normalisation {
         }
     }
 
+    /// The network on normalised inputs that equals `net` on raw ones (up to rounding), the
+    /// inverse of `fold`: W = W' · scale (per column), b = b' + W'·centre.
+    pub fn unfold(&self, net: &Mlp) -> Mlp {
+        let mut out = net.clone();
+        let first = &mut out.layers[0];
+        for (row, b) in first.weight.iter_mut().zip(first.bias.iter_mut()) {
+            for (i, w) in row.iter_mut().enumerate() {
+                *b += *w * self.centre[i];
+                *w *= self.scale[i];
+            }
+        }
+        out
+    }
+
     /// The network on raw inputs that equals `net` on normalised ones (up to rounding):
     /// W' = W / scale (per column), b' = b − W'·centre.
     pub fn fold(&self, net: &Mlp) -> Mlp {
@@ -848,6 +862,26 @@ mod tests {
     }
 
     proptest! {
+        /// `unfold` inverts `fold`: the network continued on normalised inputs computes at
+        /// normalised inputs what the folded one computes at the raw inputs (the refinement
+        /// starts from it), within rounding.
+        #[test]
+        fn unfold_inverts_fold(
+            seed in 0u64..1000,
+            centre in proptest::collection::vec(-5.0f64..5.0, 3),
+            scale in proptest::collection::vec(0.01f64..10.0, 3),
+            raw in proptest::collection::vec(-3.0f64..3.0, 3),
+        ) {
+            let net = initial_network(&[3, 6, 6, 1], seed);
+            let n = Normalisation { centre: centre.clone(), scale: scale.clone() };
+            let folded = n.fold(&net);
+            let back = n.unfold(&folded);
+            let normalised: Vec<f64> = raw.iter().zip(&centre).zip(&scale).map(|((x, c), s)| (x - c) / s).collect();
+            let (a, b, c) = (net.forward(&normalised), back.forward(&normalised), folded.forward(&raw));
+            prop_assert!((a - b).abs() <= 1e-9 * (1.0 + a.abs()), "{} vs {}", a, b);
+            prop_assert!((a - c).abs() <= 1e-9 * (1.0 + a.abs()), "{} vs {}", a, c);
+        }
+
         /// The register-blocked kernels compute exactly (bit for bit) the plain loops they
         /// replace, for row counts that fill their register blocks and that leave a
         /// remainder: init + Σ_k c·x by fused multiply-adds in order k; and per weight the

@@ -459,14 +459,15 @@ pub struct RunOutput {
 }
 
 /// `zubov train`: the training stage alone. With `[train] restarts` > 1 the networks are
-/// compared as `run` compares them, against this mode's E_c2, which is computed for that
+/// compared as `run` compares them, and with `[train] refine` the network is refined on the
+/// counterexamples `run` would meet, against this mode's E_c2, which is computed for that
 /// (and not written).
 pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool) -> Result<train::Trained, String> {
     // α's scale from the robust ν, as `simulate` and `run` choose it, for either mode.
     let (problem, _) = centre_alpha(problem, || train::Mode::Robust.nu(problem))?;
     let problem = &problem;
-    if mode.restarts(problem) == 1 {
-        return train::train_stage(problem, mode, &mode.nu(problem)?, None, None, out, quick);
+    if mode.restarts(problem) == 1 && problem.train.refine.rounds == 0 {
+        return train::train_stage(problem, mode, &mode.nu(problem)?, None, train::Guidance::default(), out, quick);
     }
     let (name, scenario) = scenarios(problem).into_iter().nth(mode.scenario()).expect("two scenarios");
     let bar = progress::bar(1, &format!("E_c2 {name}"));
@@ -497,8 +498,9 @@ impl Verified {
     }
 }
 
-/// The training stage of `mode`, with α from `e`'s ν and restarts scored against `e` under
-/// `scenario`, the mode's own; each restart's verification goes into `verified`.
+/// The training stage of `mode`, with α from `e`'s ν, and restarts scored and the network
+/// refined against `e` under `scenario`, the mode's own; each restart's verification goes into
+/// `verified`.
 fn train_scored(
     problem: &Problem,
     mode: train::Mode,
@@ -520,7 +522,10 @@ fn train_scored(
         verified.push(omega, roa);
         Ok(certified)
     };
-    train::train_stage(problem, mode, &e.nu.expr(&problem.states)?, known, Some(&score), out, quick)
+    let counterexamples =
+        |omega: &Mlp, keep: usize, round: usize| neural::counterexamples(scenario, omega, e, &settings, keep, round);
+    let guidance = train::Guidance { score: Some(&score), counterexamples: Some(&counterexamples) };
+    train::train_stage(problem, mode, &e.nu.expr(&problem.states)?, known, guidance, out, quick)
 }
 
 /// `zubov run`: E_c1 and E_c2 (both scenarios), the value data and the empirical DOA, the
@@ -740,6 +745,19 @@ fn report_markdown(problem: &Problem, report: &serde_json::Value) -> String {
             num(&tr["loss"]["physics"]),
             num(&tr["held_out"]["rmse"]),
             tr["timings_s"]["training"].as_f64().unwrap_or(0.0)
+        ));
+    }
+    for tr in report["training"].as_array().into_iter().flatten() {
+        let Some(rounds) = tr["refinement"]["rounds"].as_array() else { continue };
+        let each: Vec<String> = rounds
+            .iter()
+            .map(|r| format!("{}: {} ({})", r["round"], num(&r["lowest_level"]), num(&r["reach"])))
+            .collect();
+        md.push_str(&format!(
+            "\nRefinement of the {} network, per round the lowest sampled counterexample (and the fraction of X_v below it): {}; kept round {}.\n",
+            tr["mode"].as_str().unwrap_or(""),
+            each.join(", "),
+            tr["refinement"]["kept"]
         ));
     }
     md.push_str("\n![Scenario 1](roa_nominal.png)\n\n![Scenario 2](roa_robust.png)\n");

@@ -5,6 +5,7 @@
 //! With `[levels] lemma = "outside"` the decrease outside E_c2 alone certifies W_ω2 ∪ E_c2
 //! (`Claim::DecreaseOutside`): no ω1, no inclusion.
 
+use super::train::Counterexamples;
 use super::Ellipsoids;
 use crate::nn::Mlp;
 use crate::problem::{Lemma, Problem};
@@ -37,6 +38,8 @@ const REACH_POINTS: usize = 20_000;
 pub struct NeuralSettings {
     /// Points of X_v × W sampled for the candidates.
     pub samples: usize,
+    /// Points of X_v × W sampled for a refinement round's counterexamples (`[train] refine`).
+    pub refine_samples: usize,
     /// Halton points of X_v for the volume fraction.
     pub volume_points: usize,
     /// Rounds of moving ω1 when a verification fails because of it.
@@ -54,6 +57,7 @@ impl NeuralSettings {
         let seconds = std::time::Duration::from_secs_f64;
         NeuralSettings {
             samples: if quick { 50_000 } else { 200_000 },
+            refine_samples: if quick { 50_000 } else { 600_000 },
             volume_points: super::volume_points(quick),
             rounds: if quick { 2 } else { 4 },
             limits: Limits { time: seconds(problem.levels.condition_time), ..Limits::default() },
@@ -184,6 +188,54 @@ fn sample_candidates(problem: &Problem, omega: &Mlp, e: &Ellipsoids, samples: us
     let (cond, rows) = sampled_rows(&view, &subject, samples)?;
     let found = candidates(&cond, &rows, e.c2, problem.levels.lemma);
     Ok(Sampled { view, subject, found })
+}
+
+/// Counterexamples for the refinement of `omega` (`[train] refine`): the `keep` lowest-level
+/// states among `settings.refine_samples` uniform points of X_v × W (drawn afresh for each
+/// `round`) where the (dW) band that the level search will verify fails — outside E_c2 under
+/// `Lemma::Outside`, from the candidate ω1 under the seed's lemma, and outside E_c2 where
+/// there is no candidate ω1 yet (that search could not start) — with the sampled fraction of
+/// X_v below the lowest one's level.
+pub fn counterexamples(
+    problem: &Problem,
+    omega: &Mlp,
+    e: &Ellipsoids,
+    settings: &NeuralSettings,
+    keep: usize,
+    round: usize,
+) -> Result<Counterexamples, String> {
+    let Sampled { view, subject, found } = sample_candidates(problem, omega, e, settings.samples)?;
+    // Outside E_c2 the claim bounds ω_nn only from above: a point below the sampled ω̄1 that
+    // fails refutes every level, so the scan starts at −∞ (the level search's own sampled
+    // top starts at ω̄1, where its bisection does).
+    let band = match (&found, problem.levels.lemma) {
+        (Ok(c), Lemma::Seed) => dw_band(&view, &subject, c.omega1, None),
+        _ => dw_band(&view, &subject, f64::NEG_INFINITY, Some(e.c2)),
+    };
+    let seed = problem.train.seed ^ (0xce6a + round as u64);
+    let points = at_corners_too(problem, crate::sim::uniform_points(&view.domain(), settings.refine_samples, seed));
+    let found = crate::verify::band_violations(&band, &points, keep)?;
+    let states = |mut point: Vec<f64>| {
+        point.truncate(problem.n());
+        point
+    };
+    let points: Vec<(f64, Vec<f64>)> = found.into_iter().map(|(level, point)| (level, states(point))).collect();
+    let below = points.first().map_or(f64::INFINITY, |c| c.0);
+    let reach = Reach::new(problem, omega, e)?.below(below);
+    Ok(Counterexamples { points, reach })
+}
+
+/// Every other point of X_v × W moved to a corner of W, the corners taken in turn: the
+/// decrease fails most at W's extremes (the rod's rises of 1e-3 were at w = 0.46 alone, and
+/// uniform w missed them where corner samples and the verifier did not).
+fn at_corners_too(problem: &Problem, mut points: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+    let n = problem.n();
+    for (k, p) in points.iter_mut().enumerate().filter(|(k, _)| k % 2 == 1) {
+        for (j, [lo, hi]) in problem.w_box.iter().enumerate() {
+            p[n + j] = if ((k / 2) >> j) & 1 == 0 { *lo } else { *hi };
+        }
+    }
+    points
 }
 
 /// Halton points for a restart's score (`[train] restarts`, the certified volume fraction):
@@ -467,5 +519,28 @@ mod tests {
         assert!(!(seed.below(0.15) > seed.e_c2) && seed.below(0.2) > seed.e_c2);
         let outside = Reach { omega: vec![(0.1, true), (0.2, false), (0.3, true), (0.4, false)], e_c2: 0.5 };
         assert_eq!([0.0, 0.1, 0.2, 0.3, 0.4].map(|l| outside.below(l)), [0.5, 0.5, 0.75, 0.75, 1.0]);
+    }
+
+    /// The refinement's samples: every other point has w at a corner of W, the corners in
+    /// turn (the pendulum has two disturbances, so four corners), the states untouched.
+    #[test]
+    fn every_other_counterexample_sample_sits_at_a_corner_of_w() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/pendulum.toml");
+        let p = Problem::from_file(std::path::Path::new(path)).unwrap();
+        let (n, w) = (p.n(), p.w_box.clone());
+        assert_eq!(w.len(), 2);
+        let mut domain = p.verify.clone();
+        domain.extend(&w);
+        let points = crate::sim::uniform_points(&domain, 16, 3);
+        let moved = at_corners_too(&p, points.clone());
+        for (k, (a, b)) in points.iter().zip(&moved).enumerate() {
+            assert_eq!(a[..n], b[..n]);
+            if k % 2 == 0 {
+                assert_eq!(a, b);
+            } else {
+                let corner = k / 2 % 4;
+                assert_eq!(b[n..], [w[0][corner & 1], w[1][corner >> 1]], "point {k}");
+            }
+        }
     }
 }

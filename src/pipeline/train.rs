@@ -15,6 +15,7 @@ use crate::problem::{Embedding, Problem};
 use crate::progress;
 use crate::report;
 use crate::sim::uniform_points;
+use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
@@ -138,6 +139,11 @@ pub struct TrainSummary {
     pub evaluations: usize,
     pub seconds_per_evaluation: f64,
     pub stopped_by: &'static str,
+    /// With `[train] refine`, each network of the refinement and the one kept. The
+    /// optimiser's figures above are the training's before it; `loss`, `held_out`, the
+    /// sample sizes and `seed` are the kept network's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refinement: Option<Refinement>,
     pub loss: Loss,
     pub held_out: HeldOut,
     pub timings_s: TrainTimings,
@@ -166,6 +172,29 @@ pub fn state_network(network: &Mlp, n: usize) -> Mlp {
 /// How a restart's network is judged (`[train] restarts`): the larger the better.
 pub type Score<'a> = &'a (dyn Fn(&Mlp) -> Result<f64, String> + Sync);
 
+/// Where the level search's sampled conditions fail for a network ω_nn (`[train] refine`).
+#[derive(Clone, Debug, Default)]
+pub struct Counterexamples {
+    /// At most the `keep` asked for, each as (its level ω_nn(x), x), lowest level first.
+    pub points: Vec<(f64, Vec<f64>)>,
+    /// The sampled fraction of X_v in the largest set those points leave certifiable (below
+    /// the lowest one's level, with E_c2 where the lemma adds it): how the rounds' networks
+    /// are compared.
+    pub reach: f64,
+}
+
+/// Finds the counterexamples of ω_nn: `(omega, keep, round)`, the sample drawn afresh for
+/// each round.
+pub type FindCounterexamples<'a> = &'a (dyn Fn(&Mlp, usize, usize) -> Result<Counterexamples, String> + Sync);
+
+/// What judges the networks beside their loss: `score` ranks restarts, `counterexamples`
+/// feeds the refinement.
+#[derive(Clone, Copy, Default)]
+pub struct Guidance<'a> {
+    pub score: Option<Score<'a>>,
+    pub counterexamples: Option<FindCounterexamples<'a>>,
+}
+
 /// One network of the restarts: its initialisation, loss, score and training time.
 #[derive(Clone, Debug, Serialize)]
 pub struct Restart {
@@ -175,7 +204,37 @@ pub struct Restart {
     pub seconds: f64,
 }
 
+/// The refinement (`[train] refine`): each network it made, and which one was kept.
+#[derive(Clone, Debug, Serialize)]
+pub struct Refinement {
+    /// Round 0 is the network as trained; round k the one after k rounds.
+    pub rounds: Vec<RefineRound>,
+    /// The round whose network is kept: the largest `reach` (the first on a tie).
+    pub kept: usize,
+}
+
+/// One network of the refinement: the samples it was trained on, its training, and its
+/// counterexamples.
+#[derive(Clone, Debug, Serialize)]
+pub struct RefineRound {
+    pub round: usize,
+    /// Sample sizes (each earlier round's counterexamples joined both with their copies).
+    pub data_points: usize,
+    pub collocation_points: usize,
+    /// This round's training from the previous round's network (0 for round 0).
+    pub lbfgs_iterations: usize,
+    pub loss: f64,
+    /// Counterexamples found (at most `[train] refine.points`), the least level among them
+    /// (none where none was found) and `Counterexamples::reach`.
+    pub counterexamples: usize,
+    pub lowest_level: Option<f64>,
+    pub reach: f64,
+    /// This round's training and search.
+    pub seconds: f64,
+}
+
 /// A network trained from one initialisation.
+#[derive(Clone)]
 struct Candidate {
     seed: u64,
     network: Mlp,
@@ -184,30 +243,110 @@ struct Candidate {
     done: crate::nn::train::Optimised,
 }
 
+/// Each counterexample joins the samples with this many copies moved by up to
+/// `JITTER` of X_v's half-width per axis: a failure found at one point is a small region.
+const JITTER_COPIES: usize = 4;
+const JITTER: f64 = 0.01;
+
+/// The samples one optimisation runs on: the value data and the collocation points, embedded
+/// and normalised, with the network's shape and the loss weights.
+struct Fitting<'a> {
+    p: &'a Problem,
+    embedder: &'a Embedder,
+    nu: &'a Expr,
+    shape: Shape,
+    weights: Weights,
+    samples: Samples,
+    normalisation: Normalisation,
+    normalised: Samples,
+}
+
+impl<'a> Fitting<'a> {
+    fn new(p: &'a Problem, embedder: &'a Embedder, nu: &'a Expr, data: &ValueData, collocation: &[Vec<f64>]) -> Self {
+        let s = &p.train;
+        let mut widths = vec![embedder.dim()];
+        widths.extend(&s.hidden);
+        widths.push(1);
+        let weights = Weights { data: s.data_weight, physics: s.physics_weight, monotone: s.monotone_weight };
+        let samples = embedded_samples(p, embedder, nu, data, collocation);
+        let normalisation = Normalisation::of(&samples, &embedder.feature_states());
+        let normalised = normalisation.apply(&samples);
+        Fitting { p, embedder, nu, shape: Shape { widths }, weights, samples, normalisation, normalised }
+    }
+
+    /// Optimise from the parameters `theta` (of the network on normalised inputs) by
+    /// `schedule`; the network as written (normalisation folded in) with its loss on the raw
+    /// samples.
+    fn fit(&self, seed: u64, theta: Vec<f64>, schedule: &Schedule, bar: &ProgressBar) -> Candidate {
+        let objective = Objective { shape: &self.shape, samples: &self.normalised, weights: self.weights };
+        let done = optimise(&objective, theta, schedule, &mut |c| {
+            bar.inc(1);
+            bar.set_message(format!("loss {:.3e}", c.loss.total));
+        });
+        let network = self.normalisation.fold(&self.shape.to_mlp(&done.theta));
+        // The loss of the network as written (folding rounds), on the raw samples.
+        let raw = Objective { shape: &self.shape, samples: &self.samples, weights: self.weights };
+        let loss = raw.evaluate(&parameters(&network), &mut vec![0.0; self.shape.n_params()]);
+        let omega = state_network(&network, self.p.n());
+        Candidate { seed, network, omega, loss, done }
+    }
+
+    /// The initial parameters of `seed`.
+    fn initial(&self, seed: u64) -> Vec<f64> {
+        parameters(&initial_network(&self.shape.widths, seed))
+    }
+
+    /// The parameters, on these samples' normalised inputs, of `network` (on raw inputs).
+    fn continuing(&self, network: &Mlp) -> Vec<f64> {
+        parameters(&self.normalisation.unfold(network))
+    }
+}
+
+/// The points `found` with `JITTER_COPIES` jittered copies each, kept inside X_learn.
+fn jittered(p: &Problem, found: &[(f64, Vec<f64>)], seed: u64) -> Vec<Vec<f64>> {
+    let half: Vec<f64> = p.verify.iter().map(|[lo, hi]| 0.5 * (hi - lo)).collect();
+    let offsets = uniform_points(&vec![[-JITTER, JITTER]; p.n()], found.len() * JITTER_COPIES, seed);
+    let mut out = Vec::with_capacity(found.len() * (1 + JITTER_COPIES));
+    for (k, (_, x)) in found.iter().enumerate() {
+        out.push(x.clone());
+        for o in &offsets[k * JITTER_COPIES..(k + 1) * JITTER_COPIES] {
+            let moved = x.iter().zip(o).zip(&half).zip(&p.learn);
+            out.push(moved.map(|(((v, o), h), [lo, hi])| (v + o * h).clamp(*lo, *hi)).collect());
+        }
+    }
+    out
+}
+
 /// Train in `mode`, from value data at N_d points (computed when `data` is `None`). With
 /// `[train] restarts` = k > 1, k networks are trained on the same samples from the
-/// initialisations seed, seed + 1, …, and the one `score` rates highest is kept (the first
-/// on a tie); `score` is needed then.
+/// initialisations seed, seed + 1, …, and the one `guidance.score` rates highest is kept (the
+/// first on a tie); the score is needed then. With `[train] refine`, the kept network is
+/// then refined on its counterexamples (`refine`), which `guidance.counterexamples` finds.
 pub fn train(
     problem: &Problem,
     mode: Mode,
     nu: &Expr,
     data: Option<ValueData>,
-    score: Option<Score>,
+    guidance: Guidance,
 ) -> Result<Trained, String> {
     let start = Instant::now();
     let p = mode.problem(problem);
     let settings = &p.train;
     let count = mode.restarts(&p);
-    let score = match (count, score) {
+    let score = match (count, guidance.score) {
         (1, _) => None,
         (_, Some(score)) => Some(score),
         (k, None) => return Err(format!("{k} restarts need a score to choose between their networks")),
     };
+    let counterexamples = match (settings.refine.rounds, guidance.counterexamples) {
+        (0, _) => None,
+        (_, Some(c)) => Some(c),
+        (_, None) => return Err("the refinement needs the level search's conditions to find counterexamples".into()),
+    };
     let embedder = Embedder::new(&p, mode.embedding(&p))?;
     let mut timings = TrainTimings::default();
 
-    let data = match data {
+    let mut data = match data {
         Some(data) => data,
         None => value_data_for(&p, nu, uniform_points(&p.learn, settings.data_points, settings.seed), "value data")?,
     };
@@ -216,20 +355,10 @@ pub fn train(
     timings.value_data = data.seconds + held.seconds;
 
     let t = Instant::now();
-    let samples = embedded_samples(&p, &embedder, nu, &data, settings.collocation_points);
+    let mut collocation = uniform_points(&p.learn, settings.collocation_points, settings.seed ^ 0x9e37_79b9);
+    let fitting = Fitting::new(&p, &embedder, nu, &data, &collocation);
     timings.embedding = t.elapsed().as_secs_f64();
 
-    let mut widths = vec![embedder.dim()];
-    widths.extend(&settings.hidden);
-    widths.push(1);
-    let shape = Shape { widths: widths.clone() };
-    let weights =
-        Weights { data: settings.data_weight, physics: settings.physics_weight, monotone: settings.monotone_weight };
-    let normalisation = Normalisation::of(&samples, &embedder.feature_states());
-    let normalised = normalisation.apply(&samples);
-    let objective = Objective { shape: &shape, samples: &normalised, weights };
-    // The loss of a network as written (folding rounds), on the raw samples.
-    let raw = Objective { shape: &shape, samples: &samples, weights };
     let schedule = Schedule {
         adam_epochs: settings.adam_epochs,
         lr: settings.learning_rate,
@@ -243,23 +372,13 @@ pub fn train(
         k => format!("train {} ×{k}", mode.name()),
     };
     let bar = progress::bar(count * (settings.adam_epochs + settings.lbfgs_iterations), &label);
-    let n = p.n();
-    let train_from = |seed: u64| {
-        let done = optimise(&objective, parameters(&initial_network(&widths, seed)), &schedule, &mut |c| {
-            bar.inc(1);
-            bar.set_message(format!("loss {:.3e}", c.loss.total));
-        });
-        let network = normalisation.fold(&shape.to_mlp(&done.theta));
-        let loss = raw.evaluate(&parameters(&network), &mut vec![0.0; shape.n_params()]);
-        let omega = state_network(&network, n);
-        Candidate { seed, network, omega, loss, done }
-    };
     let t = Instant::now();
     // The restarts train at once: each pass is parallel, but the optimiser's own work
     // between passes is not, and another restart's passes fill that time. Each network is
     // the same as trained alone (the loss is the same for any thread count).
     let seeds: Vec<u64> = (0..count).map(|r| settings.seed.wrapping_add(r as u64)).collect();
-    let candidates: Vec<Candidate> = seeds.par_iter().map(|&seed| train_from(seed)).collect();
+    let candidates: Vec<Candidate> =
+        seeds.par_iter().map(|&seed| fitting.fit(seed, fitting.initial(seed), &schedule, &bar)).collect();
     bar.finish_and_clear();
     let mut restarts = Vec::new();
     let mut best: Option<(f64, Candidate)> = None;
@@ -274,8 +393,21 @@ pub fn train(
             best = Some((rating, candidate));
         }
     }
+    let (_, trained) = best.expect("at least one restart");
+    let mut curve = trained.done.curve.clone();
+    let (done, sizes) = (trained.done.clone(), [data.points.len(), collocation.len()]);
+    let (kept, refinement, [data_points, collocation_points]) = match counterexamples {
+        None => (trained, None, sizes),
+        Some(find) => {
+            let samples = Growing { data: &mut data, collocation: &mut collocation };
+            let (kept, refinement) = refine(&fitting, trained, samples, find, &mut curve)?;
+            let k = &refinement.rounds[refinement.kept];
+            let sizes = [k.data_points, k.collocation_points];
+            (kept, Some(refinement), sizes)
+        }
+    };
     timings.training = t.elapsed().as_secs_f64();
-    let (_, Candidate { seed, network, omega, loss, done }) = best.expect("at least one restart");
+    let Candidate { seed, network, omega, loss, .. } = kept;
     let held_out = held_out_error(&omega, &held);
     timings.total = start.elapsed().as_secs_f64();
     let summary = TrainSummary {
@@ -285,11 +417,11 @@ pub fn train(
         hull: embedder.hull_method(),
         inputs: embedder.dim(),
         hidden: settings.hidden.clone(),
-        data_points: data.points.len(),
-        collocation_points: samples.xi.len(),
+        data_points,
+        collocation_points,
         trajectories: p.value.trajectories,
         alpha: p.value.alpha_text.clone(),
-        weights: [weights.data, weights.physics, weights.monotone],
+        weights: [fitting.weights.data, fitting.weights.physics, fitting.weights.monotone],
         seed,
         restarts: if restarts.len() > 1 { restarts } else { Vec::new() },
         adam_epochs: done.adam_epochs,
@@ -297,17 +429,110 @@ pub fn train(
         evaluations: done.evaluations,
         seconds_per_evaluation: done.seconds / done.evaluations.max(1) as f64,
         stopped_by: done.stopped_by,
+        refinement,
         loss,
         held_out,
         timings_s: timings,
     };
-    Ok(Trained { network, omega, summary, curve: done.curve })
+    Ok(Trained { network, omega, summary, curve })
 }
 
-/// The data rows T({z_d}) with W̃_Ns(z_d), and at N_pi fresh points T({z}), T(F({z})), ξ(z).
-fn embedded_samples(p: &Problem, embedder: &Embedder, nu: &Expr, data: &ValueData, n_pi: usize) -> Samples {
+/// The samples the refinement adds to.
+struct Growing<'a> {
+    data: &'a mut ValueData,
+    collocation: &'a mut Vec<Vec<f64>>,
+}
+
+/// Counterexample-guided refinement: each round, the lowest-level points where the level
+/// search's sampled conditions fail (`find`) join both the value data (so that ω_nn is fitted
+/// where it let a failing point in: a step that leaves X_v is a point whose value should be
+/// high) and the collocation points (so that the Zubov residual and the monotonicity term
+/// hold where the decrease failed), and L-BFGS continues from the network on all samples.
+/// Each network's counterexamples are then searched afresh, and the network whose search
+/// leaves the largest set (`Counterexamples::reach`) is kept, the one as trained included:
+/// a round fixes the points it was shown and may open others. Stops early where no
+/// counterexample is found. Why: the rod's (dW) failed in isolated pockets (a rise of 1e-4
+/// at one place, steps out of X_v at another) that uniform samples rarely reach, and each
+/// capped the certified level of the whole set.
+fn refine(
+    first: &Fitting,
+    trained: Candidate,
+    samples: Growing,
+    find: FindCounterexamples,
+    curve: &mut Vec<CurvePoint>,
+) -> Result<(Candidate, Refinement), String> {
+    let (p, nu) = (first.p, first.nu);
+    let r = p.train.refine;
+    let schedule = Schedule {
+        adam_epochs: 0,
+        lbfgs_iterations: r.iterations,
+        memory: p.train.lbfgs_memory,
+        time_limit: p.train.time_limit,
+        ..Schedule::default()
+    };
+    let Growing { data, collocation } = samples;
+    let t = Instant::now();
+    let mut found = find(&trained.omega, r.points, 0)?;
+    let mut rounds = vec![refine_round(0, [data.points.len(), collocation.len()], &trained, &found, 0, t)];
+    let (mut kept, mut best, mut current) = (0, found.reach, trained.clone());
+    let mut best_network = trained;
+    for round in 1..=r.rounds {
+        if found.points.is_empty() {
+            break;
+        }
+        let t = Instant::now();
+        let points = jittered(p, &found.points, p.train.seed ^ (0x7e57 + round as u64));
+        let extra = value_data_for(p, nu, points.clone(), &format!("refine {round}: value data"))?;
+        data.points.extend(extra.points);
+        data.values.extend(extra.values);
+        collocation.extend(points);
+        let fitting = Fitting::new(p, first.embedder, nu, data, collocation);
+        let bar = progress::bar(r.iterations, &format!("refine {round}/{}", r.rounds));
+        current = fitting.fit(current.seed, fitting.continuing(&current.network), &schedule, &bar);
+        bar.finish_and_clear();
+        let offset = curve.last().map_or(0, |c| c.iteration + 1);
+        curve.extend(current.done.curve.iter().map(|c| CurvePoint { iteration: c.iteration + offset, ..*c }));
+        found = find(&current.omega, r.points, round)?;
+        let iterations = current.done.lbfgs_iterations;
+        let sizes = [data.points.len(), collocation.len()];
+        rounds.push(refine_round(round, sizes, &current, &found, iterations, t));
+        if found.reach > best {
+            (kept, best, best_network) = (round, found.reach, current.clone());
+        }
+    }
+    Ok((best_network, Refinement { rounds, kept }))
+}
+
+fn refine_round(
+    round: usize,
+    [data_points, collocation_points]: [usize; 2],
+    network: &Candidate,
+    found: &Counterexamples,
+    lbfgs_iterations: usize,
+    since: Instant,
+) -> RefineRound {
+    RefineRound {
+        round,
+        data_points,
+        collocation_points,
+        lbfgs_iterations,
+        loss: network.loss.total,
+        counterexamples: found.points.len(),
+        lowest_level: found.points.first().map(|c| c.0),
+        reach: found.reach,
+        seconds: since.elapsed().as_secs_f64(),
+    }
+}
+
+/// The data rows T({z_d}) with W̃_Ns(z_d), and at the collocation points T({z}), T(F({z})), ξ(z).
+fn embedded_samples(
+    p: &Problem,
+    embedder: &Embedder,
+    nu: &Expr,
+    data: &ValueData,
+    collocation: &[Vec<f64>],
+) -> Samples {
     let xi = Xi::new(p, &p.alpha_expr(nu));
-    let collocation = uniform_points(&p.learn, n_pi, p.train.seed ^ 0x9e37_79b9);
     let images: Vec<Vec<f64>> = collocation.par_iter().map(|z| embedder.image(z)).collect();
     Samples {
         dim: embedder.dim(),
@@ -316,7 +541,7 @@ fn embedded_samples(p: &Problem, embedder: &Embedder, nu: &Expr, data: &ValueDat
         singletons: collocation.iter().flat_map(|z| embedder.singleton(z)).collect(),
         images: images.concat(),
         xi: collocation.iter().map(|z| xi.at(z)).collect(),
-        points: image_points(p, embedder, &collocation),
+        points: image_points(p, embedder, collocation),
     }
 }
 
@@ -366,13 +591,13 @@ pub fn train_stage(
     mode: Mode,
     nu: &Expr,
     known: Option<Simulated>,
-    score: Option<Score>,
+    guidance: Guidance,
     out: &Path,
     quick: bool,
 ) -> Result<Trained, String> {
     create_out(out)?;
     let (data, grid) = known.map_or((None, None), |k| (Some(k.data), k.grid));
-    let trained = train(problem, mode, nu, data, score)?;
+    let trained = train(problem, mode, nu, data, guidance)?;
     let m = mode.name();
     let file = NetworkFile {
         network: &trained.network,

@@ -5,8 +5,8 @@ use super::control::{self, Control, ControlGain};
 use super::expr::{parse, parse_literal, Expr, Tape};
 use super::spec::*;
 use super::{
-    DoaSettings, Embedding, GammaMode, Initial, Lemma, LevelSettings, Problem, Restarts, SignalKind, TrainSettings,
-    ValueSettings,
+    DoaSettings, Embedding, GammaMode, Initial, Lemma, LevelSettings, Problem, Refine, Restarts, SignalKind,
+    TrainSettings, ValueSettings,
 };
 use crate::num::Interval;
 use std::collections::HashMap;
@@ -474,6 +474,26 @@ fn restarts(ctx: &Ctx, spec: &Option<Spanned<RestartsSpec>>, default: Restarts) 
     }
 }
 
+/// `refine`: rounds (0 or more), and iterations and points per round (positive); `default`'s
+/// where one is not named.
+fn refine(ctx: &Ctx, spec: &Option<Spanned<RefineSpec>>, default: Refine) -> Result<Refine> {
+    let Some(spec) = spec else {
+        return Ok(default);
+    };
+    let at_least = |v: Option<i64>, default: usize, least: i64, what: &str| match v {
+        None => Ok(default),
+        Some(v) if v >= least => Ok(v as usize),
+        Some(_) if least == 0 => ctx.fail(spec.span(), format!("`refine.{what}` must be a non-negative integer")),
+        Some(_) => ctx.fail(spec.span(), format!("`refine.{what}` must be a positive integer")),
+    };
+    let r = spec.get_ref();
+    Ok(Refine {
+        rounds: at_least(r.rounds, default.rounds, 0, "rounds")?,
+        iterations: at_least(r.iterations, default.iterations, 1, "iterations")?,
+        points: at_least(r.points, default.points, 1, "points")?,
+    })
+}
+
 /// A non-negative integer setting, or its default.
 fn non_negative(ctx: &Ctx, v: &Option<Spanned<i64>>, default: usize, what: &str) -> Result<usize> {
     match v {
@@ -584,6 +604,7 @@ fn train_settings(ctx: &Ctx, spec: &FileSpec) -> Result<TrainSettings> {
         lbfgs_iterations: non_negative(ctx, &t.lbfgs_iterations, d.lbfgs_iterations, "lbfgs_iterations")?,
         lbfgs_memory: positive(ctx, &t.lbfgs_memory, d.lbfgs_memory, "lbfgs_memory")?,
         time_limit: positive_real(ctx, &t.time_limit, d.time_limit, "time_limit")?,
+        refine: refine(ctx, &t.refine, d.refine)?,
     })
 }
 

@@ -87,6 +87,24 @@ pub struct TrainSettings {
     /// L-BFGS correction pairs kept.
     pub lbfgs_memory: usize,
     pub time_limit: f64,
+    pub refine: Refine,
+}
+
+/// Counterexample-guided refinement of the trained networks (`[train] refine`): `rounds`
+/// times, the `points` lowest-level points where the level search's sampled conditions fail
+/// join the value data and the collocation points, and L-BFGS continues for `iterations`.
+/// `rounds = 0` (the default) is the seed's training.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Refine {
+    pub rounds: usize,
+    pub iterations: usize,
+    pub points: usize,
+}
+
+impl Default for Refine {
+    fn default() -> Self {
+        Refine { rounds: 0, iterations: 2000, points: 500 }
+    }
 }
 
 /// Restarts of the nominal and of the robust network.
@@ -119,6 +137,7 @@ impl Default for TrainSettings {
             lbfgs_iterations: 20_000,
             lbfgs_memory: 50,
             time_limit: 600.0,
+            refine: Refine::default(),
         }
     }
 }
@@ -311,7 +330,7 @@ impl Problem {
 
     /// Sizes reduced for `--quick` runs (tests, smoke checks): a tenth of the points and
     /// trajectories, with floors that keep the results meaningful; at most 1 500 L-BFGS
-    /// iterations and two restarts.
+    /// iterations, two restarts, and two refinement rounds of at most 300 iterations.
     pub fn quick(mut self) -> Problem {
         self.value.trajectories = (self.value.trajectories / 10).max(10);
         self.train.data_points = (self.train.data_points / 10).max(200);
@@ -320,6 +339,8 @@ impl Problem {
         self.train.lbfgs_iterations = self.train.lbfgs_iterations.min(1500);
         let r = &mut self.train.restarts;
         (r.nominal, r.robust) = (r.nominal.min(2), r.robust.min(2));
+        let refine = &mut self.train.refine;
+        (refine.rounds, refine.iterations) = (refine.rounds.min(2), refine.iterations.min(300));
         self.doa.points = (self.doa.points / 10).max(1000);
         self.doa.signals = (self.doa.signals / 4).max(8);
         self.levels.condition_time = self.levels.condition_time.min(10.0);

@@ -105,6 +105,16 @@ pub struct TrainSpec {
     pub lbfgs_iterations: Option<Spanned<i64>>,
     pub lbfgs_memory: Option<Spanned<i64>>,
     pub time_limit: Option<Spanned<f64>>,
+    pub refine: Option<Spanned<RefineSpec>>,
+}
+
+/// `refine = { rounds = k, iterations = n, points = m }`, each optional.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RefineSpec {
+    pub rounds: Option<i64>,
+    pub iterations: Option<i64>,
+    pub points: Option<i64>,
 }
 
 /// `restarts = k` for both networks, or `restarts = { nominal = k, robust = k }`.

@@ -48,7 +48,8 @@ impl ProblemView {
         self.states.iter().chain(&self.disturbances).cloned().collect()
     }
 
-    fn domain(&self) -> Vec<[f64; 2]> {
+    /// X_v × W, the states' axes first.
+    pub fn domain(&self) -> Vec<[f64; 2]> {
         self.verify.iter().chain(&self.w_box).copied().collect()
     }
 

@@ -330,19 +330,55 @@ pub struct SampledTop {
 /// the smallest level F(x) ≥ `band.lo` among Halton points of X_v × W where the band's
 /// premise holds and a conclusion fails, or the largest level seen if none fails.
 pub fn decrease_candidate(band: &Band, samples: usize) -> Result<SampledTop, String> {
+    let cond = band_condition(band)?;
+    let points = crate::sim::halton_points(&cond.spec.domain, samples);
+    let scan = scan_band(band, &cond, &points, 1);
+    match (scan.violations.first(), scan.largest) {
+        (Some(&(level, _)), _) => Ok(SampledTop { level, violated: true }),
+        (None, largest) if largest.is_finite() => Ok(SampledTop { level: largest, violated: false }),
+        _ => Err(format!("no sampled point of X_v where the band's premise holds has level >= {}", band.lo)),
+    }
+}
+
+/// The `keep` lowest-level points of `points` (of X_v × W: the states, then w) where the band's
+/// premise holds at a level ≥ `band.lo` and a conclusion fails, each as (its level, the point),
+/// lowest first: counterexamples to the band at any top above their level.
+pub fn band_violations(band: &Band, points: &[Vec<f64>], keep: usize) -> Result<Vec<(f64, Vec<f64>)>, String> {
+    let cond = band_condition(band)?;
+    let scan = scan_band(band, &cond, points, keep);
+    Ok(scan.violations.into_iter().map(|(level, k)| (level, points[k].clone())).collect())
+}
+
+/// The condition of the band reaching every level (its premise's first atom is the level).
+fn band_condition(band: &Band) -> Result<Condition, String> {
+    let spec = band.claim(f64::INFINITY).conditions(band.view).remove(0);
+    Condition::compile(spec, &band.subject.functions(&band.view.states)?)
+}
+
+/// What a scan of sampled points found: the `keep` lowest violations (level, index), lowest
+/// first, and the largest level where the premise holds.
+struct BandScan {
+    violations: Vec<(f64, usize)>,
+    largest: f64,
+}
+
+fn scan_band(band: &Band, cond: &Condition, points: &[Vec<f64>], keep: usize) -> BandScan {
     use rayon::prelude::*;
     let lo = band.lo;
-    let spec = band.claim(f64::INFINITY).conditions(band.view).remove(0);
-    let cond = Condition::compile(spec, &band.subject.functions(&band.view.states)?)?;
-    let points = crate::sim::halton_points(&cond.spec.domain, samples);
     let np = cond.n_premise();
-    let (violating, largest) = points
+    let lowest = |mut v: Vec<(f64, usize)>| {
+        v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        v.truncate(keep);
+        v
+    };
+    let (violations, largest) = points
         .par_chunks(512)
+        .enumerate()
         .map_init(
             || (crate::problem::expr::Registers::<f64>::new(), vec![0.0; cond.atoms.len()]),
-            |(regs, out), chunk| {
-                let (mut violating, mut largest) = (f64::INFINITY, f64::NEG_INFINITY);
-                for p in chunk {
+            |(regs, out), (c, chunk)| {
+                let (mut violations, mut largest) = (Vec::new(), f64::NEG_INFINITY);
+                for (i, p) in chunk.iter().enumerate() {
                     cond.tape.eval(p, regs, out);
                     // The premise's first atom is the level (`claims::decrease_where`).
                     let v = out[0];
@@ -351,20 +387,20 @@ pub fn decrease_candidate(band: &Band, samples: usize) -> Result<SampledTop, Str
                     }
                     largest = largest.max(v);
                     if cond.some_conclusion_fails(|i| !cond.atom_holds(np + i, out[np + i])) {
-                        violating = violating.min(v);
+                        violations.push((v, c * 512 + i));
                     }
                 }
-                (violating, largest)
+                (lowest(violations), largest)
             },
         )
-        .reduce(|| (f64::INFINITY, f64::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
-    if violating.is_finite() {
-        Ok(SampledTop { level: violating, violated: true })
-    } else if largest.is_finite() {
-        Ok(SampledTop { level: largest, violated: false })
-    } else {
-        Err(format!("no sampled point of X_v where the band's premise holds has level >= {lo}"))
-    }
+        .reduce(
+            || (Vec::new(), f64::NEG_INFINITY),
+            |(mut a, la), (b, lb)| {
+                a.extend(b);
+                (lowest(a), la.max(lb))
+            },
+        );
+    BandScan { violations, largest }
 }
 
 /// A claim's verdict: the outcome of each condition's search, and the certificate when all
