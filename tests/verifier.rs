@@ -363,20 +363,25 @@ fn peer_head_to_head_verdicts() {
     assert!(report.leaves > 100);
 }
 
-#[test]
-fn peer_largest_band_lies_between_the_two_published_levels() {
-    let (view, net) = peer();
-    let subject = Subject::network(&net);
-    let band = zubov::verify::Band {
-        view: &view,
-        subject: &subject,
+/// The peer's decrease band from its c1, strict (ε = 0).
+fn peer_band<'a>(view: &'a ProblemView, subject: &'a Subject) -> zubov::verify::Band<'a> {
+    zubov::verify::Band {
+        view,
+        subject,
         function: Function::V,
         lo: PEER_C1,
         outside: None,
         epsilon: 0.0,
         tolerance: 1e-3,
         cap: f64::INFINITY,
-    };
+    }
+}
+
+#[test]
+fn peer_largest_band_lies_between_the_two_published_levels() {
+    let (view, net) = peer();
+    let subject = Subject::network(&net);
+    let band = peer_band(&view, &subject);
     let band =
         zubov::verify::largest_decrease(&band, Enclosure::default(), &Limits::default(), &mut |_, _, _| {}).unwrap();
     let best = band.best.unwrap();
@@ -392,16 +397,7 @@ fn peer_largest_band_lies_between_the_two_published_levels() {
 fn band_violations_are_real_sorted_and_above_every_proved_level() {
     let (view, net) = peer();
     let subject = Subject::network(&net);
-    let band = zubov::verify::Band {
-        view: &view,
-        subject: &subject,
-        function: Function::V,
-        lo: PEER_C1,
-        outside: None,
-        epsilon: 0.0,
-        tolerance: 1e-3,
-        cap: f64::INFINITY,
-    };
+    let band = peer_band(&view, &subject);
     let points = halton_points(&view.domain(), 200_000);
     let found = zubov::verify::band_violations(&band, &points, 40).unwrap();
     assert!(!found.is_empty() && found.len() <= 40, "{}", found.len());
