@@ -183,11 +183,15 @@ struct Sampled {
 }
 
 fn sample_candidates(problem: &Problem, omega: &Mlp, e: &Ellipsoids, samples: usize) -> Result<Sampled, String> {
-    let view = ProblemView::of(problem);
-    let subject = Subject { network: Some(omega.clone()), nu: Some(e.nu.clone()) };
+    let (view, subject) = conditions_of(problem, omega, e);
     let (cond, rows) = sampled_rows(&view, &subject, samples)?;
     let found = candidates(&cond, &rows, e.c2, problem.levels.lemma);
     Ok(Sampled { view, subject, found })
+}
+
+/// What the conditions on `omega` are stated over: the problem, and ω_nn with `e`'s ν.
+fn conditions_of(problem: &Problem, omega: &Mlp, e: &Ellipsoids) -> (ProblemView, Subject) {
+    (ProblemView::of(problem), Subject { network: Some(omega.clone()), nu: Some(e.nu.clone()) })
 }
 
 /// Counterexamples for the refinement of `omega` (`[train] refine`): the `keep` lowest-level
@@ -204,13 +208,23 @@ pub fn counterexamples(
     keep: usize,
     round: usize,
 ) -> Result<Counterexamples, String> {
-    let Sampled { view, subject, found } = sample_candidates(problem, omega, e, settings.samples)?;
-    // Outside E_c2 the claim bounds ω_nn only from above: a point below the sampled ω̄1 that
-    // fails refutes every level, so the scan starts at −∞ (the level search's own sampled
-    // top starts at ω̄1, where its bisection does).
-    let band = match (&found, problem.levels.lemma) {
-        (Ok(c), Lemma::Seed) => dw_band(&view, &subject, c.omega1, None),
-        _ => dw_band(&view, &subject, f64::NEG_INFINITY, Some(e.c2)),
+    // Only the seed's lemma needs the candidate ω1 (and so its samples). Outside E_c2 the
+    // claim bounds ω_nn only from above: a point below the sampled ω̄1 that fails refutes
+    // every level, so the scan starts at −∞ (the level search's own sampled top starts at
+    // ω̄1, where its bisection does).
+    let (view, subject, omega1) = match problem.levels.lemma {
+        Lemma::Seed => {
+            let Sampled { view, subject, found } = sample_candidates(problem, omega, e, settings.samples)?;
+            (view, subject, found.ok().map(|c| c.omega1))
+        }
+        Lemma::Outside => {
+            let (view, subject) = conditions_of(problem, omega, e);
+            (view, subject, None)
+        }
+    };
+    let band = match omega1 {
+        Some(omega1) => dw_band(&view, &subject, omega1, None),
+        None => dw_band(&view, &subject, f64::NEG_INFINITY, Some(e.c2)),
     };
     let seed = problem.train.seed ^ (0xce6a + round as u64);
     let points = at_corners_too(problem, crate::sim::uniform_points(&view.domain(), settings.refine_samples, seed));

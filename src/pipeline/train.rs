@@ -393,8 +393,9 @@ pub fn train(
             best = Some((rating, candidate));
         }
     }
-    let (_, trained) = best.expect("at least one restart");
-    let mut curve = trained.done.curve.clone();
+    let (_, mut trained) = best.expect("at least one restart");
+    // The curve moves out (the rounds go on from it); the optimiser's figures stay copied.
+    let mut curve = std::mem::take(&mut trained.done.curve);
     let (done, sizes) = (trained.done.clone(), [data.points.len(), collocation.len()]);
     let (kept, refinement, [data_points, collocation_points]) = match counterexamples {
         None => (trained, None, sizes),
@@ -474,7 +475,7 @@ fn refine(
     let t = Instant::now();
     let mut found = find(&trained.omega, r.points, 0)?;
     let mut rounds = vec![refine_round(0, [data.points.len(), collocation.len()], &trained, &found, 0, t)];
-    let (mut kept, mut best, mut current) = (0, found.reach, trained.clone());
+    let (mut kept, mut current) = (0, trained.clone());
     let mut best_network = trained;
     for round in 1..=r.rounds {
         if found.points.is_empty() {
@@ -496,8 +497,8 @@ fn refine(
         let iterations = current.done.lbfgs_iterations;
         let sizes = [data.points.len(), collocation.len()];
         rounds.push(refine_round(round, sizes, &current, &found, iterations, t));
-        if found.reach > best {
-            (kept, best, best_network) = (round, found.reach, current.clone());
+        if found.reach > rounds[kept].reach {
+            (kept, best_network) = (round, current.clone());
         }
     }
     Ok((best_network, Refinement { rounds, kept }))
