@@ -529,3 +529,23 @@ fn smt2_export_states_the_negated_condition() {
     let opens = text.matches('(').count();
     assert_eq!(opens, text.matches(')').count(), "balanced parentheses");
 }
+
+/// Where a conclusion fails at a box's centre only its premise can close it, so the
+/// search splits where the premise's atoms vary, not where the failing conclusion does: a
+/// premise that holds nowhere (sin² + cos² ≤ 0.99, which only small boxes show) and a
+/// conclusion that fails everywhere (w ≤ −1) are proved without one split along w.
+#[test]
+fn boxes_that_only_the_premise_can_close_split_along_the_premise() {
+    let cond = condition(
+        vec![Atom::at_most("sin(x)^2 + cos(x)^2", 0.99, false)],
+        vec![Atom::at_most("w", -1.0, false)],
+        &["x", "w"],
+        vec![[-1.0, 1.0], [0.0, 10.0]],
+    );
+    let Outcome::Proved { tree, hints, .. } = search(&cond, Enclosure::default(), &quick_limits()) else {
+        panic!("should be proved: {:?}", search(&cond, Enclosure::default(), &quick_limits()))
+    };
+    assert!(tree.len() > 1, "the root alone was closed: {tree}");
+    assert!(hints.chars().all(|h| h == 'p' || h == 'P'), "{hints}");
+    assert!(!tree.contains('1'), "split along w: {tree}");
+}

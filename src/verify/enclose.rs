@@ -613,6 +613,33 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         undecided
     }
 
+    /// Of the `undecided` atoms, those that can still close the boxes around the centre
+    /// (`point_out`), whose split should follow them. Where a conclusion fails at the centre
+    /// only the premise can close them, by the premise atoms that fail there; where the
+    /// premise holds at the centre only the conclusions can. Otherwise all of them.
+    fn closable_around_centre(&self, undecided: Vec<usize>) -> Vec<usize> {
+        let np = self.n_premise;
+        let at_centre = |j: usize| relation(&self.atoms[j], self.point_out[j]);
+        let premise_holds = (0..np).all(|j| at_centre(j) == Relation::Inside);
+        let conclusion_fails =
+            self.concludes && self.cond.some_conclusion_fails(|i| at_centre(np + i) == Relation::Outside);
+        let keep = |j: &usize| {
+            if conclusion_fails && !premise_holds {
+                *j < np && at_centre(*j) == Relation::Outside
+            } else if premise_holds {
+                *j >= np
+            } else {
+                true
+            }
+        };
+        let closable: Vec<usize> = undecided.iter().copied().filter(keep).collect();
+        if closable.is_empty() {
+            undecided
+        } else {
+            closable
+        }
+    }
+
     /// Whether `point` is a counterexample: a quick f64 screen, then the full check.
     pub fn refutes(&mut self, point: &[f64]) -> bool {
         let tape = self.tape;
@@ -650,7 +677,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// relative width without gradients). `None` when nothing is wide enough to split.
     fn split_dimension(&self, bx: &[Interval], gradients: bool) -> Option<usize> {
         let domain = &self.cond.spec.domain;
-        let undecided = self.undecided();
+        let undecided = self.closable_around_centre(self.undecided());
         // Score: (width × slope of the undecided atoms, relative width), compared in order.
         let mut best: Option<(usize, (f64, f64))> = None;
         for (i, b) in bx.iter().enumerate() {
