@@ -13,7 +13,9 @@ use zubov::pipeline::{self, SimulateSummary};
 use zubov::problem::Problem;
 use zubov::verify::certificate::{check, Certificate};
 use zubov::verify::claims::{Claim, Function, ProblemView};
-use zubov::verify::{largest_decrease, smt2, verify_claim, Band, Enclosure, Limits, Nu, Outcome, Subject, Verified};
+use zubov::verify::{
+    largest_decrease, smt2, verify_claim, Band, Enclosure, Limits, Nu, Outcome, Outside, Subject, Verified,
+};
 
 /// `println!` that ends the process quietly, with the status a SIGPIPE would give, when
 /// stdout is closed (`zubov check CERT.json | head -1`) instead of panicking.
@@ -119,6 +121,10 @@ struct VerifyArgs {
     /// "outside"`). Needs --nu.
     #[arg(long, value_name = "C2")]
     outside: Option<f64>,
+    /// With --outside: only where ν ≤ CAP too, with ν(f) ≤ CAP a conclusion, so that the
+    /// set proved is {V ≤ HI, ν ≤ CAP} ∪ E_c2 (the search then need not bound V where ν > CAP).
+    #[arg(long, value_name = "CAP")]
+    nu_cap: Option<f64>,
     /// A certificate whose ν --outside uses (an E_c2 certificate of `zubov run`: e_c2_robust.json).
     #[arg(long, value_name = "CERTIFICATE")]
     nu: Option<PathBuf>,
@@ -432,8 +438,11 @@ fn claim_of(args: &VerifyArgs) -> Result<(Claim, Option<f64>), String> {
     if args.decrease.is_some() && !(args.epsilon >= 0.0) {
         return Err("--epsilon must be >= 0".into());
     }
+    if args.nu_cap.is_some() && args.outside.is_none() {
+        return Err("--nu-cap goes with --outside".into());
+    }
     match (&args.decrease, args.inclusion, &args.into, args.outside) {
-        (Some(band), None, None, Some(c2)) => outside_claim_of(band, c2, args.epsilon),
+        (Some(band), None, None, Some(c2)) => outside_claim_of(band, Outside { c2, cap: args.nu_cap }, args.epsilon),
         (_, _, _, Some(_)) => Err("--outside needs --decrease HI or --decrease LO:max".into()),
         (Some(band), None, None, None) => {
             let (lo, hi) = band.split_once(':').ok_or("--decrease takes LO:HI or LO:max")?;
@@ -456,16 +465,20 @@ fn claim_of(args: &VerifyArgs) -> Result<(Claim, Option<f64>), String> {
 
 /// `--decrease HI --outside C2`, or `LO:max` (LO: where the search starts); the claim's
 /// `hi` is ∞ for the search.
-fn outside_claim_of(band: &str, c2: f64, epsilon: f64) -> Result<(Claim, Option<f64>), String> {
+fn outside_claim_of(band: &str, outside: Outside, epsilon: f64) -> Result<(Claim, Option<f64>), String> {
+    let Outside { c2, cap } = outside;
     if !(c2 > 0.0) || !c2.is_finite() {
         return Err(format!("--outside: C2 = {c2} must be a positive number"));
     }
+    if let Some(cap) = cap.filter(|&cap| !(cap > c2) || !cap.is_finite()) {
+        return Err(format!("--nu-cap: CAP = {cap} must be a number above C2 = {c2}"));
+    }
     match band.split_once(':') {
         Some((lo, hi)) if hi.trim() == "max" => {
-            Ok((Claim::DecreaseOutside { c2, hi: f64::INFINITY, epsilon }, Some(decrease_level(lo)?)))
+            Ok((Claim::DecreaseOutside { c2, hi: f64::INFINITY, epsilon, cap }, Some(decrease_level(lo)?)))
         }
         Some(_) => Err("with --outside, --decrease takes HI or LO:max (the claim has no lower level)".into()),
-        None => Ok((Claim::DecreaseOutside { c2, hi: decrease_level(band)?, epsilon }, None)),
+        None => Ok((Claim::DecreaseOutside { c2, hi: decrease_level(band)?, epsilon, cap }, None)),
     }
 }
 
@@ -535,7 +548,7 @@ fn largest_band(
 ) -> Result<Verified, String> {
     let (outside, epsilon) = match *claim {
         Claim::Decrease { epsilon, .. } => (None, epsilon),
-        Claim::DecreaseOutside { c2, epsilon, .. } => (Some(c2), epsilon),
+        Claim::DecreaseOutside { c2, epsilon, cap, .. } => (Some(Outside { c2, cap }), epsilon),
         _ => unreachable!("a level search is only for --decrease"),
     };
     let mut each = |hi: f64, _: &zubov::verify::Condition, outcome: &Outcome| {

@@ -107,22 +107,34 @@ fn verify_outside_e_c2_reads_nu_from_a_certificate() {
     let nu_file = dir.join("nu.json");
     std::fs::write(&nu_file, nu.to_string()).unwrap();
     let (nu_path, out) = (nu_file.to_str().unwrap(), dir.join("outside.json"));
-    let outside = |hi: &str| {
+    let outside = |band: &[&str]| {
         let c2 = ["--outside", "0.8591392713297208", "--nu", nu_path, "--out", out.to_str().unwrap()];
-        peer_args(&[&["--decrease", hi][..], &c2].concat())
+        peer_args(&[band, &c2].concat())
     };
-    let ok = outside("0.4765625");
+    let ok = outside(&["--decrease", "0.4765625"]);
     let text = String::from_utf8_lossy(&ok.stdout);
     assert_eq!(ok.status.code(), Some(0), "{text}");
     assert!(text.contains("or nu(f(x,w)) < 0.8591392713297208"), "{text}");
     assert_eq!(zubov().arg("check").arg(&out).output().unwrap().status.code(), Some(0));
-    let refuted = outside("0.478515625");
+    let refuted = outside(&["--decrease", "0.478515625"]);
     assert_eq!(refuted.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&refuted.stdout).contains("or         FAILS"));
+    // Within a cap on ν the claim states it, and its certificate checks and says so (alone,
+    // without E_c2's chain, it proves the condition but establishes no set).
+    let capped = outside(&["--decrease", "0.4765625", "--nu-cap", "1.5"]);
+    let text = String::from_utf8_lossy(&capped.stdout);
+    assert_eq!(capped.status.code(), Some(0), "{text}");
+    assert!(text.contains("0.8591392713297208 <= nu(x) <= 1.5") && text.contains("nu(f(x,w)) <= 1.5"), "{text}");
+    let checked = zubov().arg("check").arg(&out).output().unwrap();
+    assert_eq!(checked.status.code(), Some(0));
+    let checked = String::from_utf8_lossy(&checked.stdout);
+    assert!(checked.contains("proved:  V(x) <= 0.4765625, 0.8591392713297208 <= nu(x) <= 1.5  =>"), "{checked}");
 
     for bad in [
         &["--decrease", "0.2:0.3", "--outside", "0.8", "--nu", nu_path][..],
         &["--decrease", "0.3", "--outside", "0.8"],
+        &["--decrease", "0.3", "--outside", "0.8", "--nu", nu_path, "--nu-cap", "0.5"],
+        &["--decrease", "0.2:0.3", "--nu-cap", "1.5"],
     ] {
         assert_eq!(peer_args(bad).status.code(), Some(2), "{bad:?}");
     }

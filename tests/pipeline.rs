@@ -69,7 +69,9 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
             assert!(proves("E_c2 = {x in X_v : nu(x) <= "), "{scenario}/{method}: {:?}", checked.established);
             if method != "ellipsoid" {
                 neural += 1;
-                assert!(proves(&format!("W = {{x in X_v : V(x) <= {hi}}}")), "{:?}", checked.established);
+                // Within its cap on ν where it has one (the decrease outside E_c2).
+                let within = m["nu_cap"].as_f64().map_or(String::new(), |cap| format!(", nu(x) <= {cap}"));
+                assert!(proves(&format!("W = {{x in X_v : V(x) <= {hi}{within}}}")), "{:?}", checked.established);
                 assert_eq!(proves("∪ {x in X_v : nu(x) <= "), outside, "{:?}", checked.established);
                 if outside {
                     // W_ω2 ∪ E_c2 holds E_c2 (the same Halton points measure both).
@@ -199,9 +201,9 @@ fn polynomial_end_to_end_with_the_decrease_outside_e_c2() {
 fn outside_a_larger_ellipsoid_proves_no_roa(cert: &Certificate) {
     let mut bad = cert.clone();
     let last = bad.claims.last_mut().unwrap();
-    let Claim::DecreaseOutside { c2, hi, epsilon } = &mut last.claim else { panic!("{:?}", last.claim) };
+    let Claim::DecreaseOutside { c2, hi, epsilon, cap } = &mut last.claim else { panic!("{:?}", last.claim) };
     *c2 *= 2.0;
-    last.conditions[0].condition = decrease_outside(&bad.problem, *c2, *hi, *epsilon);
+    last.conditions[0].condition = decrease_outside(&bad.problem, *c2, *cap, *hi, *epsilon);
     let checked = check(&bad).unwrap();
     assert!(!checked.established.iter().any(|e| e.contains("∪")), "{:?}", checked.established);
 }

@@ -264,7 +264,8 @@ fn nothing_is_proved_that_dense_sampling_refutes() {
                 Claim::Decrease { function: Function::V, lo, hi, epsilon: 0.0 },
                 Claim::Inclusion { level: lo, into: view.v_at_f(), bound: hi, strict: true },
                 Claim::Decrease { function: Function::Nu, lo: nu_lo, hi: nu_hi, epsilon: 0.0 },
-                Claim::DecreaseOutside { c2: nu_hi, hi, epsilon: 0.0 },
+                Claim::DecreaseOutside { c2: nu_hi, hi, epsilon: 0.0, cap: None },
+                Claim::DecreaseOutside { c2: nu_lo, hi, epsilon: 0.0, cap: Some(nu_hi) },
             ];
             for claim in claims {
                 for mode in [Enclosure::Both, Enclosure::SecondOrder] {

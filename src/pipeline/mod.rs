@@ -622,6 +622,7 @@ fn report_json(
             "levels": r.levels_text(),
             "omega1": r.omega1,
             "omega2": r.omega2,
+            "nu_cap": r.nu_cap,
             "epsilon": r.epsilon,
             "volume_fraction": r.volume_fraction,
             "simulation": r.simulation,

@@ -13,7 +13,8 @@ use crate::sim::{halton_points, Fraction};
 use crate::verify::certificate::{Certificate, ProvedClaim};
 use crate::verify::claims::{decrease, Claim, Function, ProblemView};
 use crate::verify::{
-    band_top, largest_decrease_from, verify_claim, Atom, Band, Condition, ConditionSpec, Enclosure, Limits, Subject,
+    band_top, largest_decrease_from, verify_claim, Atom, Band, Condition, ConditionSpec, Enclosure, Limits, Outside,
+    Subject,
 };
 use rayon::prelude::*;
 use serde::Serialize;
@@ -32,6 +33,11 @@ const OMEGA1_DELTA: f64 = 0.05;
 /// Halton points of X_v on which a band's largest possible set {ω_nn ≤ ω̄2} is measured
 /// before its search (`certify_at`).
 const REACH_POINTS: usize = 20_000;
+
+/// The cap on ν of the decrease outside E_c2 (`Claim::DecreaseOutside`), as a multiple of the
+/// largest ν among `REACH_POINTS` in the band's largest set: far enough beyond the sampled set
+/// that the cap's boundary lies where ω_nn is above the band's levels.
+const NU_CAP_MARGIN: f64 = 1.25;
 
 /// How hard the level search works.
 #[derive(Clone, Debug)]
@@ -95,6 +101,10 @@ pub struct NeuralRoa {
     pub certified: bool,
     pub omega1: f64,
     pub omega2: Option<f64>,
+    /// Under `Lemma::Outside`, the cap of the certified set {ω_nn ≤ ω2, ν ≤ cap} ∪ E_c2, if
+    /// it has one (`Claim::DecreaseOutside`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nu_cap: Option<f64>,
     pub epsilon: f64,
     pub candidates: Candidates,
     /// Every verification attempt: which condition, at which levels, and its verdict.
@@ -118,12 +128,25 @@ impl NeuralRoa {
         (self.certified, self.omega2, self.certificate) = (true, Some(omega2), Some(certificate));
     }
 
+    /// Whether a state where ω_nn is `omega` and ν is `nu` lies in the certified set: W_ω2
+    /// (within the cap on ν, if any), with E_c2 = {ν ≤ c2} under `Lemma::Outside`.
+    pub fn contains(&self, omega: f64, nu: f64, c2: f64) -> bool {
+        let Some(omega2) = self.omega2.filter(|_| self.certified) else {
+            return false;
+        };
+        let in_w = omega <= omega2 && self.nu_cap.is_none_or(|cap| nu <= cap);
+        in_w || (self.lemma == Lemma::Outside && nu <= c2)
+    }
+
     /// The levels in words: "ω1 = …, ω2 = …" (or "ω2 = … ∪ E_c2" under `Lemma::Outside`)
     /// where certified; else the candidate ω1, or that there is none.
     pub fn levels_text(&self) -> String {
         match (self.omega2, self.lemma) {
             (Some(w2), Lemma::Seed) if self.certified => format!("ω1 = {:.4e}, ω2 = {w2:.4e}", self.omega1),
-            (Some(w2), Lemma::Outside) if self.certified => format!("ω2 = {w2:.4e} ∪ E_c2"),
+            (Some(w2), Lemma::Outside) if self.certified => match self.nu_cap {
+                Some(cap) => format!("ω2 = {w2:.4e} within ν ≤ {cap:.4e}, ∪ E_c2"),
+                None => format!("ω2 = {w2:.4e} ∪ E_c2"),
+            },
             _ if self.lemma == Lemma::Outside => "nothing verified outside E_c2".into(),
             _ if self.omega1.is_nan() => "no candidate levels".into(),
             _ => format!("ω1 = {:.4e}", self.omega1),
@@ -224,7 +247,7 @@ pub fn counterexamples(
     };
     let band = match omega1 {
         Some(omega1) => dw_band(&view, &subject, omega1, None),
-        None => dw_band(&view, &subject, f64::NEG_INFINITY, Some(e.c2)),
+        None => dw_band(&view, &subject, f64::NEG_INFINITY, Some(Outside { c2: e.c2, cap: None })),
     };
     let seed = problem.train.seed ^ (0xce6a + round as u64);
     let points = at_corners_too(problem, crate::sim::uniform_points(&view.domain(), settings.refine_samples, seed));
@@ -235,7 +258,7 @@ pub fn counterexamples(
     };
     let points: Vec<(f64, Vec<f64>)> = found.into_iter().map(|(level, point)| (level, states(point))).collect();
     let below = points.first().map_or(f64::INFINITY, |c| c.0);
-    let reach = Reach::new(problem, omega, e)?.below(below);
+    let reach = Reach::new(problem, omega, e)?.below(below, None);
     Ok(Counterexamples { points, reach })
 }
 
@@ -275,6 +298,7 @@ pub fn neural_roa(
         certified: false,
         omega1: found.as_ref().map_or(f64::NAN, |c| c.omega1),
         omega2: None,
+        nu_cap: None,
         epsilon: DW_EPSILON,
         candidates: found.clone().unwrap_or_default(),
         attempts: Vec::new(),
@@ -293,11 +317,12 @@ pub fn neural_roa(
     let reach = Reach::new(problem, omega, e)?;
     let limits = &settings.limits.within(settings.budget);
     if roa.lemma == Lemma::Outside {
-        let (attempt, omega2_bar) =
+        let (attempt, omega2_bar, nu_cap) =
             certify_outside(&view, &subject, e, &reach, c.omega1_bar, limits, &mut roa.attempts)?;
         roa.candidates.omega2_bar = omega2_bar;
         if let Attempt::Certified(omega2, certificate) = attempt {
             roa.certify(omega2, *certificate);
+            roa.nu_cap = nu_cap;
         }
         roa.timings_s.verification = t.elapsed().as_secs_f64();
         return Ok(roa);
@@ -337,35 +362,31 @@ pub fn measure_volume(
     e: &Ellipsoids,
     volume_points: usize,
 ) -> Result<(), String> {
-    let Some(omega2) = roa.omega2 else {
+    if !roa.certified {
         (roa.volume_fraction, roa.sample) = (Fraction::of(0, volume_points.max(1)), Vec::new());
         return Ok(());
-    };
+    }
     let points = halton_points(&problem.verify, volume_points);
-    let in_e_c2 = InEc2::new(problem, e, roa.lemma)?;
-    let hits: Vec<bool> = points.par_iter().map(|x| omega.forward(x) <= omega2 || in_e_c2.at(x)).collect();
+    let nu = NuAt::new(problem, e, roa.lemma)?;
+    let hits: Vec<bool> = points.par_iter().map(|x| roa.contains(omega.forward(x), nu.at(x), e.c2)).collect();
     (roa.volume_fraction, roa.sample) = super::fraction_and_sample(&points, hits.into_iter());
     Ok(())
 }
 
-/// Membership in E_c2 = {ν ≤ c2} where the lemma adds E_c2 to the certified set; never
-/// under the seed's.
-struct InEc2 {
-    nu: Option<crate::problem::expr::Tape>,
-    c2: f64,
-}
+/// ν at a state where the lemma adds E_c2 = {ν ≤ c2} to the certified set (and a cap on ν may
+/// bound it); +∞ under the seed's lemma, whose sets do not depend on ν.
+struct NuAt(Option<crate::problem::expr::Tape>);
 
-impl InEc2 {
-    fn new(problem: &Problem, e: &Ellipsoids, lemma: Lemma) -> Result<InEc2, String> {
-        let nu = match lemma {
+impl NuAt {
+    fn new(problem: &Problem, e: &Ellipsoids, lemma: Lemma) -> Result<NuAt, String> {
+        Ok(NuAt(match lemma {
             Lemma::Seed => None,
             Lemma::Outside => Some(crate::problem::expr::Tape::compile(&[e.nu.expr(&problem.states)?], problem.n())),
-        };
-        Ok(InEc2 { nu, c2: e.c2 })
+        }))
     }
 
-    fn at(&self, x: &[f64]) -> bool {
-        self.nu.as_ref().is_some_and(|nu| nu.eval_one::<f64>(x) <= self.c2)
+    fn at(&self, x: &[f64]) -> f64 {
+        self.0.as_ref().map_or(f64::INFINITY, |nu| nu.eval_one::<f64>(x))
     }
 }
 
@@ -375,34 +396,42 @@ enum Attempt {
     InclusionFailed,
 }
 
-/// How much of X_v a level set of ω_nn can cover at most, against E_c2: ω_nn at Halton
-/// points of X_v, sorted, and whether each lies in E_c2 where the lemma adds E_c2 to the set.
+/// How much of X_v a level set of ω_nn can cover at most, against E_c2: ω_nn and ν at Halton
+/// points of X_v (ν where the lemma adds E_c2 = {ν ≤ c2} to the set, +∞ otherwise).
 struct Reach {
-    omega: Vec<(f64, bool)>,
+    points: Vec<(f64, f64)>,
+    c2: f64,
     e_c2: f64,
 }
 
 impl Reach {
     fn new(problem: &Problem, omega: &Mlp, e: &Ellipsoids) -> Result<Reach, String> {
         let points = halton_points(&problem.verify, REACH_POINTS);
-        let in_e_c2 = InEc2::new(problem, e, problem.levels.lemma)?;
-        let mut values: Vec<(f64, bool)> = points.par_iter().map(|x| (omega.forward(x), in_e_c2.at(x))).collect();
-        values.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let nu = NuAt::new(problem, e, problem.levels.lemma)?;
+        let points: Vec<(f64, f64)> = points.par_iter().map(|x| (omega.forward(x), nu.at(x))).collect();
         // Under the seed's lemma E_c2's measured fraction; where E_c2 is part of the set, its
         // fraction of these points, so that any level that adds a point counts.
         let e_c2 = match problem.levels.lemma {
             Lemma::Seed => e.volume_fraction_c2.value,
-            Lemma::Outside => values.iter().filter(|v| v.1).count() as f64 / values.len().max(1) as f64,
+            Lemma::Outside => points.iter().filter(|p| p.1 <= e.c2).count() as f64 / points.len().max(1) as f64,
         };
-        Ok(Reach { omega: values, e_c2 })
+        Ok(Reach { points, c2: e.c2, e_c2 })
     }
 
     /// The sampled fraction of X_v in the set that `level` certifies: where ω_nn ≤ `level`
-    /// (or in E_c2, where the lemma adds it).
-    fn below(&self, level: f64) -> f64 {
-        let at_or_below = self.omega.partition_point(|&(v, _)| v <= level);
-        let added = self.omega[at_or_below..].iter().filter(|&&(_, inside)| inside).count();
-        (at_or_below + added) as f64 / self.omega.len().max(1) as f64
+    /// (and ν ≤ `cap`, if any), or in E_c2, where the lemma adds it.
+    fn below(&self, level: f64, cap: Option<f64>) -> f64 {
+        let inside = |&(omega, nu): &(f64, f64)| (omega <= level && cap.is_none_or(|c| nu <= c)) || nu <= self.c2;
+        self.points.iter().filter(|p| inside(p)).count() as f64 / self.points.len().max(1) as f64
+    }
+
+    /// The cap on ν for the decrease outside E_c2 up to `level`: `NU_CAP_MARGIN` times the
+    /// largest ν at a point where ω_nn ≤ `level`; none where that bounds no point's ν.
+    fn nu_cap(&self, level: f64) -> Option<f64> {
+        let in_set = self.points.iter().filter(|p| p.0 <= level).map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+        let cap = NU_CAP_MARGIN * in_set.max(self.c2);
+        let bounds_some = self.points.iter().any(|p| p.1 > cap);
+        (cap.is_finite() && bounds_some).then_some(cap)
     }
 }
 
@@ -447,20 +476,24 @@ fn certify_outside(
     floor: f64,
     limits: &Limits,
     log: &mut Vec<String>,
-) -> Result<(Attempt, f64), String> {
-    let band = dw_band(view, subject, floor, Some(e.c2));
-    let label = |hi: f64| format!("(dW) outside E_c2 up to {hi:e}");
+) -> Result<(Attempt, f64, Option<f64>), String> {
+    // The cap on ν from the largest set that the band's sampled top could give.
+    let uncapped = dw_band(view, subject, floor, Some(Outside { c2: e.c2, cap: None }));
+    let cap = reach.nu_cap(band_top(&uncapped)?.level);
+    let band = dw_band(view, subject, floor, Some(Outside { c2: e.c2, cap }));
+    let within = cap.map_or(String::new(), |cap| format!(" within ν ≤ {cap:e}"));
+    let label = |hi: f64| format!("(dW) outside E_c2{within} up to {hi:e}");
     let (found, candidate) = largest_band(&band, reach, limits, log, &label)?;
     Ok(match found {
         Some((omega2, proof)) => {
-            (Attempt::Certified(omega2, Box::new(chain_certificate(view, subject, e, [proof]))), candidate)
+            (Attempt::Certified(omega2, Box::new(chain_certificate(view, subject, e, [proof]))), candidate, cap)
         }
-        None => (Attempt::BandFailed, candidate),
+        None => (Attempt::BandFailed, candidate, cap),
     })
 }
 
 /// The (dW) band of ω_nn from `lo` (or outside {ν ≤ c2}).
-fn dw_band<'a>(view: &'a ProblemView, subject: &'a Subject, lo: f64, outside: Option<f64>) -> Band<'a> {
+fn dw_band<'a>(view: &'a ProblemView, subject: &'a Subject, lo: f64, outside: Option<Outside>) -> Band<'a> {
     Band {
         view,
         subject,
@@ -498,7 +531,7 @@ fn largest_band(
     label: &dyn Fn(f64) -> String,
 ) -> Result<(Option<(f64, ProvedClaim)>, f64), String> {
     let top = band_top(band)?;
-    let most = reach.below(top.level);
+    let most = reach.below(top.level, band.outside.and_then(|o| o.cap));
     if !(most > reach.e_c2) {
         log.push(format!(
             "{} not searched: its set covers {most:.3} of X_v by sampling, no more than E_c2's {:.3}",
@@ -528,11 +561,59 @@ mod tests {
     /// exceeds E_c2's.
     #[test]
     fn the_reach_of_a_level_is_the_sampled_fraction_of_its_set() {
-        let seed = Reach { omega: [0.1, 0.2, 0.2, 0.4].map(|v| (v, false)).to_vec(), e_c2: 0.5 };
-        assert_eq!([0.05, 0.1, 0.2, 0.3, 0.4].map(|l| seed.below(l)), [0.0, 0.25, 0.75, 0.75, 1.0]);
-        assert!(!(seed.below(0.15) > seed.e_c2) && seed.below(0.2) > seed.e_c2);
-        let outside = Reach { omega: vec![(0.1, true), (0.2, false), (0.3, true), (0.4, false)], e_c2: 0.5 };
-        assert_eq!([0.0, 0.1, 0.2, 0.3, 0.4].map(|l| outside.below(l)), [0.5, 0.5, 0.75, 0.75, 1.0]);
+        let inf = f64::INFINITY;
+        let seed = Reach { points: [0.1, 0.2, 0.2, 0.4].map(|v| (v, inf)).to_vec(), c2: 1.0, e_c2: 0.5 };
+        assert_eq!([0.05, 0.1, 0.2, 0.3, 0.4].map(|l| seed.below(l, None)), [0.0, 0.25, 0.75, 0.75, 1.0]);
+        assert!(!(seed.below(0.15, None) > seed.e_c2) && seed.below(0.2, None) > seed.e_c2);
+        // ν: in E_c2 (ν ≤ 1) at the first and third points.
+        let outside = Reach { points: vec![(0.1, 0.5), (0.2, 3.0), (0.3, 1.0), (0.4, 2.0)], c2: 1.0, e_c2: 0.5 };
+        assert_eq!([0.0, 0.1, 0.2, 0.3, 0.4].map(|l| outside.below(l, None)), [0.5, 0.5, 0.75, 0.75, 1.0]);
+        // Within ν ≤ 2.5 the second point is not in the set at any level.
+        assert_eq!([0.2, 0.4].map(|l| outside.below(l, Some(2.5))), [0.5, 0.75]);
+    }
+
+    /// The cap on ν lies `NU_CAP_MARGIN` beyond the largest ν in the level's sampled set, and
+    /// there is none where it would bound no sampled point.
+    #[test]
+    fn the_cap_on_nu_lies_beyond_the_sampled_set() {
+        let reach = Reach { points: vec![(0.1, 0.5), (0.2, 3.0), (0.3, 1.5), (0.9, 8.0)], c2: 1.0, e_c2: 0.25 };
+        assert_eq!(reach.nu_cap(0.1), Some(NU_CAP_MARGIN * 1.0), "at least c2's multiple");
+        assert_eq!(reach.nu_cap(0.3), Some(NU_CAP_MARGIN * 3.0));
+        assert_eq!(reach.nu_cap(0.9), None, "every point is in the set: the cap would bound nothing");
+    }
+
+    /// The certified set: W_ω2 within the cap, with E_c2 under the lemma outside E_c2 only;
+    /// nothing where nothing is certified.
+    #[test]
+    fn a_certified_set_holds_w_within_its_cap_and_e_c2_under_the_outside_lemma() {
+        let mut roa = NeuralRoa {
+            scenario: "robust".into(),
+            method: "robust_nn".into(),
+            lemma: Lemma::Outside,
+            certified: true,
+            omega1: f64::NAN,
+            omega2: Some(0.5),
+            nu_cap: Some(2.0),
+            epsilon: DW_EPSILON,
+            candidates: Candidates::default(),
+            attempts: Vec::new(),
+            volume_fraction: Fraction::of(0, 1),
+            sample: Vec::new(),
+            simulation: None,
+            timings_s: NeuralTimings::default(),
+            certificate: None,
+            check: None,
+        };
+        let c2 = 1.0;
+        // (ω_nn, ν): in W within the cap; in W beyond it; in E_c2 alone; in neither.
+        let cases = [(0.4, 1.5), (0.4, 2.5), (0.9, 0.8), (0.9, 1.5)];
+        assert_eq!(cases.map(|(w, nu)| roa.contains(w, nu, c2)), [true, false, true, false]);
+        roa.nu_cap = None;
+        assert_eq!(cases.map(|(w, nu)| roa.contains(w, nu, c2)), [true, true, true, false]);
+        roa.lemma = Lemma::Seed;
+        assert_eq!(cases.map(|(w, nu)| roa.contains(w, nu, c2)), [true, true, false, false]);
+        roa.certified = false;
+        assert_eq!(cases.map(|(w, nu)| roa.contains(w, nu, c2)), [false; 4]);
     }
 
     /// The refinement's samples: every other point has w at a corner of W, the corners in

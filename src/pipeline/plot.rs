@@ -6,7 +6,7 @@ use super::neural::NeuralRoa;
 use super::Ellipsoids;
 use crate::nn::Mlp;
 use crate::problem::expr::Tape;
-use crate::problem::{Lemma, Problem};
+use crate::problem::Problem;
 use crate::report::raster::{Raster, Rgb};
 use rayon::prelude::*;
 use std::path::Path;
@@ -141,9 +141,6 @@ fn draw_panel(
     let nu = Tape::compile(&[sets.ellipsoid.nu.expr(&p.states)?], p.n());
     let safe = (!p.safe.is_empty()).then(|| Tape::compile(&p.safe, p.n()));
     let e = sets.ellipsoid;
-    let levels: Vec<Option<f64>> = sets.neural.iter().map(|r| r.omega2.filter(|_| r.certified)).collect();
-    // Under the lemma outside E_c2 the certified set is W_ω2 ∪ E_c2.
-    let unions: Vec<bool> = sets.neural.iter().map(|r| r.lemma == Lemma::Outside).collect();
     let (c1, c2, networks) = (e.c1, e.c2, sets.networks);
     // Per pixel: [unsafe, E_c1, E_c2, W nominal, W robust].
     let masks: Vec<[bool; 5]> = (0..PX * PX)
@@ -153,7 +150,7 @@ fn draw_panel(
             let x = point((px as f64 + 0.5) / PX as f64, (py as f64 + 0.5) / PX as f64);
             let v: f64 = nu.eval_one(&x);
             let unsafe_ = safe.as_ref().is_some_and(|g| !g.eval_vec::<f64>(&x).iter().all(|&g| g < 1.0));
-            let inside = |k: usize| levels[k].is_some_and(|w| networks[k].forward(&x) <= w || (unions[k] && v <= c2));
+            let inside = |k: usize| sets.neural[k].contains(networks[k].forward(&x), v, c2);
             [unsafe_, v <= c1, v <= c2, inside(0), inside(1)]
         })
         .collect();

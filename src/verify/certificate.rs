@@ -195,12 +195,15 @@ fn check_chain(cert: &Certificate, claim: &Claim, chain: &mut Chain, report: &mu
         }
         // Outside E_c2, V drops by ε a step and stays in X ∩ X_v; V is bounded on the box X_v,
         // so every such trajectory enters E_c2 in finitely many steps, and E_c2 is invariant.
-        Claim::DecreaseOutside { c2, hi, epsilon } if *epsilon > 0.0 && chain.c2.is_some_and(|c| *c2 <= c) => {
+        // With a cap, every step from {V ≤ hi, ν ≤ cap} outside E_c2 stays within ν ≤ cap, so
+        // that set with E_c2 is invariant in the same way.
+        Claim::DecreaseOutside { c2, hi, epsilon, cap } if *epsilon > 0.0 && chain.c2.is_some_and(|c| *c2 <= c) => {
             let e_c2 = chain.c2.unwrap_or(*c2);
+            let within = cap.map_or(String::new(), |cap| format!(", nu(x) <= {cap}"));
             report.established.push(claim.describe());
             report.established.push(format!(
-                "W = {{x in X_v : V(x) <= {hi}}} ∪ {{x in X_v : nu(x) <= {e_c2}}} is a safe robust ROA within X ∩ X_v \
-                 (the decrease outside E_c2, from E_c2)"
+                "W = {{x in X_v : V(x) <= {hi}{within}}} ∪ {{x in X_v : nu(x) <= {e_c2}}} is a safe robust ROA within \
+                 X ∩ X_v (the decrease outside E_c2, from E_c2)"
             ));
         }
         other => report.established.push(other.describe()),

@@ -121,8 +121,16 @@ pub enum Claim {
     /// (dW) outside E_c2, in place of the seed's (c2w2_inclusion) and (dW): for x ∈ X_v,
     /// w ∈ W with V(x) ≤ hi and ν(x) ≥ c2: V(f(x, w)) − V(x) ≤ −ε or ν(f(x, w)) < c2 (a step
     /// into E_c2), g_i(x) < 1 and f(x, w) in the open box X_v. With E_c2 a safe robust ROA,
-    /// {V ≤ hi} ∪ E_c2 is one (`check_chain`).
-    DecreaseOutside { c2: f64, hi: f64, epsilon: f64 },
+    /// {V ≤ hi} ∪ E_c2 is one (`check_chain`). With a `cap`, only where ν(x) ≤ cap too, and
+    /// ν(f(x, w)) ≤ cap is a conclusion: {V ≤ hi, ν ≤ cap} ∪ E_c2 is then the ROA, and the
+    /// search need not bound V where ν > cap (most of X_v, where V is far above hi).
+    DecreaseOutside {
+        c2: f64,
+        hi: f64,
+        epsilon: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        cap: Option<f64>,
+    },
 }
 
 impl Claim {
@@ -143,9 +151,14 @@ impl Claim {
             Claim::LevelInclusion { omega1, c2, omega2 } => {
                 format!("V(x) <= {omega1}  =>  nu(x) <= {c2}, V(f(x,w)) <= {omega2}")
             }
-            Claim::DecreaseOutside { c2, hi, epsilon } => {
+            Claim::DecreaseOutside { c2, hi, epsilon, cap } => {
                 let step = format!("V(f(x,w)) - V(x) <= -{epsilon} or nu(f(x,w)) < {c2}");
-                format!("V(x) <= {hi}, nu(x) >= {c2}  =>  {step}, g(x) < 1, f(x,w) in X_v")
+                match cap {
+                    None => format!("V(x) <= {hi}, nu(x) >= {c2}  =>  {step}, g(x) < 1, f(x,w) in X_v"),
+                    Some(cap) => format!(
+                        "V(x) <= {hi}, {c2} <= nu(x) <= {cap}  =>  {step}, nu(f(x,w)) <= {cap}, g(x) < 1, f(x,w) in X_v"
+                    ),
+                }
             }
         }
     }
@@ -179,7 +192,9 @@ impl Claim {
                     Atom::at_most(view.v_at_f(), *omega2, false),
                 ],
             }],
-            Claim::DecreaseOutside { c2, hi, epsilon } => vec![decrease_outside(view, *c2, *hi, *epsilon)],
+            Claim::DecreaseOutside { c2, hi, epsilon, cap } => {
+                vec![decrease_outside(view, *c2, *cap, *hi, *epsilon)]
+            }
         }
     }
 }
@@ -194,14 +209,16 @@ pub fn decrease(view: &ProblemView, function: Function, lo: f64, hi: f64, epsilo
     decrease_where(view, function, vec![level_atom(view, function, Some(lo), hi)], epsilon)
 }
 
-/// The decrease of V where `V ≤ hi` outside the open ellipsoid `ν < c2`, or a step into it
-/// (`Claim::DecreaseOutside`; hi may be +∞ for sampling).
-pub fn decrease_outside(view: &ProblemView, c2: f64, hi: f64, epsilon: f64) -> ConditionSpec {
-    let premise =
-        vec![level_atom(view, Function::V, None, hi), level_atom(view, Function::Nu, Some(c2), f64::INFINITY)];
+/// The decrease of V where `V ≤ hi` outside the open ellipsoid `ν < c2`, or a step into it;
+/// with a `cap`, only where ν ≤ cap, and every step stays there (`Claim::DecreaseOutside`;
+/// hi may be +∞ for sampling).
+pub fn decrease_outside(view: &ProblemView, c2: f64, cap: Option<f64>, hi: f64, epsilon: f64) -> ConditionSpec {
+    let nu_band = level_atom(view, Function::Nu, Some(c2), cap.unwrap_or(f64::INFINITY));
+    let premise = vec![level_atom(view, Function::V, None, hi), nu_band];
     let mut spec = decrease_where(view, Function::V, premise, epsilon);
     let into_e_c2 = Atom::at_most(view.at_f(Function::Nu), c2, true);
     spec.conclusion[0] = spec.conclusion[0].clone().or(into_e_c2);
+    spec.conclusion.extend(cap.map(|cap| Atom::at_most(view.at_f(Function::Nu), cap, false)));
     ConditionSpec { name: "decrease_outside".into(), ..spec }
 }
 

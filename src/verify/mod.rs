@@ -486,6 +486,14 @@ pub struct LargestBand {
     pub proved: Option<Verified>,
 }
 
+/// Where the decrease outside E_c2 is stated (`Claim::DecreaseOutside`): ν(x) ≥ c2, and
+/// ν(x) ≤ cap where there is one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outside {
+    pub c2: f64,
+    pub cap: Option<f64>,
+}
+
 /// A decrease band whose top is to be found: `lo ≤ F(x) ≤ ?` for F = `function` of `subject`;
 /// or, with `outside`, V(x) ≤ ? where ν(x) ≥ c2 (`Claim::DecreaseOutside`).
 pub struct Band<'a> {
@@ -494,8 +502,8 @@ pub struct Band<'a> {
     pub function: claims::Function,
     /// The band's bottom; with `outside`, only where the bisection starts (no premise bound).
     pub lo: f64,
-    /// c2 of `Claim::DecreaseOutside` (`function` is then V).
-    pub outside: Option<f64>,
+    /// c2 and the cap of `Claim::DecreaseOutside` (`function` is then V).
+    pub outside: Option<Outside>,
     pub epsilon: f64,
     /// The bisection stops when the bracket is within this fraction of the band's width.
     pub tolerance: f64,
@@ -509,7 +517,7 @@ impl Band<'_> {
         let (function, lo, epsilon) = (self.function, self.lo, self.epsilon);
         match self.outside {
             None => claims::Claim::Decrease { function, lo, hi, epsilon },
-            Some(c2) => claims::Claim::DecreaseOutside { c2, hi, epsilon },
+            Some(Outside { c2, cap }) => claims::Claim::DecreaseOutside { c2, hi, epsilon, cap },
         }
     }
 }
