@@ -2,8 +2,9 @@
 //! sampling of X_v × W, then the verifier on (c2w2_inclusion) and (dW), with bisection to the
 //! largest verified ω2. A certified W_ω2 = {x ∈ X_v : ω_nn(x) ≤ ω2} gets one certificate
 //! holding the whole chain E_c1 → E_c2 → W_ω2, so that `zubov check` proves all of it.
-//! With `[levels] lemma = "outside"` the decrease outside E_c2 alone certifies W_ω2 ∪ E_c2
-//! (`Claim::DecreaseOutside`): no ω1, no inclusion.
+//! With `[levels] lemma = "outside"` the decrease outside E_c2 alone certifies W_ω2 ∪ E_c2,
+//! W_ω2 within a cap on ν where the sampled set allows one (`Claim::DecreaseOutside`): no ω1,
+//! no inclusion.
 
 use super::train::Counterexamples;
 use super::Ellipsoids;
@@ -352,7 +353,8 @@ pub fn neural_roa(
     Ok(roa)
 }
 
-/// The volume fraction of the certified set (W_ω2, or W_ω2 ∪ E_c2 under `Lemma::Outside`)
+/// The volume fraction of the certified set (`NeuralRoa::contains`: W_ω2, or W_ω2 within
+/// its cap ∪ E_c2 under `Lemma::Outside`)
 /// by `volume_points` Halton points of X_v, and its first points for the simulation (nothing
 /// where nothing is certified).
 pub fn measure_volume(
