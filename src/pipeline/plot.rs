@@ -150,7 +150,9 @@ fn draw_panel(
             let x = point((px as f64 + 0.5) / PX as f64, (py as f64 + 0.5) / PX as f64);
             let v: f64 = nu.eval_one(&x);
             let unsafe_ = safe.as_ref().is_some_and(|g| !g.eval_vec::<f64>(&x).iter().all(|&g| g < 1.0));
-            let inside = |k: usize| sets.neural[k].contains(networks[k].forward(&x), v, c2);
+            // (`contains` is false where nothing is certified: no network evaluation there.)
+            let r = &sets.neural;
+            let inside = |k: usize| r[k].certified && r[k].contains(networks[k].forward(&x), v, c2);
             [unsafe_, v <= c1, v <= c2, inside(0), inside(1)]
         })
         .collect();
