@@ -1,4 +1,5 @@
-//! The command line: `simulate` writes its files; a bad file is a clear error and exit 2.
+//! The command line: `simulate` writes its files and reports its stages; a bad file is a clear
+//! error and exit 2.
 
 use std::process::Command;
 
@@ -24,6 +25,11 @@ fn simulate_writes_value_data_a_heat_map_and_a_summary() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("simulate.json")).unwrap()).unwrap();
     let f = summary["empirical_doa_fraction"]["value"].as_f64().unwrap();
     assert!(f > 0.1 && f < 0.9, "{f}");
+    // stderr is a pipe here, not a terminal: each stage says in a plain line that it is done.
+    let log = String::from_utf8_lossy(&out.stderr);
+    for stage in ["value data", "heat map", "empirical DOA"] {
+        assert!(log.lines().any(|l| l.starts_with(&format!("{stage}: done in "))), "{stage} in {log}");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 

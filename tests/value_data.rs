@@ -236,7 +236,7 @@ horizon = 100
 #[test]
 fn empirical_doa_of_a_contraction_is_the_safe_set() {
     let p = problem(HALF);
-    let doa = zubov::pipeline::empirical_doa_of(&p);
+    let doa = zubov::pipeline::empirical_doa_of(&p, "empirical DOA");
     let (inside, inside_x) = (doa.in_x_and_xv, doa.in_x);
     // X ∩ X_v = (-1, 1) of [-2, 2].
     assert!((inside.value - 0.5).abs() < 0.01, "{inside:?}");
@@ -252,7 +252,7 @@ fn faces_outside_the_safe_set_that_the_doa_reaches_are_reported() {
     // X_v = [-1, 1] is the closure of X = (-1, 1): both faces lie on X's boundary, and the
     // DOA, all of X, comes as near them as the Halton points do.
     let p = problem(&HALF.replace("learn = [[-2, 2]]", "learn = [[-1, 1]]"));
-    let doa = zubov::pipeline::empirical_doa_of(&p);
+    let doa = zubov::pipeline::empirical_doa_of(&p, "empirical DOA");
     let faces: Vec<String> = doa.faces_reached.iter().map(|f| f.to_string()).collect();
     assert_eq!(faces, ["x = -1 (g1 >= 1 on it)", "x = 1 (g1 >= 1 on it)"]);
     // X = (-1.5, 1.5) instead: the faces are inside X, and none is reported.

@@ -224,7 +224,7 @@ fn simulate_with_nu(
     };
 
     let t = Instant::now();
-    let doa = empirical_doa_of(problem);
+    let doa = empirical_doa_of(problem, "empirical DOA");
     timings.empirical_doa = t.elapsed().as_secs_f64();
     timings.total = start.elapsed().as_secs_f64();
 
@@ -305,9 +305,10 @@ pub struct EmpiricalDoa {
     pub faces_reached: Vec<crate::problem::Face>,
 }
 
-pub fn empirical_doa_of(problem: &Problem) -> EmpiricalDoa {
+/// The empirical DOA of `problem`, its progress shown under `label`.
+pub fn empirical_doa_of(problem: &Problem, label: &str) -> EmpiricalDoa {
     let points = halton_points(&problem.verify, problem.doa.points);
-    let outcomes = with_bar(points.len(), "empirical DOA", |tick| empirical_doa_at(problem, &points, tick));
+    let outcomes = with_bar(points.len(), label, |tick| empirical_doa_at(problem, &points, tick));
     let count = |f: fn(&sim::DoaOutcome) -> bool| outcomes.iter().filter(|o| f(o)).count();
     let inside: Vec<&Vec<f64>> = points.iter().zip(&outcomes).filter(|(_, o)| o.in_x).map(|(x, _)| x).collect();
     let near = |face: &crate::problem::Face| {
@@ -566,7 +567,7 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     for (scenario_problem, e) in scenario_problems.iter().zip(&ellipsoids) {
         for (mode, net) in [(train::Mode::Nominal, &nominal.omega), (train::Mode::Robust, &robust.omega)] {
             let method = mode.method();
-            let bar = progress::bar(1, &format!("{method} {}", e.scenario));
+            let bar = progress::bar(1, &format!("verify {method} {}", e.scenario));
             let mut roa = match verified.take(method, &e.scenario, net) {
                 Some(scored) => scored,
                 None => neural::neural_roa(scenario_problem, method, net, e, &settings)?,
@@ -590,7 +591,8 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     }
     let trainings = vec![nominal.summary, robust.summary];
     // Scenario 1's own yardstick: the empirical DOA with W reduced to its centre.
-    let doa = [empirical_doa_of(&scenario_problems[0]).in_x_and_xv, sim.empirical_doa_fraction];
+    let doa =
+        [empirical_doa_of(&scenario_problems[0], "empirical DOA nominal").in_x_and_xv, sim.empirical_doa_fraction];
     let total_seconds = start.elapsed().as_secs_f64();
     let stages = StageSeconds { training: training_seconds, total: total_seconds };
     let report = report_json(problem, &ellipsoids, &sim, &doa, &trainings, &roas, stages);

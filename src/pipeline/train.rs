@@ -15,7 +15,6 @@ use crate::problem::{Embedding, Problem};
 use crate::progress;
 use crate::report;
 use crate::sim::uniform_points;
-use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
@@ -277,7 +276,7 @@ impl<'a> Fitting<'a> {
     /// Optimise from the parameters `theta` (of the network on normalised inputs) by
     /// `schedule`; the network as written (normalisation folded in) with its loss on the raw
     /// samples.
-    fn fit(&self, seed: u64, theta: Vec<f64>, schedule: &Schedule, bar: &ProgressBar) -> Candidate {
+    fn fit(&self, seed: u64, theta: Vec<f64>, schedule: &Schedule, bar: &crate::progress::Progress) -> Candidate {
         let objective = Objective { shape: &self.shape, samples: &self.normalised, weights: self.weights };
         let done = optimise(&objective, theta, schedule, &mut |c| {
             bar.inc(1);
@@ -348,10 +347,20 @@ pub fn train(
 
     let mut data = match data {
         Some(data) => data,
-        None => value_data_for(&p, nu, uniform_points(&p.learn, settings.data_points, settings.seed), "value data")?,
+        None => value_data_for(
+            &p,
+            nu,
+            uniform_points(&p.learn, settings.data_points, settings.seed),
+            &format!("value data {}", mode.name()),
+        )?,
     };
     let held_points = (settings.data_points / 5).max(100);
-    let held = value_data_for(&p, nu, uniform_points(&p.learn, held_points, settings.seed ^ 0x4e1d), "held-out data")?;
+    let held = value_data_for(
+        &p,
+        nu,
+        uniform_points(&p.learn, held_points, settings.seed ^ 0x4e1d),
+        &format!("held-out data {}", mode.name()),
+    )?;
     timings.value_data = data.seconds + held.seconds;
 
     let t = Instant::now();
@@ -617,7 +626,7 @@ pub fn train_stage(
         let side = super::heat_map_side(quick);
         let truth = match grid {
             Some(grid) => grid,
-            None => value_data_for(&p, nu, grid_points(&p.learn, side), "level sets")?,
+            None => value_data_for(&p, nu, grid_points(&p.learn, side), &format!("level sets {m}"))?,
         };
         let net: Vec<f64> = truth.points.iter().map(|x| trained.omega.forward(x)).collect();
         report::write_level_sets(&out.join(format!("levels_{m}.png")), &p, side, &truth.values, &net).map_err(&io)?;
