@@ -128,7 +128,7 @@ pub fn solve(vertices: &[DMatrix<f64>]) -> Result<LmiSolution, String> {
         }
         let best_margin = best.as_ref().map_or(f64::NEG_INFINITY, |b| b.0);
         if upper - best_margin <= 1e-9 + 1e-6 * best_margin.abs() {
-            return finish(best, upper, iteration);
+            return finish(best, upper, iteration, vertices);
         }
         if upper <= 0.0 {
             break; // the LP proves no positive margin is possible
@@ -154,17 +154,47 @@ pub fn solve(vertices: &[DMatrix<f64>]) -> Result<LmiSolution, String> {
             }
         }
     }
-    finish(best, upper, 400)
+    finish(best, upper, 400, vertices)
 }
 
-fn finish(best: Option<(f64, DMatrix<f64>)>, upper: f64, iterations: usize) -> Result<LmiSolution, String> {
+fn finish(
+    best: Option<(f64, DMatrix<f64>)>,
+    upper: f64,
+    iterations: usize,
+    vertices: &[DMatrix<f64>],
+) -> Result<LmiSolution, String> {
     match best {
         Some((margin, p)) if margin > 0.0 => Ok(LmiSolution { p, margin, upper_bound: upper, iterations }),
         Some((margin, _)) => Err(format!(
             "the LMI is infeasible: no common quadratic Lyapunov function for the vertices of D_x f(0, W) \
-             (best margin {margin:.3e}, LP bound {upper:.3e})"
+             (best margin {margin:.3e}, LP bound {upper:.3e}): {}",
+            why_infeasible(vertices)
         )),
         None => Err("the LMI could not be solved".into()),
+    }
+}
+
+/// What a user can do about an infeasible LMI: a vertex whose spectral radius is at least 1
+/// is not exponentially stable by itself (no P can serve it); where every vertex is, no
+/// single P serves them all together.
+fn why_infeasible(vertices: &[DMatrix<f64>]) -> String {
+    let radius = |a: &DMatrix<f64>| a.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let (k, largest) =
+        vertices.iter().map(radius).enumerate().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap_or((0, f64::NAN));
+    if largest >= 1.0 {
+        format!(
+            "vertex {} of {} has spectral radius {largest:.4} >= 1, so the origin is not exponentially stable \
+             there; check that the origin is the equilibrium (f(0, w) = 0) and, where the system has inputs, \
+             that [control] stabilises it",
+            k + 1,
+            vertices.len()
+        )
+    } else {
+        format!(
+            "every vertex is stable by itself (largest spectral radius {largest:.4}), but no single P serves \
+             all {} together; a narrower W may admit one",
+            vertices.len()
+        )
     }
 }
 
@@ -262,8 +292,20 @@ mod tests {
     }
 
     #[test]
-    fn unstable_vertices_are_infeasible() {
+    fn unstable_vertices_are_infeasible_and_named() {
         let a = DMatrix::from_row_slice(2, 2, &[1.1, 0.0, 0.0, 0.5]);
-        assert!(solve(&[a]).unwrap_err().contains("infeasible"));
+        let stable = DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, 0.5]);
+        let err = solve(&[stable, a]).unwrap_err();
+        assert!(err.contains("infeasible") && err.contains("vertex 2 of 2 has spectral radius 1.1000"), "{err}");
+    }
+
+    /// Two nilpotent vertices (spectral radius 0) whose product has spectral radius 9:
+    /// switching between them diverges, so no common P exists, though each is stable.
+    #[test]
+    fn stable_vertices_without_a_common_p_are_told_apart_from_unstable_ones() {
+        let a1 = DMatrix::from_row_slice(2, 2, &[0.0, 3.0, 0.0, 0.0]);
+        let a2 = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 3.0, 0.0]);
+        let err = solve(&[a1, a2]).unwrap_err();
+        assert!(err.contains("every vertex is stable by itself (largest spectral radius 0.0000)"), "{err}");
     }
 }
