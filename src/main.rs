@@ -277,6 +277,11 @@ fn print_run(o: &pipeline::RunOutput) {
             say!("{:<9} {:<11} {:<10} {:<35} {}", r.scenario, r.method, certified, r.levels_text(), volume);
         }
     }
+    // Why a network set is not certified: its search's last word (report.json has them all).
+    for r in o.neural.iter().filter(|r| !r.certified) {
+        let last = r.attempts.last().map_or("nothing attempted", String::as_str);
+        say!("not certified: {} {}: {last}", r.scenario, r.method);
+    }
     let doa = |s: &str| o.report["scenarios"][s]["empirical_doa_fraction"]["value"].as_f64().unwrap_or(f64::NAN);
     say!("empirical DOA: {:.4} of X_v under Scenario 1, {:.4} under Scenario 2", doa("nominal"), doa("robust"));
     print_simulation_checks(o);
