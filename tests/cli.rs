@@ -33,6 +33,26 @@ fn simulate_writes_value_data_a_heat_map_and_a_summary() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// Where E_c2 already covers X_v, no network band can certify more, so none is searched;
+/// the run's table says so for each network set, with the last of its attempts.
+#[test]
+fn run_says_why_a_network_set_is_not_certified() {
+    let dir = std::env::temp_dir().join(format!("zubov-cli-why-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("contracting.toml");
+    let problem = "name = \"contracting\"\n[system]\nstate = [\"x1\", \"x2\"]\n\
+                   map = [\"0.5*x1 + 0.1*x2^2\", \"0.5*x2\"]\n[domain]\nlearn = [[-1, 1], [-1, 1]]\n";
+    std::fs::write(&file, problem).unwrap();
+    let out = zubov().args(["run", "--quick", "--out"]).arg(dir.join("out")).arg(&file).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8_lossy(&out.stdout);
+    for set in ["nominal nominal_nn", "nominal robust_nn", "robust nominal_nn", "robust robust_nn"] {
+        let line = table.lines().find(|l| l.starts_with(&format!("not certified: {set}: "))).expect(set);
+        assert!(line.contains("not searched") && line.contains("no more than E_c2's 1.000"), "{line}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn a_bad_problem_file_is_reported_with_its_line() {
     let dir = std::env::temp_dir().join(format!("zubov-cli-bad-{}", std::process::id()));
