@@ -1,15 +1,31 @@
 //! The command line: `simulate` writes its files and reports its stages; a bad file is a clear
 //! error and exit 2.
 
+use std::path::PathBuf;
 use std::process::Command;
 
 fn zubov() -> Command {
     Command::new(env!("CARGO_BIN_EXE_zubov"))
 }
 
+/// A folder of its own for test `tag`.
+fn temp_folder(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("zubov-cli-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// `temp_folder(tag)` and the problem file `name` written into it with `text`.
+fn problem_file(tag: &str, name: &str, text: &str) -> (PathBuf, PathBuf) {
+    let dir = temp_folder(tag);
+    let file = dir.join(name);
+    std::fs::write(&file, text).unwrap();
+    (dir, file)
+}
+
 #[test]
 fn simulate_writes_value_data_a_heat_map_and_a_summary() {
-    let dir = std::env::temp_dir().join(format!("zubov-cli-{}", std::process::id()));
+    let dir = temp_folder("simulate");
     let problem = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/two_machine.toml");
     let out = zubov().args(["simulate", problem, "--quick", "--out"]).arg(&dir).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -37,12 +53,9 @@ fn simulate_writes_value_data_a_heat_map_and_a_summary() {
 /// the run's table says so for each network set, with the last of its attempts.
 #[test]
 fn run_says_why_a_network_set_is_not_certified() {
-    let dir = std::env::temp_dir().join(format!("zubov-cli-why-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("contracting.toml");
     let problem = "name = \"contracting\"\n[system]\nstate = [\"x1\", \"x2\"]\n\
                    map = [\"0.5*x1 + 0.1*x2^2\", \"0.5*x2\"]\n[domain]\nlearn = [[-1, 1], [-1, 1]]\n";
-    std::fs::write(&file, problem).unwrap();
+    let (dir, file) = problem_file("why", "contracting.toml", problem);
     let out = zubov().args(["run", "--quick", "--out"]).arg(dir.join("out")).arg(&file).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let table = String::from_utf8_lossy(&out.stdout);
@@ -55,11 +68,8 @@ fn run_says_why_a_network_set_is_not_certified() {
 
 #[test]
 fn a_bad_problem_file_is_reported_with_its_line() {
-    let dir = std::env::temp_dir().join(format!("zubov-cli-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("bad.toml");
-    std::fs::write(&file, "name = \"b\"\n[system]\nstate = [\"x\"]\nmap = [\"0.5*y\"]\n[domain]\nlearn = [[-1, 1]]\n")
-        .unwrap();
+    let bad = "name = \"b\"\n[system]\nstate = [\"x\"]\nmap = [\"0.5*y\"]\n[domain]\nlearn = [[-1, 1]]\n";
+    let (dir, file) = problem_file("bad", "bad.toml", bad);
     let out = zubov().arg("simulate").arg(&file).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
@@ -79,8 +89,7 @@ fn peer_args(extra: &[&str]) -> std::process::Output {
 
 #[test]
 fn verify_exit_codes_say_proved_refuted_unknown_and_bad_input() {
-    let dir = std::env::temp_dir().join(format!("zubov-cli-verify-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = temp_folder("verify");
     let cert = dir.join("inclusion.json");
     let into = "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2 < 0.8591392713297208";
     let proved = peer_args(&["--inclusion", "0.126953125", "--into", into, "--out", cert.to_str().unwrap()]);
@@ -118,8 +127,7 @@ fn verify_exit_codes_say_proved_refuted_unknown_and_bad_input() {
 
 #[test]
 fn verify_outside_e_c2_reads_nu_from_a_certificate() {
-    let dir = std::env::temp_dir().join(format!("zubov-cli-outside-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = temp_folder("outside");
     // ν = the quadratic that {V ≤ 0.126953125} lies in (the peer's inclusion), so outside
     // {ν < 0.859…} V > 0.1269…: the peer band's verdicts carry over, proved up to 0.4765625
     // and refuted at 0.478515625 (where the step does not enter {ν < 0.859…} either).
