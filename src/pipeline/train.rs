@@ -276,12 +276,10 @@ impl<'a> Fitting<'a> {
     /// Optimise from the parameters `theta` (of the network on normalised inputs) by
     /// `schedule`; the network as written (normalisation folded in) with its loss on the raw
     /// samples.
-    fn fit(&self, seed: u64, theta: Vec<f64>, schedule: &Schedule, bar: &crate::progress::Progress) -> Candidate {
+    /// `progress` sees each step's loss.
+    fn fit(&self, seed: u64, theta: Vec<f64>, schedule: &Schedule, progress: &(dyn Fn(f64) + Sync)) -> Candidate {
         let objective = Objective { shape: &self.shape, samples: &self.normalised, weights: self.weights };
-        let done = optimise(&objective, theta, schedule, &mut |c| {
-            bar.inc(1);
-            bar.set_message(format!("loss {:.3e}", c.loss.total));
-        });
+        let done = optimise(&objective, theta, schedule, &mut |c| progress(c.loss.total));
         let network = self.normalisation.fold(&self.shape.to_mlp(&done.theta));
         // The loss of the network as written (folding rounds), on the raw samples.
         let raw = Objective { shape: &self.shape, samples: &self.samples, weights: self.weights };
@@ -386,8 +384,19 @@ pub fn train(
     // between passes is not, and another restart's passes fill that time. Each network is
     // the same as trained alone (the loss is the same for any thread count).
     let seeds: Vec<u64> = (0..count).map(|r| settings.seed.wrapping_add(r as u64)).collect();
-    let candidates: Vec<Candidate> =
-        seeds.par_iter().map(|&seed| fitting.fit(seed, fitting.initial(seed), &schedule, &bar)).collect();
+    // Each restart's latest loss, all of them in the bar's message.
+    let losses = std::sync::Mutex::new(vec![f64::NAN; count]);
+    let progress = |restart: usize, loss: f64| {
+        let mut losses = losses.lock().unwrap_or_else(|e| e.into_inner());
+        losses[restart] = loss;
+        bar.inc(1);
+        bar.set_message(loss_message(&losses));
+    };
+    let candidates: Vec<Candidate> = seeds
+        .par_iter()
+        .enumerate()
+        .map(|(r, &seed)| fitting.fit(seed, fitting.initial(seed), &schedule, &|loss| progress(r, loss)))
+        .collect();
     bar.finish_and_clear();
     let mut restarts = Vec::new();
     let mut best: Option<(f64, Candidate)> = None;
@@ -498,7 +507,11 @@ fn refine(
         collocation.extend(points);
         let fitting = Fitting::new(p, first.embedder, nu, data, collocation);
         let bar = progress::bar(r.iterations, &format!("refine {round}/{}", r.rounds));
-        current = fitting.fit(current.seed, fitting.continuing(&current.network), &schedule, &bar);
+        let progress = |loss: f64| {
+            bar.inc(1);
+            bar.set_message(loss_message(&[loss]));
+        };
+        current = fitting.fit(current.seed, fitting.continuing(&current.network), &schedule, &progress);
         bar.finish_and_clear();
         let offset = curve.last().map_or(0, |c| c.iteration + 1);
         curve.extend(current.done.curve.iter().map(|c| CurvePoint { iteration: c.iteration + offset, ..*c }));
@@ -572,6 +585,15 @@ fn image_points(p: &Problem, embedder: &Embedder, collocation: &[Vec<f64>]) -> V
     points.concat()
 }
 
+/// "loss 1.234e-5", or with restarts each one's: "losses 1.234e-5, 2.5e-6" (NaN: not started).
+fn loss_message(losses: &[f64]) -> String {
+    let each: Vec<String> = losses.iter().map(|l| format!("{l:.3e}")).collect();
+    match each.len() {
+        1 => format!("loss {}", each[0]),
+        _ => format!("losses {}", each.join(", ")),
+    }
+}
+
 fn held_out_error(omega: &Mlp, held: &ValueData) -> HeldOut {
     let errors: Vec<f64> = held.points.iter().zip(&held.values).map(|(x, w)| omega.forward(x) - w).collect();
     let n = errors.len().max(1) as f64;
@@ -632,4 +654,15 @@ pub fn train_stage(
         report::write_level_sets(&out.join(format!("levels_{m}.png")), &p, side, &truth.values, &net).map_err(&io)?;
     }
     Ok(trained)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::loss_message;
+
+    #[test]
+    fn the_progress_message_gives_every_restarts_loss() {
+        assert_eq!(loss_message(&[1.25e-5]), "loss 1.250e-5");
+        assert_eq!(loss_message(&[2.5e-6, f64::NAN]), "losses 2.500e-6, NaN");
+    }
 }
