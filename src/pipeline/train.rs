@@ -585,7 +585,7 @@ fn image_points(p: &Problem, embedder: &Embedder, collocation: &[Vec<f64>]) -> V
     points.concat()
 }
 
-/// "loss 1.234e-5", or with restarts each one's: "losses 1.234e-5, 2.5e-6" (NaN: not started).
+/// "loss 1.234e-5", or with restarts each one's: "losses 1.234e-5, 2.500e-6" (NaN: not started).
 fn loss_message(losses: &[f64]) -> String {
     let each: Vec<String> = losses.iter().map(|l| format!("{l:.3e}")).collect();
     match each.len() {
