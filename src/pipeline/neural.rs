@@ -19,7 +19,7 @@ use crate::verify::{
 };
 use rayon::prelude::*;
 use serde::Serialize;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// ε of (dW): ω_nn must drop by at least this per step on the band (ω_nn is about 0…1).
 pub const DW_EPSILON: f64 = 1e-7;
@@ -54,14 +54,14 @@ pub struct NeuralSettings {
     /// Limits of each condition's search.
     pub limits: Limits,
     /// Wall-clock budget of the whole verification of one network under one scenario.
-    pub budget: std::time::Duration,
+    pub budget: Duration,
 }
 
 impl NeuralSettings {
     /// The sizes for `quick` or full runs, with the time limits of `problem`'s `[levels]`
     /// (which `Problem::quick` has already capped for `--quick`).
     pub fn new(problem: &Problem, quick: bool) -> NeuralSettings {
-        let seconds = std::time::Duration::from_secs_f64;
+        let seconds = Duration::from_secs_f64;
         NeuralSettings {
             samples: if quick { 50_000 } else { 200_000 },
             refine_samples: if quick { 50_000 } else { 600_000 },
@@ -450,7 +450,11 @@ fn certify_at(
 ) -> Result<(Attempt, f64), String> {
     let band = dw_band(view, subject, omega1, None);
     let label = |hi: f64| format!("(dW) on [{omega1:e}, {hi:e}]");
-    let (found, candidate) = largest_band(&band, reach, limits, log, &label)?;
+    // The inclusion follows the band within the same budget: the band's searches stop short
+    // of its end by a tenth of what is left (at most one condition's time), which the
+    // inclusion keeps, so that a band proved late is not lost for want of time after it.
+    let reserve = limits.remaining().map_or(Duration::ZERO, |left| (left / 10).min(limits.time));
+    let (found, candidate) = largest_band(&band, reach, &limits.reserving(reserve), log, &label)?;
     let Some((omega2, band_proof)) = found.filter(|&(omega2, _)| omega2 > omega1) else {
         return Ok((Attempt::BandFailed, candidate));
     };

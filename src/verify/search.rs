@@ -34,6 +34,18 @@ impl Limits {
         Limits { deadline: Some(self.deadline.map_or(deadline, |d| d.min(deadline))), ..self.clone() }
     }
 
+    /// These limits with the deadline, if any, `reserve` earlier, so that the time left
+    /// after it stays for a search that must follow.
+    pub fn reserving(&self, reserve: Duration) -> Limits {
+        let deadline = self.deadline.map(|d| d.checked_sub(reserve).unwrap_or_else(Instant::now));
+        Limits { deadline, ..self.clone() }
+    }
+
+    /// The time to the deadline (zero past it), if there is one.
+    pub fn remaining(&self) -> Option<Duration> {
+        self.deadline.map(|d| d.saturating_duration_since(Instant::now()))
+    }
+
     fn past_deadline(&self) -> bool {
         self.deadline.is_some_and(|d| Instant::now() >= d)
     }
@@ -514,5 +526,20 @@ mod tests {
         assert!(kept.admit(100 * MIB));
         assert!(!kept.admit(110 * MIB));
         assert!(!kept.admit(BOUNDS_MEMORY + 1));
+    }
+
+    /// A reserve moves the deadline earlier by itself and leaves a search without a deadline
+    /// without one.
+    #[test]
+    fn a_reserve_moves_the_deadline_earlier() {
+        let budget = Limits::default().within(Duration::from_secs(100));
+        let reserved = budget.reserving(Duration::from_secs(10));
+        assert_eq!(budget.deadline.unwrap() - reserved.deadline.unwrap(), Duration::from_secs(10));
+        let left = reserved.remaining().unwrap();
+        assert!(left <= Duration::from_secs(90) && left > Duration::from_secs(80), "{left:?}");
+        assert!(Limits::default().reserving(Duration::from_secs(10)).deadline.is_none());
+        assert_eq!(Limits::default().remaining(), None);
+        let spent = Limits::default().within(Duration::ZERO).reserving(Duration::from_secs(5));
+        assert_eq!(spent.remaining(), Some(Duration::ZERO));
     }
 }
