@@ -109,6 +109,19 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
         assert!(dir.join(file).exists(), "{file}");
     }
     svg_text_is_escaped(&std::fs::read_to_string(dir.join("roa_robust.svg")).unwrap());
+    // report.md lists every set's attempts, as report.json does.
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    let log = md.split("## Level search").nth(1).expect("a level search section");
+    for scenario in ["nominal", "robust"] {
+        for method in ["nominal_nn", "robust_nn"] {
+            let m = &report["scenarios"][scenario][method];
+            let verdict = if m["certified"].as_bool().unwrap() { "certified" } else { "not certified" };
+            let heading = format!("\n{scenario} {method} ({verdict}):\n");
+            let section = log.split(&heading).nth(1).unwrap_or_else(|| panic!("{heading} in {log}"));
+            let last = m["attempts"].as_array().unwrap().last().unwrap().as_str().unwrap();
+            assert!(section.contains(&format!("- {last}\n")), "{last} under {heading}");
+        }
+    }
     neural
 }
 

@@ -763,6 +763,24 @@ fn report_markdown(problem: &Problem, report: &serde_json::Value) -> String {
             tr["refinement"]["kept"]
         ));
     }
+    md.push_str(&level_search_markdown(report));
     md.push_str("\n![Scenario 1](roa_nominal.png)\n\n![Scenario 2](roa_robust.png)\n");
+    md
+}
+
+/// Every network set's verification attempts, in order: the last says why a set that is
+/// not certified stopped.
+fn level_search_markdown(report: &serde_json::Value) -> String {
+    let mut md = String::from("\n## Level search\n");
+    for scenario in ["nominal", "robust"] {
+        for method in ["nominal_nn", "robust_nn"] {
+            let m = &report["scenarios"][scenario][method];
+            let verdict = if m["certified"].as_bool() == Some(true) { "certified" } else { "not certified" };
+            md.push_str(&format!("\n{scenario} {method} ({verdict}):\n"));
+            for attempt in m["attempts"].as_array().into_iter().flatten() {
+                md.push_str(&format!("- {}\n", attempt.as_str().unwrap_or("")));
+            }
+        }
+    }
     md
 }
