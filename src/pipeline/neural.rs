@@ -190,9 +190,7 @@ fn candidates(cond: &Condition, rows: &[Vec<f64>], c2: f64, lemma: Lemma) -> Res
     let under = rows.iter().filter(|r| r[0] <= omega1_bar && decrease_fails(r)).map(|r| r[0]);
     let omega1_underline = under.fold(0.0, f64::max);
     if !(omega1_underline < omega1_bar) {
-        return Err(format!(
-            "no candidate ω1: ω_nn fails to decrease up to {omega1_underline:e}, which is not below ω̄1 = {omega1_bar:e}"
-        ));
+        return Err(no_candidate_omega1(omega1_underline, omega1_bar));
     }
     let omega1 = omega1_underline + OMEGA1_DELTA * (omega1_bar - omega1_underline);
     Ok(Candidates { omega1_bar, omega1_underline, omega1, omega2_bar: f64::NAN, samples: rows.len() })
@@ -211,6 +209,22 @@ fn sample_candidates(problem: &Problem, omega: &Mlp, e: &Ellipsoids, samples: us
     let (cond, rows) = sampled_rows(&view, &subject, samples)?;
     let found = candidates(&cond, &rows, e.c2, problem.levels.lemma);
     Ok(Sampled { view, subject, found })
+}
+
+/// Why the seed's lemma has no ω1 (ω̲1 ≥ ω̄1), in words a user can act on.
+fn no_candidate_omega1(omega1_underline: f64, omega1_bar: f64) -> String {
+    let why = if omega1_bar <= 0.0 {
+        format!("ω_nn dips to ω̄1 = {omega1_bar:e} outside E_c2, not above 0")
+    } else {
+        format!(
+            "ω_nn fails to decrease at sampled points up to ω̲1 = {omega1_underline:e}, not below ω̄1 = {omega1_bar:e}, \
+             the least ω_nn sampled outside E_c2"
+        )
+    };
+    format!(
+        "no candidate ω1: {why}, so no sublevel set of ω_nn both lies in E_c2 and starts a band on which ω_nn \
+         decreases; `[levels] lemma = \"outside\"` needs no ω1 (README, \"The decrease outside E_c2\")"
+    )
 }
 
 /// What the conditions on `omega` are stated over: the problem, and ω_nn with `e`'s ν.
@@ -576,6 +590,15 @@ mod tests {
         assert_eq!([0.0, 0.1, 0.2, 0.3, 0.4].map(|l| outside.below(l, None)), [0.5, 0.5, 0.75, 0.75, 1.0]);
         // Within ν ≤ 2.5 the second point is not in the set at any level.
         assert_eq!([0.2, 0.4].map(|l| outside.below(l, Some(2.5))), [0.5, 0.75]);
+    }
+
+    /// The seed's lemma without an ω1 says which way it failed, and what needs none.
+    #[test]
+    fn no_candidate_omega1_says_why() {
+        let dip = no_candidate_omega1(0.0, -0.75);
+        assert!(dip.contains("dips to ω̄1 = -7.5e-1 outside E_c2") && dip.contains("lemma = \"outside\""), "{dip}");
+        let fails = no_candidate_omega1(0.3, 0.2);
+        assert!(fails.contains("fails to decrease at sampled points up to ω̲1 = 3e-1, not below ω̄1 = 2e-1"), "{fails}");
     }
 
     /// The cap on ν lies `NU_CAP_MARGIN` beyond the largest ν in the level's sampled set, and
