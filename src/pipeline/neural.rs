@@ -32,7 +32,7 @@ const BAND_TOLERANCE: f64 = 1e-2;
 const OMEGA1_DELTA: f64 = 0.05;
 
 /// Halton points of X_v on which a band's largest possible set {ω_nn ≤ ω̄2} is measured
-/// before its search (`certify_at`).
+/// before its search (`LevelSearch::certify_at`).
 const REACH_POINTS: usize = 20_000;
 
 /// The cap on ν of the decrease outside E_c2 (`Claim::DecreaseOutside`), as a multiple of the
@@ -331,9 +331,9 @@ pub fn neural_roa(
     let t = Instant::now();
     let reach = Reach::new(problem, omega, e)?;
     let limits = &settings.limits.within(settings.budget);
+    let search = LevelSearch { view: &view, subject: &subject, e, reach: &reach, limits };
     if roa.lemma == Lemma::Outside {
-        let (attempt, omega2_bar, nu_cap) =
-            certify_outside(&view, &subject, e, &reach, c.omega1_bar, limits, &mut roa.attempts)?;
+        let (attempt, omega2_bar, nu_cap) = search.certify_outside(c.omega1_bar, &mut roa.attempts)?;
         roa.candidates.omega2_bar = omega2_bar;
         if let Attempt::Certified(omega2, certificate) = attempt {
             roa.certify(omega2, *certificate);
@@ -349,7 +349,7 @@ pub fn neural_roa(
             roa.attempts.push("the verification budget is spent".into());
             break;
         }
-        let (attempt, omega2_bar) = certify_at(&view, &subject, e, &reach, omega1, limits, &mut roa.attempts)?;
+        let (attempt, omega2_bar) = search.certify_at(omega1, &mut roa.attempts)?;
         roa.candidates.omega2_bar = omega2_bar;
         match attempt {
             Attempt::Certified(omega2, certificate) => {
@@ -451,65 +451,62 @@ impl Reach {
     }
 }
 
-/// (dW) on [ω1, ω2] for the largest ω2 that verifies, then (c2w2_inclusion) at (ω1, c2, ω2);
-/// with the sampled candidate ω̄2 the band search started from.
-fn certify_at(
-    view: &ProblemView,
-    subject: &Subject,
-    e: &Ellipsoids,
-    reach: &Reach,
-    omega1: f64,
-    limits: &Limits,
-    log: &mut Vec<String>,
-) -> Result<(Attempt, f64), String> {
-    let band = dw_band(view, subject, omega1, None);
-    let label = |hi: f64| format!("(dW) on [{omega1:e}, {hi:e}]");
-    // The inclusion follows the band within the same budget: the band's searches stop short
-    // of its end by a tenth of what is left (at most one condition's time), which the
-    // inclusion keeps, so that a band proved late is not lost for want of time after it.
-    let reserve = limits.remaining().map_or(Duration::ZERO, |left| (left / 10).min(limits.time));
-    let (found, candidate) = largest_band(&band, reach, &limits.reserving(reserve), log, &label)?;
-    let Some((omega2, band_proof)) = found.filter(|&(omega2, _)| omega2 > omega1) else {
-        return Ok((Attempt::BandFailed, candidate));
-    };
-    let inclusion = Claim::LevelInclusion { omega1, c2: e.c2, omega2 };
-    let v = verify_claim(view, subject, &inclusion, Enclosure::default(), limits)?;
-    let verdict = v.verdict();
-    log.push(format!("(c2w2_inclusion) at ω1 = {omega1:e}, c2 = {:e}, ω2 = {omega2:e}: {verdict}", e.c2));
-    let Some(inclusion_proof) = v.proved else {
-        return Ok((Attempt::InclusionFailed, candidate));
-    };
-    Ok((
-        Attempt::Certified(omega2, Box::new(chain_certificate(view, subject, e, [inclusion_proof, band_proof]))),
-        candidate,
-    ))
+/// What one network's verification under one scenario works with: the conditions' problem
+/// and functions, the ellipsoids, the sampled reach and the budget's limits.
+struct LevelSearch<'a> {
+    view: &'a ProblemView,
+    subject: &'a Subject,
+    e: &'a Ellipsoids,
+    reach: &'a Reach,
+    limits: &'a Limits,
 }
 
-/// (dW) outside E_c2 (`Claim::DecreaseOutside`) up to the largest ω2 that verifies, the
-/// bisection starting from `floor` (ω̄1: below it, the set is E_c2 by sampling); with the
-/// sampled candidate ω̄2.
-fn certify_outside(
-    view: &ProblemView,
-    subject: &Subject,
-    e: &Ellipsoids,
-    reach: &Reach,
-    floor: f64,
-    limits: &Limits,
-    log: &mut Vec<String>,
-) -> Result<(Attempt, f64, Option<f64>), String> {
-    // The cap on ν from the largest set that the band's sampled top could give.
-    let uncapped = dw_band(view, subject, floor, Some(Outside { c2: e.c2, cap: None }));
-    let cap = reach.nu_cap(band_top(&uncapped)?.level);
-    let band = dw_band(view, subject, floor, Some(Outside { c2: e.c2, cap }));
-    let within = cap.map_or(String::new(), |cap| format!(" within ν ≤ {cap:e}"));
-    let label = |hi: f64| format!("(dW) outside E_c2{within} up to {hi:e}");
-    let (found, candidate) = largest_band(&band, reach, limits, log, &label)?;
-    Ok(match found {
-        Some((omega2, proof)) => {
-            (Attempt::Certified(omega2, Box::new(chain_certificate(view, subject, e, [proof]))), candidate, cap)
-        }
-        None => (Attempt::BandFailed, candidate, cap),
-    })
+impl LevelSearch<'_> {
+    /// (dW) on [ω1, ω2] for the largest ω2 that verifies, then (c2w2_inclusion) at (ω1, c2, ω2);
+    /// with the sampled candidate ω̄2 the band search started from.
+    fn certify_at(&self, omega1: f64, log: &mut Vec<String>) -> Result<(Attempt, f64), String> {
+        let (view, subject, e, limits) = (self.view, self.subject, self.e, self.limits);
+        let band = dw_band(view, subject, omega1, None);
+        let label = |hi: f64| format!("(dW) on [{omega1:e}, {hi:e}]");
+        // The inclusion follows the band within the same budget: the band's searches stop short
+        // of its end by a tenth of what is left (at most one condition's time), which the
+        // inclusion keeps, so that a band proved late is not lost for want of time after it.
+        let reserve = limits.remaining().map_or(Duration::ZERO, |left| (left / 10).min(limits.time));
+        let (found, candidate) = largest_band(&band, self.reach, &limits.reserving(reserve), log, &label)?;
+        let Some((omega2, band_proof)) = found.filter(|&(omega2, _)| omega2 > omega1) else {
+            return Ok((Attempt::BandFailed, candidate));
+        };
+        let inclusion = Claim::LevelInclusion { omega1, c2: e.c2, omega2 };
+        let v = verify_claim(view, subject, &inclusion, Enclosure::default(), limits)?;
+        let verdict = v.verdict();
+        log.push(format!("(c2w2_inclusion) at ω1 = {omega1:e}, c2 = {:e}, ω2 = {omega2:e}: {verdict}", e.c2));
+        let Some(inclusion_proof) = v.proved else {
+            return Ok((Attempt::InclusionFailed, candidate));
+        };
+        let certificate = chain_certificate(view, subject, e, [inclusion_proof, band_proof]);
+        Ok((Attempt::Certified(omega2, Box::new(certificate)), candidate))
+    }
+
+    /// (dW) outside E_c2 (`Claim::DecreaseOutside`) up to the largest ω2 that verifies, the
+    /// bisection starting from `floor` (ω̄1: below it, the set is E_c2 by sampling); with the
+    /// sampled candidate ω̄2 and the cap on ν.
+    fn certify_outside(&self, floor: f64, log: &mut Vec<String>) -> Result<(Attempt, f64, Option<f64>), String> {
+        let (view, subject, e) = (self.view, self.subject, self.e);
+        // The cap on ν from the largest set that the band's sampled top could give.
+        let uncapped = dw_band(view, subject, floor, Some(Outside { c2: e.c2, cap: None }));
+        let cap = self.reach.nu_cap(band_top(&uncapped)?.level);
+        let band = dw_band(view, subject, floor, Some(Outside { c2: e.c2, cap }));
+        let within = cap.map_or(String::new(), |cap| format!(" within ν ≤ {cap:e}"));
+        let label = |hi: f64| format!("(dW) outside E_c2{within} up to {hi:e}");
+        let (found, candidate) = largest_band(&band, self.reach, self.limits, log, &label)?;
+        Ok(match found {
+            Some((omega2, proof)) => {
+                let certificate = chain_certificate(view, subject, e, [proof]);
+                (Attempt::Certified(omega2, Box::new(certificate)), candidate, cap)
+            }
+            None => (Attempt::BandFailed, candidate, cap),
+        })
+    }
 }
 
 /// The (dW) band of ω_nn from `lo` (or outside {ν ≤ c2}).
