@@ -268,13 +268,15 @@ fn print_rechecks(o: &pipeline::RunOutput) {
 /// The final table of `run`: every scenario × method, then the stage times.
 fn print_run(o: &pipeline::RunOutput) {
     let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
-    say!("scenario  method      certified  levels                              volume of X_v");
+    // The levels column is as wide as its longest entry (a capped set's is longer than 35).
+    let w = o.neural.iter().map(|r| r.levels_text().chars().count()).fold(35, usize::max);
+    say!("scenario  method      certified  {:<w$} volume of X_v", "levels");
     for (k, e) in o.ellipsoids.iter().enumerate() {
         let levels = format!("c1 = {:.4e}, c2 = {:.4e}", e.c1, e.c2);
-        say!("{:<9} {:<11} {:<10} {:<35} {}", e.scenario, "ellipsoid", "yes", levels, f(&e.volume_fraction_c2));
+        say!("{:<9} {:<11} {:<10} {:<w$} {}", e.scenario, "ellipsoid", "yes", levels, f(&e.volume_fraction_c2));
         for r in &o.neural[2 * k..2 * k + 2] {
             let (certified, volume) = if r.certified { ("yes", f(&r.volume_fraction)) } else { ("no", "—".into()) };
-            say!("{:<9} {:<11} {:<10} {:<35} {}", r.scenario, r.method, certified, r.levels_text(), volume);
+            say!("{:<9} {:<11} {:<10} {:<w$} {}", r.scenario, r.method, certified, r.levels_text(), volume);
         }
     }
     // Why a network set is not certified: its search's last word (report.json has them all).
