@@ -71,6 +71,14 @@ impl Progress {
         }
     }
 
+    /// In plain lines, a report if one is due (a search between its depths' messages); on a
+    /// terminal nothing, the bar redrawing on its own updates.
+    pub fn poll(&self) {
+        if let Some(lines) = &self.lines {
+            lines.report_when_due();
+        }
+    }
+
     pub fn finish_and_clear(&self) {
         self.bar.finish_and_clear();
         if let Some(lines) = self.lines.as_ref().filter(|l| l.len.is_some()) {

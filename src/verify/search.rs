@@ -270,6 +270,13 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         spinner.finish_and_clear();
         finish(stats)
     };
+    // The time limits are checked before each box too, not only between depths: a depth of
+    // many boxes would otherwise run past them by as long as it takes.
+    let timed_out = || start.elapsed() > limits.time || limits.past_deadline();
+    let why_timed_out = || match start.elapsed() > limits.time {
+        true => format!("time limit {:.0} s reached", limits.time.as_secs_f64()),
+        false => "the stage's time budget is spent".to_string(),
+    };
     while !frontier.is_empty() {
         spinner.set_message(format!("depth {depth}: {} open boxes, {} judged", frontier.len(), stats.boxes));
         if depth > limits.max_depth {
@@ -278,22 +285,32 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         if stats.boxes + frontier.len() > limits.max_boxes {
             return unknown(format!("box limit {} reached", limits.max_boxes), finish(stats));
         }
-        if start.elapsed() > limits.time {
-            return unknown(format!("time limit {:.0} s reached", limits.time.as_secs_f64()), finish(stats));
+        if timed_out() {
+            return unknown(why_timed_out(), finish(stats));
         }
-        if limits.past_deadline() {
-            return unknown("the stage's time budget is spent".into(), finish(stats));
-        }
-        let judged: Vec<Judged<N>> =
-            frontier.par_iter().map_init(|| Evaluator::<N>::new(cond, mode), |ev, open| judge(ev, open)).collect();
-        stats.boxes += frontier.len();
+        // `None`: a box left unjudged because a time limit was reached.
+        let judged: Vec<Option<Judged<N>>> = frontier
+            .par_iter()
+            .map_init(
+                || Evaluator::<N>::new(cond, mode),
+                |ev, open| {
+                    spinner.poll();
+                    (!timed_out()).then(|| judge(ev, open))
+                },
+            )
+            .collect();
+        stats.boxes += judged.iter().flatten().count();
         stats.depth = depth;
-        if let Some(point) = judged.iter().find_map(|j| match &j.status {
+        if let Some(point) = judged.iter().flatten().find_map(|j| match &j.status {
             BoxStatus::Counterexample(p) => Some(p.clone()),
             _ => None,
         }) {
             return Outcome::Refuted { point, stats: finish(stats) };
         }
+        if judged.iter().any(Option::is_none) {
+            return unknown(why_timed_out(), finish(stats));
+        }
+        let judged: Vec<Judged<N>> = judged.into_iter().flatten().collect();
         if judged.iter().any(|j| j.status == BoxStatus::Stuck) {
             return unknown("a box too small to split could not be decided".into(), finish(stats));
         }
