@@ -132,11 +132,9 @@ impl NeuralRoa {
     /// Whether a state where ω_nn is `omega` and ν is `nu` lies in the certified set: W_ω2
     /// (within the cap on ν, if any), with E_c2 = {ν ≤ c2} under `Lemma::Outside`.
     pub fn contains(&self, omega: f64, nu: f64, c2: f64) -> bool {
-        let Some(omega2) = self.omega2.filter(|_| self.certified) else {
-            return false;
-        };
-        let in_w = omega <= omega2 && self.nu_cap.is_none_or(|cap| nu <= cap);
-        in_w || (self.lemma == Lemma::Outside && nu <= c2)
+        let with_e_c2 = self.lemma == Lemma::Outside;
+        let omega2 = self.omega2.filter(|_| self.certified);
+        omega2.is_some_and(|omega2| in_level_set((omega, nu), omega2, self.nu_cap, (c2, with_e_c2)))
     }
 
     /// The levels in words: "ω1 = …, ω2 = …" (or "ω2 = … ∪ E_c2" under `Lemma::Outside`)
@@ -153,6 +151,13 @@ impl NeuralRoa {
             _ => format!("ω1 = {:.4e}", self.omega1),
         }
     }
+}
+
+/// Whether a state where (ω_nn, ν) is `at` lies in {ω_nn ≤ `level`, ν ≤ `cap`} (no cap where
+/// there is none), or in E_c2 = {ν ≤ c2} where `with_e_c2` says the lemma adds it: the one
+/// definition of a level's set, for the certified set and for the sampled reach alike.
+fn in_level_set((omega, nu): (f64, f64), level: f64, cap: Option<f64>, (c2, with_e_c2): (f64, bool)) -> bool {
+    (omega <= level && cap.is_none_or(|cap| nu <= cap)) || (with_e_c2 && nu <= c2)
 }
 
 /// Sample `[ω_nn(x), ν(x), ω_nn(f) − ω_nn(x)]` over X_v × W.
@@ -437,8 +442,9 @@ impl Reach {
     /// The sampled fraction of X_v in the set that `level` certifies: where ω_nn ≤ `level`
     /// (and ν ≤ `cap`, if any), or in E_c2, where the lemma adds it.
     fn below(&self, level: f64, cap: Option<f64>) -> f64 {
-        let inside = |&(omega, nu): &(f64, f64)| (omega <= level && cap.is_none_or(|c| nu <= c)) || nu <= self.c2;
-        self.points.iter().filter(|p| inside(p)).count() as f64 / self.points.len().max(1) as f64
+        // ν is +∞ here where the lemma does not add E_c2 (`NuAt`), so E_c2 adds nothing then.
+        let inside = |p: &&(f64, f64)| in_level_set(**p, level, cap, (self.c2, true));
+        self.points.iter().filter(inside).count() as f64 / self.points.len().max(1) as f64
     }
 
     /// The cap on ν for the decrease outside E_c2 up to `level`: `NU_CAP_MARGIN` times the
