@@ -24,21 +24,30 @@ pub struct Progress {
 /// A bar of `len` steps; in plain lines, it reports when done.
 pub fn bar(len: usize, label: &str) -> Progress {
     let template = "{prefix:>14} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}";
-    Progress::new(ProgressBar::new(len as u64), template, label, Some(len as u64))
+    Progress::new(ProgressBar::new(len as u64), template, label, Steps::Of(len as u64))
 }
 
-/// A spinner with a message, for work of unknown length (a search); in plain lines, it
-/// reports only while it runs long.
-pub fn spinner(label: &str) -> Progress {
-    Progress::new(ProgressBar::new_spinner(), "{prefix:>14} {spinner} {msg} {elapsed_precise}", label, None)
+/// A spinner with a message and the count of steps taken, `counted` naming them ("judged":
+/// a search's boxes), for work of unknown length; in plain lines, it reports only while it
+/// runs long.
+pub fn spinner(label: &str, counted: &'static str) -> Progress {
+    let template = format!("{{prefix:>14}} {{spinner}} {{msg}}, {{pos}} {counted} {{elapsed_precise}}");
+    Progress::new(ProgressBar::new_spinner(), &template, label, Steps::Counted(counted))
+}
+
+/// What a stage's plain lines count: a bar's steps out of its length, or a spinner's steps.
+#[derive(Clone, Copy)]
+enum Steps {
+    Of(u64),
+    Counted(&'static str),
 }
 
 impl Progress {
-    fn new(bar: ProgressBar, template: &str, label: &str, len: Option<u64>) -> Progress {
+    fn new(bar: ProgressBar, template: &str, label: &str, steps: Steps) -> Progress {
         if !std::io::stderr().is_terminal() {
             let lines = Lines {
                 label: label.to_string(),
-                len,
+                steps,
                 start: Instant::now(),
                 next_report_ms: AtomicU64::new(REPORT_EVERY.as_millis() as u64),
                 pos: AtomicU64::new(0),
@@ -71,17 +80,9 @@ impl Progress {
         }
     }
 
-    /// In plain lines, a report if one is due (a search between its depths' messages); on a
-    /// terminal nothing, the bar redrawing on its own updates.
-    pub fn poll(&self) {
-        if let Some(lines) = &self.lines {
-            lines.report_when_due();
-        }
-    }
-
     pub fn finish_and_clear(&self) {
         self.bar.finish_and_clear();
-        if let Some(lines) = self.lines.as_ref().filter(|l| l.len.is_some()) {
+        if let Some(lines) = self.lines.as_ref().filter(|l| matches!(l.steps, Steps::Of(_))) {
             eprintln!("{}", lines.line(true));
         }
     }
@@ -90,8 +91,7 @@ impl Progress {
 /// The plain lines' state: shared by the threads that advance one stage.
 struct Lines {
     label: String,
-    /// The bar's length; `None` for a spinner.
-    len: Option<u64>,
+    steps: Steps,
     start: Instant,
     /// Milliseconds after `start` when the next report is due.
     next_report_ms: AtomicU64,
@@ -118,24 +118,28 @@ impl Lines {
 
     fn line(&self, done: bool) -> String {
         let message = self.message.lock().unwrap_or_else(|e| e.into_inner()).clone();
-        let steps = self.len.map(|len| (self.pos.load(Ordering::Relaxed), len));
-        line(&self.label, steps, &message, self.start.elapsed().as_secs_f64(), done)
+        let pos = self.pos.load(Ordering::Relaxed);
+        line(&self.label, (pos, self.steps), &message, self.start.elapsed().as_secs_f64(), done)
     }
 }
 
 /// `label: done in 12.3 s (message)`, or while running `label: 40/100 (40 %), message, 30 s`
-/// (counts only where a bar has more than one step); the message only where there is one.
-fn line(label: &str, steps: Option<(u64, u64)>, message: &str, seconds: f64, done: bool) -> String {
+/// (counts only where a bar has more than one step), a spinner's `label: message, 40 judged,
+/// 30 s`; the message only where there is one.
+fn line(label: &str, (pos, steps): (u64, Steps), message: &str, seconds: f64, done: bool) -> String {
     if done {
         let detail = if message.is_empty() { String::new() } else { format!(" ({message})") };
         return format!("{label}: done in {seconds:.1} s{detail}");
     }
     let mut parts = Vec::new();
-    if let Some((pos, len)) = steps.filter(|&(_, len)| len > 1) {
+    if let Steps::Of(len @ 2..) = steps {
         parts.push(format!("{pos}/{len} ({:.0} %)", 100.0 * pos as f64 / len as f64));
     }
     if !message.is_empty() {
         parts.push(message.to_string());
+    }
+    if let Steps::Counted(counted) = steps {
+        parts.push(format!("{pos} {counted}"));
     }
     parts.push(format!("{seconds:.0} s"));
     format!("{label}: {}", parts.join(", "))
@@ -151,7 +155,7 @@ mod tests {
     fn a_running_stage_reports_once_per_period() {
         let lines = Lines {
             label: "train robust".into(),
-            len: Some(100),
+            steps: Steps::Of(100),
             start: Instant::now(),
             next_report_ms: AtomicU64::new(0),
             pos: AtomicU64::new(40),
@@ -166,16 +170,19 @@ mod tests {
 
     #[test]
     fn plain_lines_say_where_a_stage_is_and_when_it_is_done() {
-        assert_eq!(line("value data", Some((5000, 5000)), "", 12.34, true), "value data: done in 12.3 s");
+        assert_eq!(line("value data", (5000, Steps::Of(5000)), "", 12.34, true), "value data: done in 12.3 s");
         assert_eq!(
-            line("train robust", Some((300, 300)), "loss 2.5e-6", 3.0, true),
+            line("train robust", (300, Steps::Of(300)), "loss 2.5e-6", 3.0, true),
             "train robust: done in 3.0 s (loss 2.5e-6)"
         );
-        assert_eq!(line("E_c2 robust", Some((0, 1)), "", 3.0, false), "E_c2 robust: 3 s");
+        assert_eq!(line("E_c2 robust", (0, Steps::Of(1)), "", 3.0, false), "E_c2 robust: 3 s");
         assert_eq!(
-            line("train robust", Some((4200, 20100)), "loss 1.234e-5", 30.4, false),
+            line("train robust", (4200, Steps::Of(20100)), "loss 1.234e-5", 30.4, false),
             "train robust: 4200/20100 (21 %), loss 1.234e-5, 30 s"
         );
-        assert_eq!(line("(dW)", None, "depth 12: 30 open boxes", 61.0, false), "(dW): depth 12: 30 open boxes, 61 s");
+        assert_eq!(
+            line("(dW)", (912, Steps::Counted("judged")), "depth 12: 30 open boxes", 61.0, false),
+            "(dW): depth 12: 30 open boxes, 912 judged, 61 s"
+        );
     }
 }

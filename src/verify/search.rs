@@ -265,7 +265,7 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
     let mut depth = 0;
     let mut kept = KeptBounds::default();
     // A spinner on a terminal (hidden otherwise): long proofs show they are moving.
-    let spinner = crate::progress::spinner(&cond.spec.name);
+    let spinner = crate::progress::spinner(&cond.spec.name, "judged");
     let finish = |stats: SearchStats| {
         spinner.finish_and_clear();
         finish(stats)
@@ -278,7 +278,7 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         false => "the stage's time budget is spent".to_string(),
     };
     while !frontier.is_empty() {
-        spinner.set_message(format!("depth {depth}: {} open boxes, {} judged", frontier.len(), stats.boxes));
+        spinner.set_message(format!("depth {depth}: {} open boxes", frontier.len()));
         if depth > limits.max_depth {
             return unknown(format!("depth limit {} reached", limits.max_depth), finish(stats));
         }
@@ -294,8 +294,9 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
             .map_init(
                 || Evaluator::<N>::new(cond, mode),
                 |ev, open| {
-                    spinner.poll();
-                    (!timed_out()).then(|| judge(ev, open))
+                    let judged = (!timed_out()).then(|| judge(ev, open));
+                    spinner.inc(judged.is_some() as u64);
+                    judged
                 },
             )
             .collect();
