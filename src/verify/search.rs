@@ -249,6 +249,62 @@ fn judge<const N: usize>(ev: &mut Evaluator<N>, open: &OpenBox<N>) -> Judged<N> 
     Judged { status, shares, bounds }
 }
 
+/// Judge every box of a depth in parallel, `judged` after each; `None` for a box left
+/// unjudged because `timed_out` (checked before each box: a depth of many boxes would
+/// otherwise run past the time limits by as long as it takes).
+fn judge_depth<const N: usize>(
+    cond: &Condition,
+    mode: Enclosure,
+    frontier: &[OpenBox<N>],
+    judged: &(dyn Fn() + Sync),
+    timed_out: &(dyn Fn() -> bool + Sync),
+) -> Vec<Option<Judged<N>>> {
+    frontier
+        .par_iter()
+        .map_init(
+            || Evaluator::<N>::new(cond, mode),
+            |ev, open| {
+                let j = (!timed_out()).then(|| judge(ev, open))?;
+                judged();
+                Some(j)
+            },
+        )
+        .collect()
+}
+
+/// Record a depth's judgements in the tree: each closed box a leaf, each split box's halves
+/// the next depth's frontier (returned), with the bounds kept for them where memory allows.
+fn grow<const N: usize>(
+    nodes: &mut Vec<Node>,
+    kept: &mut KeptBounds,
+    frontier: Vec<OpenBox<N>>,
+    judged: Vec<Judged<N>>,
+) -> Vec<OpenBox<N>> {
+    let splits = judged.iter().filter(|j| matches!(j.status, BoxStatus::Split(_))).count();
+    let level_bytes = judged.iter().find_map(|j| j.bounds.as_ref()).map_or(0, |b| splits * b.size());
+    let keep_bounds = kept.admit(level_bytes);
+    let mut next = Vec::with_capacity(2 * splits);
+    for (open, j) in frontier.into_iter().zip(judged) {
+        if let BoxStatus::Split(dim) = j.status {
+            let left = nodes.len();
+            nodes.push(Node::Open);
+            nodes.push(Node::Open);
+            nodes[open.node] = Node::Split { dim, left };
+            let (l, r) = split_box(&open.bx, dim);
+            let ancestors = match j.bounds.filter(|_| keep_bounds) {
+                Some(b) => std::iter::once(Arc::new(b)).chain(open.ancestors).take(SHARE_LEVELS).collect(),
+                None => Vec::new(),
+            };
+            next.push(OpenBox { node: left, bx: l, ancestors: ancestors.clone() });
+            next.push(OpenBox { node: left + 1, bx: r, ancestors });
+        } else {
+            let reopenable = matches!(j.status, BoxStatus::PremiseInfeasible { above: true, .. });
+            nodes[open.node] = Node::Leaf { reopenable, hint: j.status.closure(), shares: j.shares };
+        }
+    }
+    next
+}
+
 fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limits, prior: Option<&Prior>) -> Outcome {
     let start = Instant::now();
     let mut stats = SearchStats::default();
@@ -270,8 +326,6 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         spinner.finish_and_clear();
         finish(stats)
     };
-    // The time limits are checked before each box too, not only between depths: a depth of
-    // many boxes would otherwise run past them by as long as it takes.
     let timed_out = || start.elapsed() > limits.time || limits.past_deadline();
     let why_timed_out = || match start.elapsed() > limits.time {
         true => format!("time limit {:.0} s reached", limits.time.as_secs_f64()),
@@ -288,18 +342,7 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         if timed_out() {
             return unknown(why_timed_out(), finish(stats));
         }
-        // `None`: a box left unjudged because a time limit was reached.
-        let judged: Vec<Option<Judged<N>>> = frontier
-            .par_iter()
-            .map_init(
-                || Evaluator::<N>::new(cond, mode),
-                |ev, open| {
-                    let judged = (!timed_out()).then(|| judge(ev, open));
-                    spinner.inc(judged.is_some() as u64);
-                    judged
-                },
-            )
-            .collect();
+        let judged = judge_depth(cond, mode, &frontier, &|| spinner.inc(1), &timed_out);
         stats.boxes += judged.iter().flatten().count();
         stats.depth = depth;
         if let Some(point) = judged.iter().flatten().find_map(|j| match &j.status {
@@ -315,29 +358,7 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         if judged.iter().any(|j| j.status == BoxStatus::Stuck) {
             return unknown("a box too small to split could not be decided".into(), finish(stats));
         }
-        let splits = judged.iter().filter(|j| matches!(j.status, BoxStatus::Split(_))).count();
-        let level_bytes = judged.iter().find_map(|j| j.bounds.as_ref()).map_or(0, |b| splits * b.size());
-        let keep_bounds = kept.admit(level_bytes);
-        let mut next = Vec::new();
-        for (open, j) in frontier.into_iter().zip(judged) {
-            if let BoxStatus::Split(dim) = j.status {
-                let left = nodes.len();
-                nodes.push(Node::Open);
-                nodes.push(Node::Open);
-                nodes[open.node] = Node::Split { dim, left };
-                let (l, r) = split_box(&open.bx, dim);
-                let ancestors = match j.bounds.filter(|_| keep_bounds) {
-                    Some(b) => std::iter::once(Arc::new(b)).chain(open.ancestors).take(SHARE_LEVELS).collect(),
-                    None => Vec::new(),
-                };
-                next.push(OpenBox { node: left, bx: l, ancestors: ancestors.clone() });
-                next.push(OpenBox { node: left + 1, bx: r, ancestors });
-            } else {
-                let reopenable = matches!(j.status, BoxStatus::PremiseInfeasible { above: true, .. });
-                nodes[open.node] = Node::Leaf { reopenable, hint: j.status.closure(), shares: j.shares };
-            }
-        }
-        frontier = next;
+        frontier = grow(&mut nodes, &mut kept, frontier, judged);
         depth += 1;
     }
     let (tree, hints, shares, reopenable) = encode(&nodes);
