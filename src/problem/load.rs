@@ -103,8 +103,18 @@ impl Problem {
     }
 }
 
-fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem> {
-    let system = spec.system.get_ref();
+/// The names `[system]` declares, in their variables' order: states, disturbances (with
+/// their box W), inputs; constants name their values instead.
+struct Declared {
+    names: HashMap<String, Expr>,
+    states: Vec<String>,
+    disturbances: Vec<String>,
+    w_box: Vec<[f64; 2]>,
+    constants: Vec<(String, Expr)>,
+    inputs: Vec<Text>,
+}
+
+fn declarations(ctx: &Ctx, system: &SystemSpec) -> Result<Declared> {
     let mut names: HashMap<String, Expr> = HashMap::new();
     let declare = |name: &Text, value: Expr, names: &mut HashMap<String, Expr>| -> Result<()> {
         let n = name.get_ref();
@@ -150,6 +160,13 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
     for (k, u) in inputs.iter().enumerate() {
         declare(u, Expr::Var(n + m + k), &mut names)?;
     }
+    Ok(Declared { names, states, disturbances, w_box, constants, inputs })
+}
+
+fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem> {
+    let system = spec.system.get_ref();
+    let Declared { names, states, disturbances, w_box, constants, inputs } = declarations(ctx, system)?;
+    let (n, m) = (states.len(), disturbances.len());
     let n_vars = n + m + inputs.len();
 
     // The map: states, disturbances, constants, inputs.
