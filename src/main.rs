@@ -267,15 +267,15 @@ fn print_rechecks(o: &pipeline::RunOutput) {
 
 /// The final table of `run`: every scenario × method, then the stage times.
 fn print_run(o: &pipeline::RunOutput) {
-    let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
     // The levels column is as wide as its longest entry (a capped set's is longer than 35).
     let w = o.neural.iter().map(|r| r.levels_text().chars().count()).fold(35, usize::max);
     say!("scenario  method      certified  {:<w$} volume of X_v", "levels");
     for (k, e) in o.ellipsoids.iter().enumerate() {
         let levels = format!("c1 = {:.4e}, c2 = {:.4e}", e.c1, e.c2);
-        say!("{:<9} {:<11} {:<10} {:<w$} {}", e.scenario, "ellipsoid", "yes", levels, f(&e.volume_fraction_c2));
+        say!("{:<9} {:<11} {:<10} {:<w$} {}", e.scenario, "ellipsoid", "yes", levels, e.volume_fraction_c2);
         for r in &o.neural[2 * k..2 * k + 2] {
-            let (certified, volume) = if r.certified { ("yes", f(&r.volume_fraction)) } else { ("no", "—".into()) };
+            let (certified, volume) =
+                if r.certified { ("yes", r.volume_fraction.to_string()) } else { ("no", "—".into()) };
             say!("{:<9} {:<11} {:<10} {:<w$} {}", r.scenario, r.method, certified, r.levels_text(), volume);
         }
     }
@@ -382,15 +382,14 @@ fn ellipsoid(path: &Path, out: Option<PathBuf>, quick: bool) -> Result<(), Failu
 fn print_ellipsoids(results: &[pipeline::Ellipsoids]) {
     say!("scenario  method     c1            c2            vol E_c1 (X_v)     vol E_c2 (X_v)     t E_c1   t E_c2");
     for e in results {
-        let f = |x: &zubov::sim::Fraction| format!("{:.4} ± {:.4}", x.value, x.plus_minus);
         say!(
             "{:<9} {:<10} {:<13.6e} {:<13.6e} {:<18} {:<18} {:>6.3}s {:>7.3}s",
             e.scenario,
             e.method,
             e.c1,
             e.c2,
-            f(&e.volume_fraction_c1),
-            f(&e.volume_fraction_c2),
+            e.volume_fraction_c1,
+            e.volume_fraction_c2,
             e.timings_s.e_c1,
             e.timings_s.e_c2
         );
@@ -417,14 +416,7 @@ fn print_summary(s: &SimulateSummary, dir: &Path) {
     );
     let f = &s.empirical_doa_fraction;
     let fx = &s.empirical_doa_fraction_x_only;
-    say!(
-        "empirical DOA     {:.4} ± {:.4} of X_v (in X ∩ X_v); {:.4} ± {:.4} with X alone ({} points)",
-        f.value,
-        f.plus_minus,
-        fx.value,
-        fx.plus_minus,
-        f.samples
-    );
+    say!("empirical DOA     {f} of X_v (in X ∩ X_v); {fx} with X alone ({} points)", f.samples);
     say!();
     say!("stage             time (s)");
     let t = &s.timings_s;

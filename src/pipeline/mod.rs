@@ -680,12 +680,30 @@ fn report_json(
 }
 
 fn report_markdown(problem: &Problem, report: &serde_json::Value) -> String {
-    let frac = |v: &serde_json::Value| match (v["value"].as_f64(), v["plus_minus"].as_f64()) {
-        (Some(x), Some(pm)) => format!("{x:.4} ± {pm:.4}"),
-        _ => "—".into(),
-    };
-    let num = |v: &serde_json::Value| v.as_f64().map_or("—".to_string(), |x| format!("{x:.4e}"));
     let mut md = format!("# {}\n\n{}\n\n", problem.name, problem.description);
+    md.push_str(&sets_markdown(report));
+    md.push_str(&training_markdown(report));
+    md.push_str(&level_search_markdown(report));
+    md.push_str("\n![Scenario 1](roa_nominal.png)\n\n![Scenario 2](roa_robust.png)\n");
+    md
+}
+
+/// A volume fraction as `0.1234 ± 0.0005`.
+fn fraction_text(v: &serde_json::Value) -> String {
+    match (v["value"].as_f64(), v["plus_minus"].as_f64()) {
+        (Some(value), Some(plus_minus)) => Fraction { value, plus_minus, samples: 0 }.to_string(),
+        _ => "—".into(),
+    }
+}
+
+fn number_text(v: &serde_json::Value) -> String {
+    v.as_f64().map_or("—".to_string(), |x| format!("{x:.4e}"))
+}
+
+/// The empirical DOA, the certified sets of both scenarios and the stage times.
+fn sets_markdown(report: &serde_json::Value) -> String {
+    let (frac, num) = (fraction_text, number_text);
+    let mut md = String::new();
     md.push_str(&format!(
         "Empirical DOA (X ∩ X_v): {} of X_v under Scenario 1, {} under Scenario 2 ({} with X alone).\n\n",
         frac(&report["scenarios"]["nominal"]["empirical_doa_fraction"]),
@@ -724,6 +742,13 @@ fn report_markdown(problem: &Problem, report: &serde_json::Value) -> String {
         t["verification"].as_f64().unwrap_or(0.0),
         t["total"].as_f64().unwrap_or(0.0)
     ));
+    md
+}
+
+/// Each network's training, and its refinement where it had one.
+fn training_markdown(report: &serde_json::Value) -> String {
+    let num = number_text;
+    let mut md = String::new();
     md.push_str(
         "\n| mode | embedding | seed (restarts: seed score) | loss | L_d | L_pi | held-out RMSE | training (s) |\n|---|---|---|---|---|---|---|---|\n",
     );
@@ -763,8 +788,6 @@ fn report_markdown(problem: &Problem, report: &serde_json::Value) -> String {
             tr["refinement"]["kept"]
         ));
     }
-    md.push_str(&level_search_markdown(report));
-    md.push_str("\n![Scenario 1](roa_nominal.png)\n\n![Scenario 2](roa_robust.png)\n");
     md
 }
 

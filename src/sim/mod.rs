@@ -274,3 +274,10 @@ impl Fraction {
         Fraction { value: p, plus_minus: 1.96 * (p * (1.0 - p) / samples.max(1) as f64).sqrt(), samples }
     }
 }
+
+/// `0.1234 ± 0.0005`, padded as the format asks (tables align it).
+impl std::fmt::Display for Fraction {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.pad(&format!("{:.4} ± {:.4}", self.value, self.plus_minus))
+    }
+}
