@@ -62,77 +62,15 @@ fn table_markdown(outputs: &[RunOutput], total: f64) -> String {
     md.push_str("| example | network | N_s | N_d/N_pi | N_traj | loss | t_ev (s) | t_t (s) | t_e (s) | t_v (s) | certified S1/S2 | volume S1/S2 | seed: loss, t_ev, t_t, t_e, t_v |\n");
     md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for o in outputs {
-        let r = &o.report;
-        let name = r["problem"].as_str().unwrap_or("");
-        let seed = SEED_TABLE.iter().find(|(n, _, _)| *n == name);
-        for (k, mode) in [Mode::Nominal, Mode::Robust].into_iter().enumerate() {
-            let (t, method) = (&o.trainings[k], mode.method());
-            let at = |scenario: &str, key: &str| r["scenarios"][scenario][method][key].clone();
-            let secs = |scenario: &str, key: &str| at(scenario, "timings_s")[key].as_f64().unwrap_or(0.0);
-            let certified = |s: &str| if at(s, "certified").as_bool() == Some(true) { "yes" } else { "no" };
-            let volume = |s: &str| match at(s, "volume_fraction")["value"].as_f64() {
-                Some(v) if at(s, "certified").as_bool() == Some(true) => format!("{v:.3}"),
-                _ => "—".into(),
-            };
-            let e = &o.ellipsoids;
-            let seed_row = seed.and_then(|(_, nom, prop)| if k == 0 { *nom } else { Some(*prop) });
-            let _ = writeln!(
-                md,
-                "| {name} | NN_{} | {} | {}/{} | {} | {:.1e} | {:.1} | {:.1} | {:.1}/{:.1} | {:.1}/{:.1} | {}/{} | {}/{} | {} |",
-                match mode {
-                    Mode::Nominal => "nom",
-                    Mode::Robust => "prop",
-                },
-                o.simulation.horizon,
-                t.data_points,
-                t.collocation_points,
-                t.trajectories,
-                t.loss.total,
-                t.timings_s.value_data,
-                t.timings_s.training,
-                e[0].timings_s.e_c2 + secs("nominal", "levels"),
-                e[1].timings_s.e_c2 + secs("robust", "levels"),
-                secs("nominal", "verification"),
-                secs("robust", "verification"),
-                certified("nominal"),
-                certified("robust"),
-                volume("nominal"),
-                volume("robust"),
-                seed_row.map_or("—".to_string(), |s| s.join(", ")),
-            );
+        for mode in [Mode::Nominal, Mode::Robust] {
+            md.push_str(&table_row(o, mode));
         }
     }
     md.push_str(
         "\n| example | E_c2 S1/S2 | nominal NN S1/S2 | robust NN S1/S2 | empirical DOA S1/S2 | robust NN / DOA (S2) |\n|---|---|---|---|---|---|\n",
     );
     for o in outputs {
-        let r = &o.report;
-        let v = |s: &str, m: &str| {
-            let x = &r["scenarios"][s][m];
-            match x["volume_fraction"]["value"].as_f64() {
-                Some(v) if x["certified"].as_bool() == Some(true) => format!("{v:.3}"),
-                _ => "—".into(),
-            }
-        };
-        let doa = |s: &str| r["scenarios"][s]["empirical_doa_fraction"]["value"].as_f64().unwrap_or(f64::NAN);
-        let robust = &r["scenarios"]["robust"]["robust_nn"];
-        let ratio = match robust["volume_fraction"]["value"].as_f64() {
-            Some(v) if robust["certified"].as_bool() == Some(true) => format!("{:.0} %", 100.0 * v / doa("robust")),
-            _ => "—".into(),
-        };
-        let _ = writeln!(
-            md,
-            "| {} | {}/{} | {}/{} | {}/{} | {:.3}/{:.3} | {ratio} |",
-            r["problem"].as_str().unwrap_or(""),
-            v("nominal", "ellipsoid"),
-            v("robust", "ellipsoid"),
-            v("nominal", "nominal_nn"),
-            v("robust", "nominal_nn"),
-            v("nominal", "robust_nn"),
-            v("robust", "robust_nn"),
-            doa("nominal"),
-            doa("robust"),
-        );
+        md.push_str(&volumes_row(&o.report));
     }
     let _ = writeln!(md, "\nTotal: {total:.0} s.\n");
     for (k, o) in outputs.iter().enumerate() {
@@ -146,4 +84,76 @@ fn table_markdown(outputs: &[RunOutput], total: f64) -> String {
         );
     }
     md
+}
+
+/// A set's volume fraction where it is certified.
+fn certified_volume(set: &serde_json::Value) -> Option<f64> {
+    set["volume_fraction"]["value"].as_f64().filter(|_| set["certified"].as_bool() == Some(true))
+}
+
+fn volume_text(set: &serde_json::Value) -> String {
+    certified_volume(set).map_or("—".into(), |v| format!("{v:.3}"))
+}
+
+/// Table I's row of one example's network: our sizes and times beside the seed's.
+fn table_row(o: &RunOutput, mode: Mode) -> String {
+    let r = &o.report;
+    let name = r["problem"].as_str().unwrap_or("");
+    // `trainings` holds the nominal network's summary, then the robust one's.
+    let k = match mode {
+        Mode::Nominal => 0,
+        Mode::Robust => 1,
+    };
+    let (t, method, e) = (&o.trainings[k], mode.method(), &o.ellipsoids);
+    let set = |scenario: &str| &r["scenarios"][scenario][method];
+    let secs = |scenario: &str, key: &str| set(scenario)["timings_s"][key].as_f64().unwrap_or(0.0);
+    let certified = |s: &str| if set(s)["certified"].as_bool() == Some(true) { "yes" } else { "no" };
+    let seed = SEED_TABLE.iter().find(|(n, _, _)| *n == name);
+    let seed_row = seed.and_then(|(_, nom, prop)| match mode {
+        Mode::Nominal => *nom,
+        Mode::Robust => Some(*prop),
+    });
+    format!(
+        "| {name} | NN_{} | {} | {}/{} | {} | {:.1e} | {:.1} | {:.1} | {:.1}/{:.1} | {:.1}/{:.1} | {}/{} | {}/{} | {} |\n",
+        match mode {
+            Mode::Nominal => "nom",
+            Mode::Robust => "prop",
+        },
+        o.simulation.horizon,
+        t.data_points,
+        t.collocation_points,
+        t.trajectories,
+        t.loss.total,
+        t.timings_s.value_data,
+        t.timings_s.training,
+        e[0].timings_s.e_c2 + secs("nominal", "levels"),
+        e[1].timings_s.e_c2 + secs("robust", "levels"),
+        secs("nominal", "verification"),
+        secs("robust", "verification"),
+        certified("nominal"),
+        certified("robust"),
+        volume_text(set("nominal")),
+        volume_text(set("robust")),
+        seed_row.map_or("—".to_string(), |s| s.join(", ")),
+    )
+}
+
+/// One example's certified volumes beside its empirical DOA, under both scenarios.
+fn volumes_row(r: &serde_json::Value) -> String {
+    let v = |s: &str, m: &str| volume_text(&r["scenarios"][s][m]);
+    let doa = |s: &str| r["scenarios"][s]["empirical_doa_fraction"]["value"].as_f64().unwrap_or(f64::NAN);
+    let ratio = certified_volume(&r["scenarios"]["robust"]["robust_nn"])
+        .map_or("—".into(), |v| format!("{:.0} %", 100.0 * v / doa("robust")));
+    format!(
+        "| {} | {}/{} | {}/{} | {}/{} | {:.3}/{:.3} | {ratio} |\n",
+        r["problem"].as_str().unwrap_or(""),
+        v("nominal", "ellipsoid"),
+        v("robust", "ellipsoid"),
+        v("nominal", "nominal_nn"),
+        v("robust", "nominal_nn"),
+        v("nominal", "robust_nn"),
+        v("robust", "robust_nn"),
+        doa("nominal"),
+        doa("robust"),
+    )
 }
