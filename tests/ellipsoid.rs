@@ -119,3 +119,17 @@ fn a_given_initial_roa_is_reported_as_an_assumption() {
     assert!(r.assumptions.iter().any(|a| a.contains("assumed")));
     assert!(e.c2 > e.c1);
 }
+
+/// `[initial] budget` bounds E_c1's box proofs and E_c2's bisection: with nothing to spend,
+/// no box is proved, so E_c1 fails with a message that names the key and E_c2 stays E_c1.
+#[test]
+fn a_spent_initial_budget_proves_nothing() {
+    let mut given = example("polynomial");
+    given.initial_budget = 1e-9;
+    let e = ellipsoids(&given, "robust", &Limits::default(), 1_000).unwrap();
+    assert_eq!(e.c2, e.c1, "{:?}", e.c2_attempts);
+    let mut quadratic = example("two_machine");
+    quadratic.initial_budget = 1e-9;
+    let err = ellipsoids(&quadratic, "robust", &Limits::default(), 1_000).unwrap_err();
+    assert!(err.contains("`[initial] budget`"), "{err}");
+}

@@ -196,6 +196,15 @@ fn level_settings_default_parse_and_are_capped_by_quick() {
 }
 
 #[test]
+fn the_initial_budget_defaults_to_120_s_and_parses() {
+    assert_eq!(Problem::from_str(BASE, "b.toml").unwrap().initial_budget, 120.0);
+    let given = with_section("initial", "method = \"quadratic\"\nbudget = 30.5").unwrap();
+    assert_eq!(given.initial_budget, 30.5);
+    let zero = "[initial]\nmethod = \"quadratic\"\nbudget = 0\n[domain]\n";
+    expect_error("[domain]\n", zero, 12, "`budget` must be a positive number");
+}
+
+#[test]
 fn constants_keep_exactness_and_may_be_expressions() {
     let text = BASE.replace("constants = { dt = 0.2 }", "constants = { half = 0.5, dt = \"half/2.5\" }");
     let p = Problem::from_str(&text, "c.toml").unwrap();

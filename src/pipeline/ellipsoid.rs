@@ -9,15 +9,10 @@ use crate::verify::certificate::{Certificate, ProvedClaim};
 use crate::verify::claims::{Claim, Function, ProblemView};
 use crate::verify::{largest_decrease, verify_claim, Band, Enclosure, Limits, Nu, Outcome, Subject};
 use serde::Serialize;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// ε of (dVP), relative to c1: ν must drop by at least ε·c1 per step on the band.
 const DVP_EPSILON: f64 = 1e-6;
-
-/// Wall-clock budgets of the E_c1 box proofs and of the E_c2 bisection (all the searches of
-/// each together): a spent budget ends a search in unknown, never in a proof.
-const E_C1_BUDGET: std::time::Duration = std::time::Duration::from_secs(120);
-const E_C2_BUDGET: std::time::Duration = std::time::Duration::from_secs(120);
 
 /// Boxes one E_c2 attempt may judge. Near the largest true c2 the condition is nearly
 /// tight and the tree grows without bound; levels that verify take far fewer boxes (the
@@ -99,7 +94,9 @@ pub fn ellipsoids(
         tolerance: 1e-3,
         cap: f64::INFINITY,
     };
-    let attempt_limits = Limits { max_boxes: limits.max_boxes.min(E_C2_ATTEMPT_BOXES), ..limits.within(E_C2_BUDGET) };
+    // The E_c2 bisection's searches share `[initial] budget`, as E_c1's box proofs do.
+    let budget = Duration::from_secs_f64(problem.initial_budget);
+    let attempt_limits = Limits { max_boxes: limits.max_boxes.min(E_C2_ATTEMPT_BOXES), ..limits.within(budget) };
     let found = largest_decrease(&band, Enclosure::default(), &attempt_limits, &mut |hi, _, o| {
         if std::env::var("ZUBOV_DEBUG").is_ok() {
             eprintln!("  c2 attempt {hi:e}: {} {:?}", o.verdict(), o.stats());
@@ -187,7 +184,7 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
     };
     let best_scale = if given_box.is_some() { 1.0 } else { best_box_scale(&|s| at_scale(s).map_or(0.0, |c| c.0)) };
     // The best scale first; if its box cannot be proved inside X, shrink it.
-    let limits = &limits.within(E_C1_BUDGET);
+    let limits = &limits.within(Duration::from_secs_f64(problem.initial_budget));
     for k in 0..12 {
         let Some((c1, r_b, th)) = at_scale(best_scale * 0.7f64.powi(k)) else { continue };
         let claim = Claim::InitialEllipsoid { r_b, c1 };
@@ -197,8 +194,8 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
         }
     }
     Err(format!(
-        "no box around the origin could be proved inside the safe set with a positive c1 (within {} s)",
-        E_C1_BUDGET.as_secs()
+        "no box around the origin could be proved inside the safe set with a positive c1 (within {} s, `[initial] budget`)",
+        problem.initial_budget
     ))
 }
 

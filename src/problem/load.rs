@@ -219,6 +219,8 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
     let mut alpha_names = names.clone();
     alpha_names.insert("nu".into(), Expr::Var(nu_slot));
     let initial = initial(ctx, &spec, &names, n, m, &no_w_in("nu may not depend on a disturbance"))?;
+    let initial_budget =
+        positive_real(ctx, &spec.initial.as_ref().and_then(|i| i.get_ref().budget.clone()), 120.0, "budget")?;
     let mut value = value_settings(ctx, &spec, &alpha_names, &no_w_in("alpha may not depend on a disturbance"))?;
     if let Some(c) = &control {
         value.alpha = value.alpha.substitute(&c.law(n, m));
@@ -241,6 +243,7 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
         learn,
         verify,
         initial,
+        initial_budget,
         value,
         train,
         doa,

@@ -198,6 +198,9 @@ pub struct Problem {
     pub learn: Vec<[f64; 2]>,
     pub verify: Vec<[f64; 2]>,
     pub initial: Initial,
+    /// `[initial] budget`: seconds for E_c1's box proofs and, apart, for E_c2's bisection
+    /// (each scenario's); a spent budget ends a search in unknown, never in a proof.
+    pub initial_budget: f64,
     pub value: ValueSettings,
     pub train: TrainSettings,
     pub doa: DoaSettings,

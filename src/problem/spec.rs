@@ -77,6 +77,7 @@ pub struct InitialSpec {
     pub c1: Option<Spanned<f64>>,
     #[serde(rename = "box")]
     pub box_: Option<BoxSpec>,
+    pub budget: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize, Default)]
