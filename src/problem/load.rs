@@ -437,7 +437,7 @@ fn initial(
         return Ok(Initial::Quadratic { box_: None });
     };
     let s = init.get_ref();
-    match s.method.get_ref().as_str() {
+    match s.method.as_ref().map_or("quadratic", |m| m.get_ref().as_str()) {
         "quadratic" => {
             if let Some(nu) = &s.nu {
                 return ctx.fail(nu.span(), "`nu` is only used with method = \"given\"");
@@ -461,7 +461,10 @@ fn initial(
             }
             Ok(Initial::Given { nu: nu_expr, c1: *c1.get_ref() })
         }
-        other => ctx.fail(s.method.span(), format!("`method` is \"quadratic\" or \"given\", not \"{other}\"")),
+        other => ctx.fail(
+            s.method.as_ref().map_or(init.span(), |m| m.span()),
+            format!("`method` is \"quadratic\" or \"given\", not \"{other}\""),
+        ),
     }
 }
 

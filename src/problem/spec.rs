@@ -72,7 +72,8 @@ pub struct DomainSpec {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialSpec {
-    pub method: Text,
+    /// "quadratic" where omitted.
+    pub method: Option<Text>,
     pub nu: Option<Text>,
     pub c1: Option<Spanned<f64>>,
     #[serde(rename = "box")]
