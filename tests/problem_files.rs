@@ -202,7 +202,7 @@ fn the_initial_budget_defaults_to_120_s_and_parses() {
     assert_eq!(given.initial_budget, 30.5);
     // The method is the LMI's where the table gives only the budget.
     let alone = with_section("initial", "budget = 300").unwrap();
-    assert!(matches!(alone.initial, zubov::problem::Initial::Quadratic { box_: None }));
+    assert!(matches!(alone.initial, Initial::Quadratic { box_: None }));
     assert_eq!(alone.initial_budget, 300.0);
     let zero = "[initial]\nmethod = \"quadratic\"\nbudget = 0\n[domain]\n";
     expect_error("[domain]\n", zero, 12, "`budget` must be a positive number");
