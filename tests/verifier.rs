@@ -392,8 +392,9 @@ fn peer_largest_band_lies_between_the_two_published_levels() {
 
 /// The sampled counterexamples the refinement trains on (`verify::band_violations`): at most
 /// `keep`, lowest level first, none below a level the verifier proved (the peer's band holds
-/// up to 0.4765625), each a real violation of the band, and the lowest one is the sampled
-/// candidate of the level search on the same points.
+/// up to 0.4765625), each a real violation of the band; the level search's sampled candidate
+/// on the same points searches below the lowest one for lower violations and finds some, none
+/// below the proved level.
 #[test]
 fn band_violations_are_real_sorted_and_above_every_proved_level() {
     let (view, net) = peer();
@@ -405,7 +406,7 @@ fn band_violations_are_real_sorted_and_above_every_proved_level() {
     assert!(found.windows(2).all(|p| p[0].0 <= p[1].0), "sorted by level");
     let top = zubov::verify::decrease_candidate(&band, 200_000).unwrap();
     assert!(top.violated);
-    assert_eq!(found[0].0, top.level);
+    assert!((0.4765625..found[0].0).contains(&top.level), "{} from {}", top.level, found[0].0);
     let map = view.map_exprs().unwrap();
     for (level, x) in &found {
         assert!(*level >= 0.4765625, "below the proved band: {level} at {x:?}");

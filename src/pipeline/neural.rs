@@ -484,8 +484,7 @@ impl LevelSearch<'_> {
         };
         let inclusion = Claim::LevelInclusion { omega1, c2: e.c2, omega2 };
         let v = verify_claim(view, subject, &inclusion, Enclosure::default(), limits)?;
-        let verdict = v.verdict();
-        log.push(format!("(c2w2_inclusion) at ω1 = {omega1:e}, c2 = {:e}, ω2 = {omega2:e}: {verdict}", e.c2));
+        log.push(format!("(c2w2_inclusion) at ω1 = {omega1:e}, c2 = {:e}, ω2 = {omega2:e}: {}", e.c2, v.summary()));
         let Some(inclusion_proof) = v.proved else {
             return Ok((Attempt::InclusionFailed, candidate));
         };
@@ -565,7 +564,7 @@ fn largest_band(
     }
     let first = log.len();
     let found = largest_decrease_from(band, top, Enclosure::default(), limits, &mut |hi, _, o| {
-        log.push(format!("{}: {}", label(hi), o.verdict()));
+        log.push(format!("{}: {}", label(hi), o.summary()));
     })?;
     let candidate = found.candidate;
     if found.candidate_violated {

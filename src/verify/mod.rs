@@ -328,16 +328,59 @@ pub struct SampledTop {
 
 /// Sampled candidate for the top of a decrease band (seed §VI-C.4, the c̄2 / ω̄2 estimate):
 /// the smallest level F(x) ≥ `band.lo` among Halton points of X_v × W where the band's
-/// premise holds and a conclusion fails, or the largest level seen if none fails.
+/// premise holds and a conclusion fails, lowered by a local search around that point
+/// (`lowest_violation_near`); or the largest level seen if none fails.
 pub fn decrease_candidate(band: &Band, samples: usize) -> Result<SampledTop, String> {
     let cond = band_condition(band)?;
     let points = crate::sim::halton_points(&cond.spec.domain, samples);
     let scan = scan_band(band, &cond, &points, 1);
     match (scan.violations.first(), scan.largest) {
-        (Some(&(level, _)), _) => Ok(SampledTop { level, violated: true }),
+        (Some(&(level, k)), _) => {
+            Ok(SampledTop { level: lowest_violation_near(&cond, level, &points[k]), violated: true })
+        }
         (None, largest) if largest.is_finite() => Ok(SampledTop { level: largest, violated: false }),
         _ => Err(format!("no sampled point of X_v where the band's premise holds has level >= {}", band.lo)),
     }
+}
+
+/// Rounds of the local search for a lower violation (`lowest_violation_near`), and points
+/// drawn per round.
+const LOWER_ROUNDS: usize = 48;
+const LOWER_POINTS: usize = 64;
+
+/// The lowest level of a violation of the band (`cond`: the band reaching every level) that a
+/// local random search from `point`, a violation at `level`, finds: points drawn within a
+/// fraction of each axis of the domain around the lowest violation so far, the fraction halved
+/// after each round that finds none lower. A violation refutes every top above its level, so
+/// the level search may drop its upper end there: on the rod's nominal network, four searches
+/// of 18 s each refuted levels 2e-4 to 2e-3 above the threshold, each lowering the top by
+/// what the search's first violating box happened to give. Steers the level search only:
+/// nothing is proved from it. Deterministic.
+fn lowest_violation_near(cond: &Condition, level: f64, point: &[f64]) -> f64 {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+    let mut ev = Evaluator::<1>::new(cond, Enclosure::Natural);
+    let domain = &cond.spec.domain;
+    let (mut lowest, mut at, mut fraction) = (level, point.to_vec(), 0.25);
+    for _ in 0..LOWER_ROUNDS {
+        let mut lowered = false;
+        for _ in 0..LOWER_POINTS {
+            let p: Vec<f64> = (at.iter().zip(domain))
+                .map(|(&c, &[a, b])| (c + fraction * (b - a) * rng.gen_range(-1.0..1.0)).clamp(a, b))
+                .collect();
+            if !ev.refutes(&p) {
+                continue;
+            }
+            let v = cond.values_at(&p)[0];
+            if v < lowest {
+                (lowest, at, lowered) = (v, p, true);
+            }
+        }
+        if !lowered {
+            fraction *= 0.5;
+        }
+    }
+    lowest
 }
 
 /// The `keep` lowest-level points of `points` (of X_v × W: the states, then w) where the band's
@@ -424,6 +467,13 @@ impl Verified {
         } else {
             "proved"
         }
+    }
+
+    /// The verdict with what the searches spent together: `proved in 12.3 s (45678 boxes)`.
+    pub fn summary(&self) -> String {
+        let stats = self.outcomes.iter().map(|(_, o)| o.stats());
+        let (seconds, boxes) = stats.fold((0.0, 0), |(s, b), st| (s + st.seconds, b + st.boxes));
+        format!("{} in {seconds:.1} s ({boxes} boxes)", self.verdict())
     }
 }
 
@@ -554,6 +604,7 @@ pub fn largest_decrease_from(
     // A search at a level a sampled point already violates could only refute it, at the cost
     // of a full search (4 s of a 16 s band search on the rational example).
     let SampledTop { level: candidate, violated: candidate_violated } = top;
+    let band_cond = band_condition(band)?;
     let mut proved: Option<Verified> = None;
     let mut error = None;
     let (best, attempts) = largest_level(lo, candidate, candidate_violated, tolerance, |hi| {
@@ -576,7 +627,10 @@ pub fn largest_decrease_from(
         each(hi, cond, outcome);
         let verdict = match outcome {
             Outcome::Proved { .. } => LevelVerdict::Proved,
-            Outcome::Refuted { point, .. } => LevelVerdict::Refuted { counterexample_level: cond.values_at(point)[0] },
+            Outcome::Refuted { point, .. } => {
+                let level = cond.values_at(point)[0];
+                LevelVerdict::Refuted { counterexample_level: lowest_violation_near(&band_cond, level, point) }
+            }
             Outcome::Unknown { .. } => LevelVerdict::Unknown,
         };
         if verdict == LevelVerdict::Proved {

@@ -93,6 +93,12 @@ impl Outcome {
             Outcome::Unknown { .. } => "unknown",
         }
     }
+
+    /// The verdict with what the search spent: `proved in 12.3 s (45678 boxes)`.
+    pub fn summary(&self) -> String {
+        let SearchStats { boxes, seconds, .. } = self.stats();
+        format!("{} in {seconds:.1} s ({boxes} boxes)", self.verdict())
+    }
 }
 
 /// The two halves of `bx` at the midpoint of dimension `d` (shared with the checker's
