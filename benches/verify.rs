@@ -5,7 +5,9 @@
 //! 2. natural vs mean-value vs the default vs the second-order enclosure on that proof;
 //! 3. the decrease condition for a 2×20 tanh network fitted to the two-machine quadratic
 //!    Lyapunov function, W = [0.25, 0.75], and for a 2×30 network on the rigid rod;
-//! 4. `zubov check` on each certificate against the search that produced it.
+//! 4. `zubov check` on each certificate against the search that produced it;
+//! 5. the level search on the peer's band (`zubov verify --decrease LO:max`): its time and
+//!    how many searches it needed.
 //!
 //! `ZUBOV_BENCH_ONLY=peer|two_machine|rigid_rod` runs one part; `ZUBOV_BENCH_SAVE=DIR`
 //! writes each certificate there (to profile `zubov check` on it alone).
@@ -114,6 +116,7 @@ fn peer() {
         let (t, v) = timed(&view, &subject, &claim, Enclosure::default(), &limits);
         report(&format!("decrease band up to {hi}"), t, &v);
     }
+    level_search(&view, &subject);
     println!("enclosures on the proof at 0.4765625 (one run each; natural stopped at 30 s):");
     let claim = Claim::Decrease { function: Function::V, lo: 0.126953125, hi: 0.4765625, epsilon: 0.0 };
     for mode in [Enclosure::Natural, Enclosure::MeanValue, Enclosure::Both, Enclosure::SecondOrder] {
@@ -129,6 +132,33 @@ fn peer() {
             o.stats().boxes_per_second()
         );
     }
+}
+
+/// The largest top of the peer's band from its c1 (`largest_decrease`, tolerance 1e-3 of the
+/// band, as `zubov verify --decrease LO:max`): the median time and the searches of the last run.
+fn level_search(view: &ProblemView, subject: &Subject) {
+    let band = Band {
+        view,
+        subject,
+        function: Function::V,
+        lo: 0.126953125,
+        outside: None,
+        epsilon: 0.0,
+        tolerance: 1e-3,
+        cap: f64::INFINITY,
+    };
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..runs() {
+        let t = Instant::now();
+        let found = largest_decrease(&band, Enclosure::default(), &Limits::default(), &mut |_, _, _| {});
+        times.push(t.elapsed().as_secs_f64());
+        last = Some(found.expect("the level search runs"));
+    }
+    let found = last.expect("at least one run");
+    let searches = found.attempts.iter().filter(|a| a.verdict != "ViolatedBySampling").count();
+    let best = found.best.map_or("none".into(), |b| format!("{b:.7}"));
+    println!("{:<44} median {:.3} s, {searches} searches, top {best}", "level search from c1", median(times));
 }
 
 /// A network fitted to the example's quadratic Lyapunov function (the LMI's P) scaled by
