@@ -27,9 +27,9 @@ pub struct Attempt {
 /// Below a level that fails, the search first descends: half a tolerance under the lowest
 /// failure, then one, two, four, … tolerances under the lowest failure so far as long as every
 /// attempt is refuted, since a counterexample says where the failures start and the largest
-/// verified level usually lies just below the lowest one found (within 1–3 % of the band on
-/// the seed's four examples, where a bisection from the band's middle took six or seven
-/// searches to get there). Once a level is proved or ends unknown, the bracket is bisected.
+/// verified level usually lies just below the lowest one found (the rod's four verifications
+/// took 5 searches where a bisection from the band's middle took 22: README, "The level
+/// search"). Once a level is proved or ends unknown, the bracket is bisected.
 pub fn largest_level(
     lo: f64,
     candidate: f64,
