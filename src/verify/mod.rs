@@ -469,11 +469,13 @@ impl Verified {
         }
     }
 
-    /// The verdict with what the searches spent together: `proved in 12.3 s (45678 boxes)`.
+    /// The verdict with what the searches spent together (`SearchStats::summary`).
     pub fn summary(&self) -> String {
-        let stats = self.outcomes.iter().map(|(_, o)| o.stats());
-        let (seconds, boxes) = stats.fold((0.0, 0), |(s, b), st| (s + st.seconds, b + st.boxes));
-        format!("{} in {seconds:.1} s ({boxes} boxes)", self.verdict())
+        let mut spent = SearchStats::default();
+        for (_, o) in &self.outcomes {
+            (spent.seconds, spent.boxes) = (spent.seconds + o.stats().seconds, spent.boxes + o.stats().boxes);
+        }
+        spent.summary(self.verdict())
     }
 }
 

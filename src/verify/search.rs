@@ -64,6 +64,11 @@ impl SearchStats {
     pub fn boxes_per_second(&self) -> f64 {
         self.boxes as f64 / self.seconds.max(1e-9)
     }
+
+    /// `verdict` with what was spent: `proved in 12.3 s (45678 boxes)`.
+    pub fn summary(&self, verdict: &str) -> String {
+        format!("{verdict} in {:.1} s ({} boxes)", self.seconds, self.boxes)
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -94,10 +99,9 @@ impl Outcome {
         }
     }
 
-    /// The verdict with what the search spent: `proved in 12.3 s (45678 boxes)`.
+    /// The verdict with what the search spent (`SearchStats::summary`).
     pub fn summary(&self) -> String {
-        let SearchStats { boxes, seconds, .. } = self.stats();
-        format!("{} in {seconds:.1} s ({boxes} boxes)", self.verdict())
+        self.stats().summary(self.verdict())
     }
 }
 
@@ -556,6 +560,15 @@ fn sample_counterexample(cond: &Condition, samples: usize) -> Option<Vec<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The report's attempt lines: the verdict, the seconds to a tenth, the boxes.
+    #[test]
+    fn a_summary_says_what_a_search_spent() {
+        let stats = SearchStats { boxes: 45678, seconds: 12.34, ..SearchStats::default() };
+        assert_eq!(stats.summary("proved"), "proved in 12.3 s (45678 boxes)");
+        let refuted = Outcome::Refuted { point: vec![0.0], stats };
+        assert_eq!(refuted.summary(), "refuted in 12.3 s (45678 boxes)");
+    }
 
     #[test]
     fn kept_bounds_stay_within_the_cap_over_the_levels_held() {
