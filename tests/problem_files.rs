@@ -66,6 +66,8 @@ fn empty_and_inverted_boxes_are_errors() {
     expect_error("learn = [[-0.7, 0.7]", "learn = [[0.7, -0.7]", 11, "inverted");
     expect_error("learn = [[-0.7, 0.7]", "learn = [[0.0, 0.0]", 11, "empty");
     expect_error("{ w = [0.25, 0.75] }", "{ w = [0.75, 0.25] }", 4, "inverted");
+    // Finite bounds whose width is not: every sample would be placed at infinity.
+    expect_error("learn = [[-0.7, 0.7]", "learn = [[-1e308, 1e308]", 11, "too wide");
     expect_error(
         "learn = [[-0.7, 0.7], [-0.7, 0.7]]",
         "learn = [[-0.7, 0.7]]",

@@ -321,13 +321,27 @@ fn pair(ctx: &Ctx, b: &Spanned<Vec<Bound>>, names: &HashMap<String, Expr>, stric
         return ctx.fail(b.span(), format!("an interval is written [lo, hi]; this one has {} entries", v.len()));
     }
     let (lo, hi) = (bound_value(ctx, &v[0], names)?, bound_value(ctx, &v[1], names)?);
+    let shown = format!("[{}, {}]", bound_text(lo), bound_text(hi));
     if lo > hi {
-        return ctx.fail(b.span(), format!("the interval [{lo}, {hi}] is inverted (lo > hi)"));
+        return ctx.fail(b.span(), format!("the interval {shown} is inverted (lo > hi)"));
     }
     if strict && lo == hi {
-        return ctx.fail(b.span(), format!("the interval [{lo}, {hi}] is empty (lo = hi)"));
+        return ctx.fail(b.span(), format!("the interval {shown} is empty (lo = hi)"));
+    }
+    // Samples, grids and sub-boxes are placed at lo + t·(hi − lo), which must be a number.
+    if !(hi - lo).is_finite() {
+        return ctx.fail(b.span(), format!("the interval {shown} is too wide: hi − lo exceeds the largest f64"));
     }
     Ok([lo, hi])
+}
+
+/// A bound as a message shows it: plain digits, or an exponent where they would run long.
+fn bound_text(x: f64) -> String {
+    if x != 0.0 && !(1e-4..1e6).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
 }
 
 fn domain_box(ctx: &Ctx, b: &BoxSpec, names: &HashMap<String, Expr>, n: usize, what: &str) -> Result<Vec<[f64; 2]>> {
