@@ -76,7 +76,9 @@ fn a_bad_problem_file_is_reported_with_its_line() {
     assert!(err.contains("bad.toml:4:") && err.contains("undeclared name `y`"), "{err}");
     let missing = zubov().args(["simulate", "/nonexistent/problem.toml"]).output().unwrap();
     assert_eq!(missing.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&missing.stderr).contains("cannot read the problem file"));
+    let err = String::from_utf8_lossy(&missing.stderr);
+    // No line to point at: the file and the reason, without a line number.
+    assert!(err.contains("/nonexistent/problem.toml: cannot read the problem file"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -17,13 +17,17 @@ use toml::Spanned;
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProblemError {
     pub file: String,
+    /// The line the error is at, from 1; 0 where it concerns the whole file (it cannot be read).
     pub line: usize,
     pub message: String,
 }
 
 impl fmt::Display for ProblemError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}:{}: {}", self.file, self.line, self.message)
+        match self.line {
+            0 => write!(f, "{}: {}", self.file, self.message),
+            line => write!(f, "{}:{line}: {}", self.file, self.message),
+        }
     }
 }
 
