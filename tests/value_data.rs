@@ -129,6 +129,8 @@ fn an_alpha_negative_or_zero_away_from_the_origin_is_an_error() {
         let err = zubov::pipeline::simulate(&p.quick(), &out, true).expect_err(alpha);
         assert!(err.contains(&format!("[value] alpha = \"{alpha}\" {what}")), "{err}");
         assert!(err.contains("must be positive away from the origin"), "{err}");
+        // The file's line that writes α (the constant's line 12 of SCALAR_LINEAR).
+        assert!(err.starts_with("test.toml:12: [value] alpha"), "{err}");
     }
     std::fs::remove_dir_all(&out).ok();
 }

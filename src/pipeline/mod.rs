@@ -285,7 +285,7 @@ fn check_alpha_positive(problem: &Problem, alpha: &Expr, points: &[Vec<f64>]) ->
         Some((x, a)) => Err(format!(
             "{}: [value] alpha = \"{}\" is {a:.4e} at x = ({}): alpha must be positive away from the origin \
              (seed §V), e.g. a positive multiple of nu",
-            problem.name,
+            problem.value.alpha_at,
             problem.value.alpha_text,
             x.iter().map(|c| format!("{c:.4}")).collect::<Vec<_>>().join(", ")
         )),

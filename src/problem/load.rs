@@ -599,6 +599,10 @@ fn value_settings(
     Ok(ValueSettings {
         alpha,
         alpha_text: alpha_spec.get_ref().clone(),
+        alpha_at: match v.alpha {
+            Some(_) => format!("{}:{}", ctx.file, ctx.line(alpha_spec.span().start)),
+            None => ctx.file.to_string(),
+        },
         // The scale of a given α is the user's; the default's is centred (README, The scale of alpha).
         scale_alpha: v.scale_alpha.as_ref().map_or(v.alpha.is_none(), |s| *s.get_ref()),
         horizon: positive(ctx, &v.horizon, 500, "horizon")?,

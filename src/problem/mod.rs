@@ -56,6 +56,9 @@ pub struct ValueSettings {
     pub alpha: Expr,
     /// α as the file writes it, for messages.
     pub alpha_text: String,
+    /// Where the file writes α (`file:line`), or the file alone for the default α: errors
+    /// found later (α ≤ 0 at a sample point) point there.
+    pub alpha_at: String,
     /// Whether α is multiplied, before any value data are used, by the factor that moves
     /// the median W̃ of a pilot sample to about 0.5 (`pipeline::centre_alpha`). Default:
     /// when the file gives no α.
