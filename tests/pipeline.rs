@@ -238,3 +238,38 @@ fn the_simulation_check_refutes_a_set_larger_than_the_doa() {
     let ball = simulation_check(&problem, &first_in(&|x| x.iter().map(|v| v * v).sum::<f64>() < 0.01));
     assert_eq!((ball.points, ball.failures), (200, 0), "{ball:?}");
 }
+
+/// A problem of one state (x⁺ = x − 0.2 (w x − x³), stable for |x| < √w): the pipeline runs,
+/// every certificate it names checks, and the ROA plot is a panel whose sets are intervals,
+/// drawn as bands: every row of the panel is the same.
+#[test]
+fn a_one_state_problem_runs_end_to_end_with_a_banded_plot() {
+    let text = "name = \"one\"\n[system]\nstate = [\"x\"]\ndisturbance = { w = [0.4, 0.6] }\n\
+                map = [\"x - 0.2*(w*x - x^3)\"]\n[safe]\ng = [\"x^2/4\"]\n[domain]\n\
+                learn = [[-1.8, 1.8]]\nverify = [[-1.8, 1.8]]\n[value]\nalpha = \"0.1*nu\"\n";
+    let problem = Problem::from_str(text, "one.toml").unwrap().quick();
+    let dir = std::env::temp_dir().join(format!("zubov-pipeline-one-{}", std::process::id()));
+    let report = run(&problem, &dir, true).unwrap().report;
+    for scenario in ["nominal", "robust"] {
+        for method in ["ellipsoid", "nominal_nn", "robust_nn"] {
+            if let Some(file) = report["scenarios"][scenario][method]["certificate"].as_str() {
+                check(&Certificate::load(&dir.join(file)).unwrap()).unwrap_or_else(|e| panic!("{file}: {e}"));
+            }
+        }
+    }
+    assert_eq!(report["scenarios"]["robust"]["ellipsoid"]["certified"], true);
+    let decoder = png::Decoder::new(std::fs::File::open(dir.join("roa_robust.png")).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut pixels = vec![0; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut pixels).unwrap();
+    let (width, channels) = (frame.width as usize, frame.line_size / frame.width as usize);
+    const PANEL_COLUMNS: usize = 12 + 400;
+    assert!(width >= PANEL_COLUMNS, "a {width}-pixel-wide plot");
+    // Rows 12 + 10 and 12 + 390 of the panel are the same pixels, and E_c1's boundary
+    // (orange) is in them: two columns, one at each end of its interval.
+    let row = |r: usize| &pixels[r * frame.line_size..][..PANEL_COLUMNS * channels];
+    assert_eq!(row(22), row(402), "the bands are not vertical");
+    let orange = row(22).chunks(channels).filter(|p| p[..3] == [240, 150, 20]).count();
+    assert!(orange >= 2, "E_c1's interval is not drawn ({orange} orange pixels)");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,6 +1,7 @@
 //! `roa_<scenario>.png` and `.svg`: the certified sets of one scenario over X_v, on the
 //! empirical DOA as a shaded background. 2-D problems get one panel; larger ones a panel per
-//! pair of axes (i, j), a slice through 0 in the other coordinates.
+//! pair of axes (i, j), a slice through 0 in the other coordinates; 1-D ones one panel whose
+//! vertical axis shows nothing (each set an interval, drawn as a band).
 
 use super::neural::NeuralRoa;
 use super::Ellipsoids;
@@ -43,7 +44,7 @@ const ENTRIES: [(&str, Rgb); 6] = [
 
 pub fn write_roa_plots(out: &Path, sets: &RoaSets, quick: bool) -> Result<(), String> {
     let p = sets.problem;
-    let pairs: Vec<(usize, usize)> = (0..p.n()).flat_map(|i| (i + 1..p.n()).map(move |j| (i, j))).collect();
+    let pairs = panel_axes(p.n());
     let width = pairs.len() * (PX + GAP) + GAP;
     let columns = ((width - GAP) / LEGEND_COLUMN).max(1);
     let legend_top = GAP + PX + AXIS_LINE;
@@ -108,10 +109,22 @@ fn xml_text(text: &str) -> String {
     text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
+/// The axes (right, up) of each panel: every pair i < j, or (0, 0) for one state, where the
+/// vertical axis repeats the horizontal one's slice.
+fn panel_axes(n: usize) -> Vec<(usize, usize)> {
+    match n {
+        1 => vec![(0, 0)],
+        _ => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
+    }
+}
+
 /// What a panel's axes show, e.g. "x1 in [-3.000, 3.000] (right), x2 in [-3.000, 3.000] (up)".
 fn axis_note(p: &Problem, (i, j): (usize, usize)) -> String {
     let range = |k: usize| format!("{} in [{:.3}, {:.3}]", p.states[k], p.verify[k][0], p.verify[k][1]);
-    format!("{} (right), {} (up)", range(i), range(j))
+    match i == j {
+        true => format!("{} (right)", range(i)),
+        false => format!("{} (right), {} (up)", range(i), range(j)),
+    }
 }
 
 /// One panel at (x0, y0): axes (i, j) of X_v, the other coordinates 0.
@@ -127,8 +140,9 @@ fn draw_panel(
     let (n, xv) = (p.n(), p.verify.clone());
     let point = |u: f64, v: f64| {
         let mut x = vec![0.0; n];
-        x[axes.0] = xv[axes.0][0] + (xv[axes.0][1] - xv[axes.0][0]) * u;
         x[axes.1] = xv[axes.1][0] + (xv[axes.1][1] - xv[axes.1][0]) * v;
+        // (Set last: where both axes are the one state, the panel's rows repeat each other.)
+        x[axes.0] = xv[axes.0][0] + (xv[axes.0][1] - xv[axes.0][0]) * u;
         x
     };
     // Background: the empirical DOA on a coarse grid of the slice.
