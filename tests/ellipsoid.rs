@@ -133,3 +133,14 @@ fn a_spent_initial_budget_proves_nothing() {
     let err = ellipsoids(&quadratic, "robust", &Limits::default(), 1_000).unwrap_err();
     assert!(err.contains("`[initial] budget`"), "{err}");
 }
+
+/// A map that is not twice differentiable leaves the theorem no c1 at any box scale: the
+/// error says why, not that a budget ran out (it used to say "within 120 s" after 4 ms).
+#[test]
+fn a_map_the_theorem_cannot_bound_says_why() {
+    let text = "name = \"kink\"\n[system]\nstate = [\"x\"]\nmap = [\"0.5*abs(x)\"]\n[safe]\ng = [\"x^2\"]\n\
+                [domain]\nlearn = [[-1, 1]]\nverify = [[-1, 1]]\n";
+    let p = Problem::from_str(text, "kink.toml").unwrap();
+    let err = ellipsoids(&p, "robust", &Limits::default(), 1_000).unwrap_err();
+    assert!(err.contains("not twice differentiable") && !err.contains("budget"), "{err}");
+}

@@ -183,6 +183,9 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
         theorem(&data, &lin, &p, &r).ok().filter(|t| t.c1 > 0.0).map(|t| (t.c1, r, t))
     };
     let best_scale = if given_box.is_some() { 1.0 } else { best_box_scale(&|s| at_scale(s).map_or(0.0, |c| c.0)) };
+    if at_scale(best_scale).is_none() {
+        return Err(no_positive_c1(theorem(&data, &lin, &p, &full.iter().map(|r| r * best_scale).collect::<Vec<_>>())));
+    }
     // The best scale first; if its box cannot be proved inside X, shrink it.
     let limits = &limits.within(Duration::from_secs_f64(problem.initial_budget));
     for k in 0..12 {
@@ -197,6 +200,29 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
         "no box around the origin could be proved inside the safe set with a positive c1 (within {} s, `[initial] budget`)",
         problem.initial_budget
     ))
+}
+
+/// Why the quadratic method found no E_c1: the theorem gives no positive c1 at any box scale
+/// (`at_best` is its outcome at the best one; where it failed, its own reason is the error).
+fn no_positive_c1(at_best: Result<Theorem, String>) -> String {
+    let t = match at_best {
+        Err(e) => return e,
+        Ok(t) => t,
+    };
+    let why = match t.eta.iter().any(|e| !e.is_finite()) {
+        true => "the bound η on the map's second derivatives is infinite near the origin (a singularity, or an \
+                 interval enclosure that does not close)"
+            .to_string(),
+        false => format!(
+            "c1 = {:.3e}: the linearisation's remainder (η up to {:.3e}) outweighs its decrease margin",
+            t.c1,
+            t.eta.iter().fold(0.0f64, |a, &b| a.max(b))
+        ),
+    };
+    format!(
+        "the quadratic initial ellipsoid has no positive c1 at any box scale (seed Appendix): {why}; give \
+         `[initial] method = \"given\"` with nu and c1 instead"
+    )
 }
 
 /// The box scale s ∈ (0, 1) maximising c1(s): k2 grows with the box and k1 shrinks (η_B
