@@ -474,6 +474,15 @@ fn initial(
                 no_w(e).or_else(|| e.any_var(&|v| v >= n + m).then_some("`nu` may only use the states"))
             };
             let nu_expr = expression(ctx, nu, &Scope { names, allowed: &no_inputs })?;
+            // E_c1 = {ν ≤ c1} is a neighbourhood of the equilibrium, and α (often c·ν) must
+            // vanish there: a ν(0) > 0 would make every value datum 1, silently.
+            let at_origin: Interval = nu_expr.eval(&vec![Interval::ZERO; n + m]);
+            if !at_origin.contains_zero() {
+                return ctx.fail(
+                    nu.span(),
+                    format!("nu(0) = {:.6} is not 0: the given nu must vanish at the origin", at_origin.mid()),
+                );
+            }
             if !(*c1.get_ref() > 0.0 && c1.get_ref().is_finite()) {
                 return ctx.fail(c1.span(), "`c1` must be a positive number");
             }
