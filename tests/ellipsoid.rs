@@ -7,7 +7,7 @@ use std::path::Path;
 use zubov::lyapunov::ellipsoid::{theorem, MapData};
 use zubov::lyapunov::lmi;
 use zubov::pipeline::ellipsoids;
-use zubov::problem::Problem;
+use zubov::problem::{Initial, Problem};
 use zubov::sim::{doa_at, halton_points, padded, DoaCriterion, Kernel, Signals};
 use zubov::verify::certificate::check;
 use zubov::verify::claims::Claim;
@@ -143,4 +143,15 @@ fn a_map_the_theorem_cannot_bound_says_why() {
     let p = Problem::from_str(text, "kink.toml").unwrap();
     let err = ellipsoids(&p, "robust", &Limits::default(), 1_000).unwrap_err();
     assert!(err.contains("not twice differentiable") && !err.contains("budget"), "{err}");
+}
+
+/// A given c1 whose E_c1 holds all of X_v leaves nothing to enlarge: an error that says so
+/// (the band search had failed with "no sampled point … has level >= 100").
+#[test]
+fn a_given_c1_covering_x_v_is_an_error_that_says_so() {
+    let mut p = example("polynomial");
+    let Initial::Given { c1, .. } = &mut p.initial else { panic!("polynomial gives its E_c1") };
+    *c1 = 1e6;
+    let err = ellipsoids(&p, "robust", &Limits::default(), 1_000).unwrap_err();
+    assert!(err.contains("holds every sampled point of X_v"), "{err}");
 }

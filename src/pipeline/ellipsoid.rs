@@ -84,6 +84,16 @@ pub fn ellipsoids(
     let start = Instant::now();
     let subject = Subject::nu(initial.nu.clone());
     let c1 = initial.c1;
+    let points = halton_points(&problem.verify, volume_points);
+    let nu_value = crate::problem::expr::Tape::compile(&[initial.nu.expr(&problem.states)?], problem.n());
+    let nu_values: Vec<f64> = points.iter().map(|p| nu_value.eval_one::<f64>(p)).collect();
+    let most = nu_values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !(most > c1) {
+        return Err(format!(
+            "E_c1 = {{nu <= {c1}}} holds every sampled point of X_v (nu <= {most:.4e} there): nothing is left to \
+             enlarge or to learn; give a c1 below the largest nu on X_v"
+        ));
+    }
     let band = Band {
         view: &view,
         subject: &subject,
@@ -108,9 +118,6 @@ pub fn ellipsoids(
     };
     let t_c2 = start.elapsed().as_secs_f64();
 
-    let points = halton_points(&problem.verify, volume_points);
-    let nu_value = crate::problem::expr::Tape::compile(&[initial.nu.expr(&problem.states)?], problem.n());
-    let nu_values: Vec<f64> = points.iter().map(|p| nu_value.eval_one::<f64>(p)).collect();
     let in_c1 = nu_values.iter().filter(|&&v| v <= c1).count();
     let (volume_fraction_c2, sample_c2) = super::fraction_and_sample(&points, nu_values.iter().map(|&v| v <= c2));
     let certificate_c1 = Certificate::new(&view, &subject, vec![initial.proof.clone()]);
