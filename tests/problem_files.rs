@@ -134,6 +134,7 @@ fn other_mistakes_are_errors() {
     expect_error("[domain]\n", "[train]\nrestarts = \"two\"\n[domain]\n", 11, "a positive integer, or a table");
     expect_error("name = \"t\"", "name = \"t", 1, "");
     expect_error("[domain]\n", "[initial]\nmethod = \"given\"\n[domain]\n", 10, "needs both `nu` and `c1`");
+    expect_error("[domain]\n", "[doa]\nball = 0.7\n[domain]\n", 11, "reaches the faces of X_v");
     // A given ν that does not vanish at the origin (α = c·ν would make every datum 1).
     let offset = "[initial]\nmethod = \"given\"\nnu = \"x1^2 + x2^2 + 1\"\nc1 = 1.5\n[domain]\n";
     expect_error("[domain]\n", offset, 12, "nu(0) = 1.000000 is not 0");

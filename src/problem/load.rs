@@ -693,6 +693,15 @@ fn doa_settings(ctx: &Ctx, spec: &FileSpec, value: &ValueSettings, verify: &[[f6
         Some(b) if *b.get_ref() > 0.0 => *b.get_ref(),
         Some(b) => return ctx.fail(b.span(), "`ball` must be a positive radius"),
     };
+    // A trajectory counts as converged inside the ball, so a ball that reaches X_v's faces
+    // would count points that never converge (with ball = 100 every point of X_v).
+    let nearest_face = verify.iter().map(|[lo, hi]| (-lo).min(*hi)).fold(f64::INFINITY, f64::min);
+    if let Some(b) = d.ball.as_ref().filter(|_| ball >= nearest_face) {
+        return ctx.fail(
+            b.span(),
+            format!("`ball` = {ball} reaches the faces of X_v (the nearest is {nearest_face} from the origin): it must lie inside X_v, near the equilibrium"),
+        );
+    }
     Ok(DoaSettings {
         points: positive(ctx, &d.points, default.points, "points")?,
         horizon: positive(ctx, &d.horizon, default.horizon, "horizon")?,
