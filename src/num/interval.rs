@@ -191,7 +191,8 @@ impl Neg for Interval {
 }
 
 /// A product of two bounds; `0 * inf` is 0 because an infinite bound stands for
-/// "unbounded", not for a value. Only a zero factor gives 0 (which callers keep exact): a
+/// "unbounded", not for a value (`Mul` and `scale` first turn an exact zero times an
+/// unbounded interval into ENTIRE, since that interval may be undefined). Only a zero factor gives 0 (which callers keep exact): a
 /// product of non-zero bounds that underflows to 0 is returned as the smallest subnormal of
 /// its sign, so that rounding outward still encloses it.
 #[inline]
@@ -209,9 +210,28 @@ fn bound_mul(a: f64, b: f64) -> f64 {
     }
 }
 
+impl Interval {
+    /// Whether this is the single point 0.
+    fn is_zero(self) -> bool {
+        self.lo == 0.0 && self.hi == 0.0
+    }
+
+    /// Whether a bound is infinite.
+    fn is_unbounded(self) -> bool {
+        self.lo == f64::NEG_INFINITY || self.hi == f64::INFINITY
+    }
+}
+
 impl Mul for Interval {
     type Output = Interval;
     fn mul(self, o: Interval) -> Interval {
+        // An unbounded factor may stand for a value that is not defined (`ln`, `sqrt` and
+        // `/` give ENTIRE outside their domains), where f64 evaluation gives NaN even times
+        // 0: an exact zero must not make it defined ("0*sqrt(1 - x)", or w*sqrt(1 - x) with
+        // w = 0 under Scenario 1, would otherwise be proved equal to 0 where it is undefined).
+        if (self.is_zero() && o.is_unbounded()) || (o.is_zero() && self.is_unbounded()) {
+            return Interval::ENTIRE;
+        }
         // Where neither factor straddles 0, the signs say which two products are the
         // bounds (the hot case: tanh' ≥ 0, points, boxes away from the origin).
         let (a, b) = (self, o);
@@ -333,6 +353,10 @@ impl Scalar for Interval {
 
     #[inline(always)]
     fn scale(self, c: f64) -> Self {
+        // As in `mul`: 0 times a possibly undefined value stays undefined.
+        if c == 0.0 && self.is_unbounded() {
+            return Interval::ENTIRE;
+        }
         let ((a_lo, a_hi), (b_lo, b_hi)) = (product_bounds(self.lo, c), product_bounds(self.hi, c));
         let (lo, hi) = if c >= 0.0 { (a_lo, b_hi) } else { (b_lo, a_hi) };
         Interval::checked(lo, hi)
@@ -539,7 +563,22 @@ mod tests {
         assert_eq!(Interval::new(-1.0, 1.0).ln(), Interval::ENTIRE);
         let inf = Interval::new(f64::NEG_INFINITY, f64::INFINITY);
         let r = inf * Interval::ZERO;
-        assert_eq!(r, Interval::ZERO);
+        assert!(!r.lo.is_nan() && !r.hi.is_nan(), "{r:?}");
+    }
+
+    /// An exact zero times an unbounded interval is the whole line, not 0: the unbounded
+    /// factor may be an undefined value (f64 gives NaN there, even times 0). Times a bounded
+    /// interval, or a zero that is not exact, 0 stays as precise as before.
+    #[test]
+    fn zero_times_a_possibly_undefined_value_stays_undefined() {
+        let undefined = Interval::new(-2.0, -1.0).sqrt();
+        assert_eq!(Interval::ZERO * undefined, Interval::ENTIRE);
+        assert_eq!(undefined * Interval::ZERO, Interval::ENTIRE);
+        assert_eq!(undefined.scale(0.0), Interval::ENTIRE);
+        assert_eq!(Interval::ZERO * Interval::new(1.0, f64::INFINITY), Interval::ENTIRE);
+        assert_eq!(Interval::ZERO * Interval::new(-3.0, 2.0), Interval::ZERO);
+        assert_eq!(Interval::new(1.0, 2.0).scale(0.0), Interval::ZERO);
+        assert_eq!(Interval::new(0.0, 1.0) * Interval::new(1.0, f64::INFINITY), Interval::new(0.0, f64::INFINITY));
     }
 
     #[test]
