@@ -220,6 +220,14 @@ impl Interval {
     fn is_unbounded(self) -> bool {
         self.lo == f64::NEG_INFINITY || self.hi == f64::INFINITY
     }
+
+    /// Whether this may stand for a value that is not defined: operations outside their
+    /// domain (`ln`, `sqrt`, `powf` of negatives, `/` by an interval holding 0, `tan` at a
+    /// pole) give ENTIRE. Functions of bounded range (sin, cos, tanh, sign, step) and min/max
+    /// then give ENTIRE too, as f64 gives NaN, so that no proof covers such a point.
+    fn may_be_undefined(self) -> bool {
+        self.lo == f64::NEG_INFINITY && self.hi == f64::INFINITY
+    }
 }
 
 impl Mul for Interval {
@@ -399,6 +407,9 @@ impl Scalar for Interval {
     }
 
     fn sin(self) -> Self {
+        if self.may_be_undefined() {
+            return Interval::ENTIRE;
+        }
         if !(self.hi - self.lo < 2.0 * PI) {
             return Interval::new(-1.0, 1.0);
         }
@@ -414,6 +425,9 @@ impl Scalar for Interval {
     }
 
     fn cos(self) -> Self {
+        if self.may_be_undefined() {
+            return Interval::ENTIRE;
+        }
         if !(self.hi - self.lo < 2.0 * PI) {
             return Interval::new(-1.0, 1.0);
         }
@@ -457,6 +471,9 @@ impl Scalar for Interval {
     }
 
     fn tanh(self) -> Self {
+        if self.may_be_undefined() {
+            return Interval::ENTIRE;
+        }
         self.increasing(libm::tanh).clamp_to(-1.0, 1.0)
     }
 
@@ -471,10 +488,16 @@ impl Scalar for Interval {
     }
 
     fn min(self, o: Self) -> Self {
+        if self.may_be_undefined() || o.may_be_undefined() {
+            return Interval::ENTIRE;
+        }
         Interval { lo: self.lo.min(o.lo), hi: self.hi.min(o.hi) }
     }
 
     fn max(self, o: Self) -> Self {
+        if self.may_be_undefined() || o.may_be_undefined() {
+            return Interval::ENTIRE;
+        }
         Interval { lo: self.lo.max(o.lo), hi: self.hi.max(o.hi) }
     }
 
@@ -511,10 +534,16 @@ impl Scalar for Interval {
     }
 
     fn sign(self) -> Self {
+        if self.may_be_undefined() {
+            return Interval::ENTIRE;
+        }
         Interval { lo: Scalar::sign(self.lo), hi: Scalar::sign(self.hi) }
     }
 
     fn step(self) -> Self {
+        if self.may_be_undefined() {
+            return Interval::ENTIRE;
+        }
         let lo = if self.lo > 0.0 { 1.0 } else { 0.0 };
         let hi = if self.hi >= 0.0 { 1.0 } else { 0.0 };
         Interval { lo, hi }
@@ -569,6 +598,29 @@ mod tests {
     /// An exact zero times an unbounded interval is the whole line, not 0: the unbounded
     /// factor may be an undefined value (f64 gives NaN there, even times 0). Times a bounded
     /// interval, or a zero that is not exact, 0 stays as precise as before.
+    /// Bounded-range functions of a value that may be undefined stay undefined (they would
+    /// otherwise give [−1, 1] where f64 gives NaN); of a wide but bounded interval, bounded.
+    #[test]
+    fn bounded_functions_of_an_undefined_value_stay_undefined() {
+        let undefined = Interval::new(-2.0, -1.0).ln();
+        let one = Interval::point(1.0);
+        let all = [
+            undefined.sin(),
+            undefined.cos(),
+            undefined.tanh(),
+            undefined.sign(),
+            undefined.step(),
+            undefined.min(one),
+            one.max(undefined),
+        ];
+        assert!(all.iter().all(|&r| r == Interval::ENTIRE), "{all:?}");
+        let wide = Interval::new(-1e300, 1e300);
+        assert_eq!(wide.tanh(), Interval::new(-1.0, 1.0));
+        assert_eq!(wide.sin(), Interval::new(-1.0, 1.0));
+        let half_line = Interval::new(f64::NEG_INFINITY, 0.0).tanh();
+        assert!(half_line.lo == -1.0 && half_line.hi < 1e-300, "{half_line:?}");
+    }
+
     #[test]
     fn zero_times_a_possibly_undefined_value_stays_undefined() {
         let undefined = Interval::new(-2.0, -1.0).sqrt();
