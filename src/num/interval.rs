@@ -190,15 +190,17 @@ impl Neg for Interval {
     }
 }
 
-/// A product of two bounds; `0 * inf` is 0 because an infinite bound stands for
-/// "unbounded", not for a value (`Mul` and `scale` first turn an exact zero times an
-/// unbounded interval into ENTIRE, since that interval may be undefined). Only a zero factor gives 0 (which callers keep exact): a
-/// product of non-zero bounds that underflows to 0 is returned as the smallest subnormal of
-/// its sign, so that rounding outward still encloses it.
+/// A product of two bounds. `0 * inf` is NaN, as in f64, which makes the product ENTIRE:
+/// an infinite bound may belong to a value that is not defined (`ln`, `sqrt`, `/` give
+/// ENTIRE outside their domains), and an exact zero must not make it defined (w·sqrt(1.5 − x)
+/// with w = 0 under Scenario 1 would otherwise be 0 where it is undefined). Only a zero
+/// factor gives 0 (which callers keep exact): a product of non-zero bounds that underflows
+/// to 0 is returned as the smallest subnormal of its sign, so that rounding outward still
+/// encloses it.
 #[inline]
 fn bound_mul(a: f64, b: f64) -> f64 {
     if a == 0.0 || b == 0.0 {
-        return 0.0;
+        return if a.is_infinite() || b.is_infinite() { f64::NAN } else { 0.0 };
     }
     let p = a * b;
     if p != 0.0 {
@@ -211,16 +213,6 @@ fn bound_mul(a: f64, b: f64) -> f64 {
 }
 
 impl Interval {
-    /// Whether this is the single point 0.
-    fn is_zero(self) -> bool {
-        self.lo == 0.0 && self.hi == 0.0
-    }
-
-    /// Whether a bound is infinite.
-    fn is_unbounded(self) -> bool {
-        self.lo == f64::NEG_INFINITY || self.hi == f64::INFINITY
-    }
-
     /// Whether this may stand for a value that is not defined: operations outside their
     /// domain (`ln`, `sqrt`, `powf` of negatives, `/` by an interval holding 0, `tan` at a
     /// pole) give ENTIRE. Functions of bounded range (sin, cos, tanh, sign, step) and min/max
@@ -233,13 +225,6 @@ impl Interval {
 impl Mul for Interval {
     type Output = Interval;
     fn mul(self, o: Interval) -> Interval {
-        // An unbounded factor may stand for a value that is not defined (`ln`, `sqrt` and
-        // `/` give ENTIRE outside their domains), where f64 evaluation gives NaN even times
-        // 0: an exact zero must not make it defined ("0*sqrt(1 - x)", or w*sqrt(1 - x) with
-        // w = 0 under Scenario 1, would otherwise be proved equal to 0 where it is undefined).
-        if (self.is_zero() && o.is_unbounded()) || (o.is_zero() && self.is_unbounded()) {
-            return Interval::ENTIRE;
-        }
         // Where neither factor straddles 0, the signs say which two products are the
         // bounds (the hot case: tanh' ≥ 0, points, boxes away from the origin).
         let (a, b) = (self, o);
@@ -361,10 +346,6 @@ impl Scalar for Interval {
 
     #[inline(always)]
     fn scale(self, c: f64) -> Self {
-        // As in `mul`: 0 times a possibly undefined value stays undefined.
-        if c == 0.0 && self.is_unbounded() {
-            return Interval::ENTIRE;
-        }
         let ((a_lo, a_hi), (b_lo, b_hi)) = (product_bounds(self.lo, c), product_bounds(self.hi, c));
         let (lo, hi) = if c >= 0.0 { (a_lo, b_hi) } else { (b_lo, a_hi) };
         Interval::checked(lo, hi)
