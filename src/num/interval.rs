@@ -215,8 +215,9 @@ fn bound_mul(a: f64, b: f64) -> f64 {
 impl Interval {
     /// Whether this may stand for a value that is not defined: operations outside their
     /// domain (`ln`, `sqrt`, `powf` of negatives, `/` by an interval holding 0, `tan` at a
-    /// pole) give ENTIRE. Functions of bounded range (sin, cos, tanh, sign, step) and min/max
-    /// then give ENTIRE too, as f64 gives NaN, so that no proof covers such a point.
+    /// pole) give ENTIRE. Functions whose range has a finite bound (sin, cos, tanh, sign,
+    /// step, exp, abs, even powers) and min/max then give ENTIRE too, as f64 gives NaN, so
+    /// that no proof covers such a point (−abs(sqrt(1 − x)) < 1 would hold where x > 1).
     fn may_be_undefined(self) -> bool {
         self.lo == f64::NEG_INFINITY && self.hi == f64::INFINITY
     }
@@ -431,6 +432,9 @@ impl Scalar for Interval {
     }
 
     fn exp(self) -> Self {
+        if self.may_be_undefined() {
+            return Interval::ENTIRE;
+        }
         let r = self.increasing(libm::exp);
         Interval { lo: r.lo.max(0.0), hi: r.hi }
     }
@@ -459,6 +463,9 @@ impl Scalar for Interval {
     }
 
     fn abs(self) -> Self {
+        if self.may_be_undefined() {
+            return Interval::ENTIRE;
+        }
         if self.lo >= 0.0 {
             self
         } else if self.hi <= 0.0 {
@@ -488,6 +495,9 @@ impl Scalar for Interval {
         }
         if n < 0 {
             return self.powi(-n).recip();
+        }
+        if self.may_be_undefined() {
+            return Interval::ENTIRE;
         }
         let k = n as u32;
         let pow_signed = |x: f64, round_up: bool| {
@@ -593,6 +603,10 @@ mod tests {
             undefined.step(),
             undefined.min(one),
             one.max(undefined),
+            undefined.exp(),
+            undefined.abs(),
+            undefined.powi(2),
+            -undefined.abs(),
         ];
         assert!(all.iter().all(|&r| r == Interval::ENTIRE), "{all:?}");
         let wide = Interval::new(-1e300, 1e300);
