@@ -156,21 +156,28 @@ fn a_given_c1_covering_x_v_is_an_error_that_says_so() {
     assert!(err.contains("holds every sampled point of X_v"), "{err}");
 }
 
-/// x⁺ = 0.5 x + w·x·sqrt(1.5 − x) is undefined for x > 1.5, even at w = 0 (Scenario 1):
-/// no certified ellipsoid may reach there. (An exact zero times the undefined square root
-/// used to count as 0, and Scenario 1's E_c1 held 99.9 % of X_v = [−2, 2].)
+/// Where the map or the safe set is undefined (x > 1.5 here), no certified ellipsoid may
+/// reach: x⁺ = 0.5 x + w·x·sqrt(1.5 − x), undefined even at w = 0 (Scenario 1), and
+/// x⁺ = 0.5 x in the safe set g = −|sqrt(1.5 − x)| < 1. (An exact zero times the undefined
+/// root used to count as 0, and −|ENTIRE| as at most 0: both E_c1 held 99.9 % of
+/// X_v = [−2, 2].)
 #[test]
-fn no_ellipsoid_reaches_where_the_map_is_undefined() {
-    let text = "name = \"undefined\"\n[system]\nstate = [\"x\"]\ndisturbance = { w = [-0.1, 0.1] }\n\
-                map = [\"0.5*x + w*x*sqrt(1.5 - x)\"]\n[safe]\ng = [\"x^2/9\"]\n[domain]\n\
-                learn = [[-2, 2]]\nverify = [[-2, 2]]\n";
-    let p = Problem::from_str(text, "undefined.toml").unwrap();
-    for scenario in ["nominal", "robust"] {
-        let scenario_problem = if scenario == "nominal" { p.nominal() } else { p.clone() };
-        let e = ellipsoids(&scenario_problem, scenario, &Limits::default(), 10_000).unwrap();
-        let nu = e.nu.expr(&p.states).unwrap();
-        let beyond: f64 = zubov::problem::expr::Tape::compile(&[nu], 1).eval_one(&[1.5 + 1e-6]);
-        assert!(beyond > e.c2, "{scenario}: E_c2 = {{nu <= {}}} holds x = 1.5 + 1e-6 (nu {beyond})", e.c2);
-        check(&e.certificate_c2).unwrap();
+fn no_ellipsoid_reaches_where_the_problem_is_undefined() {
+    let file = |map: &str, g: &str| {
+        format!(
+            "name = \"undefined\"\n[system]\nstate = [\"x\"]\ndisturbance = {{ w = [-0.1, 0.1] }}\n\
+             map = [\"{map}\"]\n[safe]\ng = [\"{g}\"]\n[domain]\nlearn = [[-2, 2]]\nverify = [[-2, 2]]\n"
+        )
+    };
+    for text in [file("0.5*x + w*x*sqrt(1.5 - x)", "x^2/9"), file("0.5*x + w*x", "-abs(sqrt(1.5 - x))")] {
+        let p = Problem::from_str(&text, "undefined.toml").unwrap();
+        for scenario in ["nominal", "robust"] {
+            let scenario_problem = if scenario == "nominal" { p.nominal() } else { p.clone() };
+            let e = ellipsoids(&scenario_problem, scenario, &Limits::default(), 10_000).unwrap();
+            let nu = e.nu.expr(&p.states).unwrap();
+            let beyond: f64 = zubov::problem::expr::Tape::compile(&[nu], 1).eval_one(&[1.5 + 1e-6]);
+            assert!(beyond > e.c2, "{scenario}: E_c2 = {{nu <= {}}} holds x = 1.5 + 1e-6 (nu {beyond})\n{text}", e.c2);
+            check(&e.certificate_c2).unwrap();
+        }
     }
 }
