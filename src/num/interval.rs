@@ -586,11 +586,9 @@ mod tests {
         assert!(!r.lo.is_nan() && !r.hi.is_nan(), "{r:?}");
     }
 
-    /// An exact zero times an unbounded interval is the whole line, not 0: the unbounded
-    /// factor may be an undefined value (f64 gives NaN there, even times 0). Times a bounded
-    /// interval, or a zero that is not exact, 0 stays as precise as before.
-    /// Bounded-range functions of a value that may be undefined stay undefined (they would
-    /// otherwise give [−1, 1] where f64 gives NaN); of a wide but bounded interval, bounded.
+    /// Functions whose range has a finite bound, of a value that may be undefined, stay
+    /// undefined (they gave [−1, 1], [0, ∞] or the like where f64 gives NaN); of a wide but
+    /// bounded interval, or a half line, they stay bounded.
     #[test]
     fn bounded_functions_of_an_undefined_value_stay_undefined() {
         let undefined = Interval::new(-2.0, -1.0).ln();
@@ -616,6 +614,9 @@ mod tests {
         assert!(half_line.lo == -1.0 && half_line.hi < 1e-300, "{half_line:?}");
     }
 
+    /// An exact zero times an unbounded interval is the whole line, not 0: the unbounded
+    /// factor may be an undefined value (f64 gives NaN there, even times 0). Times a bounded
+    /// interval, 0 stays exact, and a factor that only touches 0 keeps its bounds.
     #[test]
     fn zero_times_a_possibly_undefined_value_stays_undefined() {
         let undefined = Interval::new(-2.0, -1.0).sqrt();
