@@ -87,13 +87,6 @@ pub fn ellipsoids(
     let points = halton_points(&problem.verify, volume_points);
     let nu_value = crate::problem::expr::Tape::compile(&[initial.nu.expr(&problem.states)?], problem.n());
     let nu_values: Vec<f64> = points.iter().map(|p| nu_value.eval_one::<f64>(p)).collect();
-    let most = nu_values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if !(most > c1) {
-        return Err(format!(
-            "E_c1 = {{nu <= {c1}}} holds every sampled point of X_v (nu <= {most:.4e} there): nothing is left to \
-             enlarge or to learn; give a c1 below the largest nu on X_v"
-        ));
-    }
     let band = Band {
         view: &view,
         subject: &subject,
@@ -110,6 +103,17 @@ pub fn ellipsoids(
     let found = largest_decrease(&band, Enclosure::default(), &attempt_limits, &mut |hi, _, o| {
         if std::env::var("ZUBOV_DEBUG").is_ok() {
             eprintln!("  c2 attempt {hi:e}: {} {:?}", o.verdict(), o.stats());
+        }
+    })
+    .map_err(|e| {
+        // The band search fails where no sampled point lies above c1: say what that means.
+        let most = nu_values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        match most > c1 {
+            true => e,
+            false => format!(
+                "E_c1 = {{nu <= {c1}}} holds every sampled point of X_v (nu <= {most:.4e} there): nothing is left \
+                 to enlarge or to learn; give a c1 below the largest nu on X_v"
+            ),
         }
     })?;
     let (c2, band_proof) = match (found.best, found.proved.and_then(|v| v.proved)) {
