@@ -582,8 +582,7 @@ mod tests {
         assert_eq!(Interval::new(-1.0, 1.0).sqrt(), Interval::ENTIRE);
         assert_eq!(Interval::new(-1.0, 1.0).ln(), Interval::ENTIRE);
         let inf = Interval::new(f64::NEG_INFINITY, f64::INFINITY);
-        let r = inf * Interval::ZERO;
-        assert!(!r.lo.is_nan() && !r.hi.is_nan(), "{r:?}");
+        assert_eq!(inf * Interval::ZERO, Interval::ENTIRE);
     }
 
     /// Functions whose range has a finite bound, of a value that may be undefined, stay

@@ -189,23 +189,26 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
         Some(b) => b.iter().map(|[lo, hi]| (-lo).min(*hi)).collect(),
         None => problem.verify.iter().map(|[lo, hi]| (-lo).min(*hi)).collect(),
     };
+    let box_at = |s: f64| -> Vec<f64> { full.iter().map(|r| r * s).collect() };
     let at_scale = |s: f64| -> Option<(f64, Vec<f64>, Theorem)> {
-        let r: Vec<f64> = full.iter().map(|r| r * s).collect();
+        let r = box_at(s);
         theorem(&data, &lin, &p, &r).ok().filter(|t| t.c1 > 0.0).map(|t| (t.c1, r, t))
     };
     let best_scale = if given_box.is_some() { 1.0 } else { best_box_scale(&|s| at_scale(s).map_or(0.0, |c| c.0)) };
-    if at_scale(best_scale).is_none() {
-        return Err(no_positive_c1(theorem(&data, &lin, &p, &full.iter().map(|r| r * best_scale).collect::<Vec<_>>())));
-    }
     // The best scale first; if its box cannot be proved inside X, shrink it.
     let limits = &limits.within(Duration::from_secs_f64(problem.initial_budget));
+    let mut some_c1 = false;
     for k in 0..12 {
         let Some((c1, r_b, th)) = at_scale(best_scale * 0.7f64.powi(k)) else { continue };
+        some_c1 = true;
         let claim = Claim::InitialEllipsoid { r_b, c1 };
         let v = verify_claim(view, &subject, &claim, Enclosure::default(), limits)?;
         if let (Some(proof), Some((_, Outcome::Proved { .. }))) = (v.proved, v.outcomes.last()) {
             return Ok(InitialRoa { nu, method: "quadratic", c1, lmi, theorem: Some(th), proof });
         }
+    }
+    if !some_c1 {
+        return Err(no_positive_c1(theorem(&data, &lin, &p, &box_at(best_scale))));
     }
     Err(format!(
         "no box around the origin could be proved inside the safe set with a positive c1 (within {} s, `[initial] budget`)",
@@ -213,8 +216,9 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
     ))
 }
 
-/// Why the quadratic method found no E_c1: the theorem gives no positive c1 at any box scale
-/// (`at_best` is its outcome at the best one; where it failed, its own reason is the error).
+/// Why the quadratic method found no E_c1: the theorem gave no positive c1 at any box scale
+/// tried (`at_best` is its outcome at the best one; where it failed, its own reason is the
+/// error).
 fn no_positive_c1(at_best: Result<Theorem, String>) -> String {
     let t = match at_best {
         Err(e) => return e,
