@@ -240,6 +240,7 @@ impl<'a, const N: usize> Checker<'a, N> {
         match part {
             Part::Premise => &mut self.premise,
             Part::Conclusion => &mut self.conclusion,
+            Part::Whole => &mut self.whole,
         }
     }
 

@@ -64,12 +64,14 @@ pub enum Form {
     SecondOrder,
 }
 
-/// Which atoms a box was closed by: the premise's (one holds nowhere in the box) or the
-/// conclusions' (all hold everywhere in it).
+/// Which atoms a box was closed by: the premise's (one holds nowhere in the box), the
+/// conclusions' (all hold everywhere in it), or both (all conclusions hold where the
+/// premise does, by a multiplier on a premise bound: `Evaluator::proved_where_premise_holds`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Part {
     Premise,
     Conclusion,
+    Whole,
 }
 
 /// How a box closed: a certificate's hint per leaf, so that the checker computes only the
@@ -82,20 +84,22 @@ pub struct Closure {
 
 impl Closure {
     /// The hint's letter: `c`/`C` the conclusions by the first/second-order enclosures,
-    /// `p`/`P` the premise.
+    /// `p`/`P` the premise, `w`/`W` the conclusions where the premise holds.
     pub fn letter(self) -> char {
         match (self.by, self.form) {
             (Part::Conclusion, Form::FirstOrder) => 'c',
             (Part::Conclusion, Form::SecondOrder) => 'C',
             (Part::Premise, Form::FirstOrder) => 'p',
             (Part::Premise, Form::SecondOrder) => 'P',
+            (Part::Whole, Form::FirstOrder) => 'w',
+            (Part::Whole, Form::SecondOrder) => 'W',
         }
     }
 
     /// The closure whose `letter` is `c`, if any (the table is `letter`'s alone).
     pub fn from_letter(c: char) -> Option<Closure> {
         let forms = |by| [Form::FirstOrder, Form::SecondOrder].map(|form| Closure { by, form });
-        [Part::Conclusion, Part::Premise].into_iter().flat_map(forms).find(|h| h.letter() == c)
+        [Part::Conclusion, Part::Premise, Part::Whole].into_iter().flat_map(forms).find(|h| h.letter() == c)
     }
 }
 
@@ -104,8 +108,9 @@ pub enum BoxStatus {
     /// Some premise atom holds nowhere in the box; `above` when only because a premise
     /// value lies above its upper bound everywhere (a higher bound may reopen the box).
     PremiseInfeasible { above: bool, form: Form },
-    /// Every conclusion atom holds on the whole box.
-    Proved { form: Form },
+    /// Every conclusion atom holds on the whole box, or where `relies` says so, on the part
+    /// of it where the premise holds.
+    Proved { form: Form, relies: Relies },
     /// A point where the premise holds and a conclusion fails, confirmed by interval and
     /// f64 evaluation at the point.
     Counterexample(Vec<f64>),
@@ -120,10 +125,21 @@ impl BoxStatus {
     pub fn closure(&self) -> Option<Closure> {
         match *self {
             BoxStatus::PremiseInfeasible { form, .. } => Some(Closure { by: Part::Premise, form }),
-            BoxStatus::Proved { form } => Some(Closure { by: Part::Conclusion, form }),
+            BoxStatus::Proved { form, relies: Relies::Nothing } => Some(Closure { by: Part::Conclusion, form }),
+            BoxStatus::Proved { form, .. } => Some(Closure { by: Part::Whole, form }),
             _ => None,
         }
     }
+}
+
+/// What a proof of the conclusions relies on besides the box: nothing, or the premise's
+/// bounds, among them an upper one (which a higher bound would reopen, as it reopens a box
+/// closed by a premise value above its bound).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Relies {
+    Nothing,
+    LowerBounds,
+    AnUpperBound,
 }
 
 /// How an enclosure relates to an atom's bounds.
@@ -224,13 +240,14 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         Self::judging(cond, mode, cond.tape(), &cond.atoms, cond.n_premise, true)
     }
 
-    /// An evaluator of one part of `cond` only, on its own tape: for the checker, which
-    /// knows from a hint which part closes a leaf.
+    /// An evaluator of one part of `cond` only, on its own tape (`Whole`: all of it): for
+    /// the checker, which knows from a hint which part closes a leaf.
     pub fn of_part(cond: &'a Condition, mode: Enclosure, part: Part) -> Self {
         let np = cond.n_premise;
         match part {
             Part::Premise => Self::judging(cond, mode, &cond.premise_tape, &cond.atoms[..np], np, false),
             Part::Conclusion => Self::judging(cond, mode, &cond.conclusion_tape, &cond.atoms[np..], 0, true),
+            Part::Whole => Self::new(cond, mode),
         }
     }
 
@@ -296,17 +313,17 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// counterexample search, and any undecided box is `Stuck`.
     pub fn judge(&mut self, bx: &[Interval], search: bool) -> BoxStatus {
         let tape = self.tape;
+        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
         // A separate natural pass before the dual one was measured not to pay for itself on
         // the peer benchmark (it rarely closes what the mean-value form would not).
         if self.mode == Enclosure::Natural {
             tape.eval(bx, &mut self.iv_regs, &mut self.iv_out);
             self.enclosures.copy_from_slice(&self.iv_out);
             // (A first-order evaluation's value part is this natural extension.)
-            if let Some(closed) = self.closed(Form::FirstOrder) {
+            if let Some(closed) = self.closed(Form::FirstOrder, bx, &centre) {
                 return closed;
             }
         }
-        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
         let gradients_known = self.mode != Enclosure::Natural;
         if gradients_known {
             self.judged += 1;
@@ -316,7 +333,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                 self.eval_hyper(bx);
                 self.centre_duals(&centre);
                 self.first_order_forms(bx, &centre);
-                if let Some(closed) = self.closed(Form::FirstOrder) {
+                if let Some(closed) = self.closed(Form::FirstOrder, bx, &centre) {
                     return closed;
                 }
                 self.second_order_form(bx, &centre);
@@ -325,7 +342,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                 self.eval_duals(bx);
                 self.centre_values(&centre);
                 self.first_order_forms(bx, &centre);
-                if let Some(closed) = self.closed(Form::FirstOrder) {
+                if let Some(closed) = self.closed(Form::FirstOrder, bx, &centre) {
                     self.first_order_closes += 1;
                     return closed;
                 }
@@ -337,7 +354,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                     self.second_order_form(bx, &centre);
                 }
             }
-            if let Some(closed) = self.closed(Form::SecondOrder) {
+            if let Some(closed) = self.closed(Form::SecondOrder, bx, &centre) {
                 return closed;
             }
         }
@@ -410,7 +427,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             self.load(outer);
             self.first_order_forms(bx, &centre);
             self.second_order_form(bx, &centre);
-            if self.closed(Form::SecondOrder).and_then(|s| s.closure()) != Some(closure) {
+            if self.closed(Form::SecondOrder, bx, &centre).and_then(|s| s.closure()) != Some(closure) {
                 break;
             }
             shares |= 1 << level;
@@ -434,7 +451,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         }
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
         self.forms_from_bounds(bx, &centre, form);
-        self.closed(form)
+        self.closed(form, bx, &centre)
     }
 
     /// The enclosures of `form` over `bx` into `enclosures`, from the derivative bounds in
@@ -518,14 +535,8 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// intersected with the natural enclosure (the dual's value part) unless the mode is
     /// pure mean-value.
     fn first_order_forms(&mut self, bx: &[Interval], centre: &[f64]) {
-        let n = bx.len();
         for (j, e) in self.enclosures.iter_mut().enumerate() {
-            let d = &self.dual_out[j];
-            let mv = mean_value_form(self.point_out[j], &d.d[..n], bx, centre);
-            *e = match self.mode {
-                Enclosure::MeanValue => mv,
-                _ => mv.intersect(d.v).unwrap_or(mv),
-            };
+            *e = first_order_form(self.mode, self.point_out[j], &self.dual_out[j], bx, centre);
         }
     }
 
@@ -533,26 +544,16 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// and `at_centre` (h(c), ∇h(c)), intersected with the enclosures `first_order_forms`
     /// left for the same box.
     fn second_order_form(&mut self, bx: &[Interval], centre: &[f64]) {
-        let n = bx.len();
-        let delta: Vec<Interval> = bx.iter().zip(centre).map(|(&b, &c)| b - Interval::point(c)).collect();
+        let delta = offsets(bx, centre);
         for (j, e) in self.enclosures.iter_mut().enumerate() {
-            let h = &self.hyper_out[j];
-            let c = &self.at_centre[j];
-            // ½ δᵀ H δ: the diagonal as ½ H_kk δ_k² (δ_k² ≥ 0), each off-diagonal pair once.
-            let mut t = (0..n).fold(c.v, |acc, k| acc + c.d[k] * delta[k]);
-            for k in 0..n {
-                t = t + h.hessian(k, k).scale(0.5) * delta[k].powi(2);
-                for i in 0..k {
-                    t = t + h.hessian(k, i) * (delta[k] * delta[i]);
-                }
-            }
+            let t = taylor_form(&self.at_centre[j], &self.hyper_out[j], &delta);
             *e = t.intersect(*e).unwrap_or(t);
         }
     }
 
-    /// Closed, by the enclosures of `form`, if some premise atom is impossible or every
-    /// conclusion holds.
-    fn closed(&self, form: Form) -> Option<BoxStatus> {
+    /// Closed, by the enclosures of `form` over `bx`, if some premise atom is impossible or
+    /// every conclusion holds, on the whole box or where the premise holds.
+    fn closed(&self, form: Form, bx: &[Interval], centre: &[f64]) -> Option<BoxStatus> {
         let np = self.n_premise;
         let atoms = self.atoms;
         if (0..np).any(|j| relation(&atoms[j], self.enclosures[j]) == Relation::Outside) {
@@ -560,10 +561,86 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             let above = !(0..np).any(|j| below_lower_bound(&atoms[j], self.enclosures[j]));
             return Some(BoxStatus::PremiseInfeasible { above, form });
         }
-        if self.concludes && self.cond.concludes(|i| self.relation_of(np + i) == Relation::Inside) {
-            return Some(BoxStatus::Proved { form });
+        if !self.concludes {
+            return None;
         }
-        None
+        if self.cond.concludes(|i| self.relation_of(np + i) == Relation::Inside) {
+            return Some(BoxStatus::Proved { form, relies: Relies::Nothing });
+        }
+        let relies = self.proved_where_premise_holds(form, bx, centre)?;
+        Some(BoxStatus::Proved { form, relies })
+    }
+
+    /// Whether every conclusion holds where the premise does, each side of a conclusion
+    /// atom that its enclosure leaves open by a multiplier on one open side of a premise
+    /// atom (`proves_given`); if so, on which bounds of the premise the proof relies. This
+    /// closes a box that straddles the premise's boundary where a conclusion fails only
+    /// beyond it, which the enclosures of each atom alone leave to ever smaller boxes along
+    /// that boundary. It needs the derivatives, so not in natural mode.
+    fn proved_where_premise_holds(&self, form: Form, bx: &[Interval], centre: &[f64]) -> Option<Relies> {
+        let np = self.n_premise;
+        if self.mode == Enclosure::Natural || np == 0 {
+            return None;
+        }
+        let premise: Vec<Side> = (0..np).flat_map(|k| open_sides(&self.atoms[k], k, self.enclosures[k])).collect();
+        let upper_used = std::cell::Cell::new(false);
+        let holds = |i: usize| {
+            let j = np + i;
+            open_sides(&self.atoms[j], j, self.enclosures[j]).all(|r| {
+                let by = premise.iter().find(|&&q| self.proves_given(r, q, form, bx, centre));
+                by.inspect(|q| upper_used.set(upper_used.get() || q.upper)).is_some()
+            })
+        };
+        self.cond.concludes(holds).then(|| if upper_used.get() { Relies::AnUpperBound } else { Relies::LowerBounds })
+    }
+
+    /// Whether r < 0 (≤ 0 if not strict) on `bx` wherever q ≤ 0: by r − λq < 0 on all of
+    /// `bx` for a multiplier λ ≥ 0, since λq ≤ 0 there. The enclosures of r − λq are those
+    /// of `form` (the derivatives of a linear combination are the same combination of the
+    /// atoms' derivatives, whose enclosures are at hand); λ is `multiplier`'s.
+    fn proves_given(&self, r: Side, q: Side, form: Form, bx: &[Interval], centre: &[f64]) -> bool {
+        let Some(lambda) = self.multiplier(r, q, bx) else {
+            return false;
+        };
+        let (j, k) = (r.atom, q.atom);
+        let at_centre = r.less(q, lambda, self.point_out[j], self.point_out[k]);
+        let over_box = r.less(q, lambda, self.dual_out[j], self.dual_out[k]);
+        let mut e = first_order_form(self.mode, at_centre, &over_box, bx, centre);
+        if form == Form::SecondOrder && self.second_order {
+            let at_centre = r.less(q, lambda, self.at_centre[j], self.at_centre[k]);
+            let over_box = r.less(q, lambda, self.hyper_out[j], self.hyper_out[k]);
+            let t = taylor_form(&at_centre, &over_box, &offsets(bx, centre));
+            e = t.intersect(e).unwrap_or(t);
+        }
+        if r.strict {
+            e.hi < 0.0
+        } else {
+            e.hi <= 0.0
+        }
+    }
+
+    /// The λ > 0 that minimises an estimate of the upper bound of r − λq over `bx`, from the
+    /// midpoints and radii of the centre values and of the gradients' enclosures:
+    /// U(λ) = r(c) − λ q(c) + Σ_i ρ_i (|ṙ_i − λ q̇_i| + rad ṙ_i + λ rad q̇_i), ρ the box's
+    /// radii. U is convex and piecewise linear, so its least value on λ ≥ 0 lies at 0 or at
+    /// a kink ṙ_i / q̇_i; `None` where 0 is as good (the bound of r alone, already tried).
+    fn multiplier(&self, r: Side, q: Side, bx: &[Interval]) -> Option<f64> {
+        let n = bx.len();
+        let value = |s: Side| s.of(self.point_out[s.atom]).mid();
+        let slope = |s: Side, i: usize| {
+            let d = s.of_slope(self.dual_out[s.atom].d[i]);
+            (d.mid(), 0.5 * d.width())
+        };
+        let (r0, q0) = (value(r), value(q));
+        let bound = |lambda: f64| {
+            (0..n).fold(r0 - lambda * q0, |acc, i| {
+                let ((rm, rr), (qm, qr)) = (slope(r, i), slope(q, i));
+                acc + 0.5 * bx[i].width() * ((rm - lambda * qm).abs() + rr + lambda * qr)
+            })
+        };
+        let kinks = (0..n).map(|i| slope(r, i).0 / slope(q, i).0).filter(|l| l.is_finite() && *l > 0.0);
+        let best = kinks.map(|l| (bound(l), l)).min_by(|a, b| a.0.total_cmp(&b.0))?;
+        (best.0 < bound(0.0)).then_some(best.1)
     }
 
     /// How atom `j`'s enclosure relates to its bounds.
@@ -703,6 +780,91 @@ fn box_inside(bx: &[Interval], outer: &[Interval]) -> bool {
     bx.len() == outer.len() && bx.iter().zip(outer).all(|(b, o)| b.is_subset_of(*o))
 }
 
+/// One side of an atom as a constraint s ≤ 0 (< 0 where `strict`): the atom's value minus
+/// its upper bound, or its lower bound minus the value.
+#[derive(Clone, Copy, Debug)]
+struct Side {
+    atom: usize,
+    upper: bool,
+    bound: f64,
+    strict: bool,
+}
+
+impl Side {
+    /// s from the atom's value, in any sound arithmetic.
+    fn of<T: Scalar>(self, value: T) -> T {
+        let s = value - T::from_f64(self.bound);
+        if self.upper {
+            s
+        } else {
+            -s
+        }
+    }
+
+    /// ∂s from the atom's derivative.
+    fn of_slope(self, slope: Interval) -> Interval {
+        if self.upper {
+            slope
+        } else {
+            -slope
+        }
+    }
+
+    /// s − λq, from the values (with their derivatives) of the two atoms.
+    fn less<T: Scalar>(self, q: Side, lambda: f64, own: T, other: T) -> T {
+        self.of(own) - q.of(other).scale(lambda)
+    }
+}
+
+/// The sides of atom `j` that its enclosure `e` does not show to hold on the whole box.
+fn open_sides(a: &Atom, j: usize, e: Interval) -> impl Iterator<Item = Side> {
+    let side = |upper, bound| Side { atom: j, upper, bound, strict: a.strict };
+    let upper = a.hi.filter(|&hi| !if a.strict { e.hi < hi } else { e.hi <= hi }).map(|hi| side(true, hi));
+    let lower = a.lo.filter(|&lo| !if a.strict { lo < e.lo } else { lo <= e.lo }).map(|lo| side(false, lo));
+    upper.into_iter().chain(lower)
+}
+
+/// The first-order enclosure of a function over `bx` from its value at the centre and its
+/// value and gradient enclosures over the box: the mean-value form, intersected with the
+/// natural extension (the dual's value part) unless the mode is pure mean-value.
+fn first_order_form<const N: usize>(
+    mode: Enclosure,
+    at_centre: Interval,
+    over_box: &Dual<Interval, N>,
+    bx: &[Interval],
+    centre: &[f64],
+) -> Interval {
+    let mv = mean_value_form(at_centre, &over_box.d[..bx.len()], bx, centre);
+    match mode {
+        Enclosure::MeanValue => mv,
+        _ => mv.intersect(over_box.v).unwrap_or(mv),
+    }
+}
+
+/// δ = B − c per variable.
+fn offsets(bx: &[Interval], centre: &[f64]) -> Vec<Interval> {
+    bx.iter().zip(centre).map(|(&b, &c)| b - Interval::point(c)).collect()
+}
+
+/// The second-order Taylor form h(c) + ∇h(c)·δ + ½ δᵀ H(B) δ, from h(c) and ∇h(c) (a point
+/// dual) and the Hessian's enclosure over the box.
+fn taylor_form<const N: usize>(
+    at_centre: &Dual<Interval, N>,
+    over_box: &Dual2<Interval, N>,
+    delta: &[Interval],
+) -> Interval {
+    let n = delta.len();
+    // ½ δᵀ H δ: the diagonal as ½ H_kk δ_k² (δ_k² ≥ 0), each off-diagonal pair once.
+    let mut t = (0..n).fold(at_centre.v, |acc, k| acc + at_centre.d[k] * delta[k]);
+    for k in 0..n {
+        t = t + over_box.hessian(k, k).scale(0.5) * delta[k].powi(2);
+        for i in 0..k {
+            t = t + over_box.hessian(k, i) * (delta[k] * delta[i]);
+        }
+    }
+    t
+}
+
 /// h(c) + Σ_i slope_i · (B_i − c_i): encloses h on `bx` when every slope encloses ∂h/∂x_i
 /// there (the mean-value theorem; Clarke's for the Lipschitz kinks of abs, min and max).
 fn mean_value_form(value: Interval, slopes: &[Interval], bx: &[Interval], centre: &[f64]) -> Interval {
@@ -748,6 +910,67 @@ mod tests {
             for (a, b) in first.iter().zip(&ev.dual_out) {
                 assert_eq!(a.v, b.v);
                 assert_eq!(a.d, b.d);
+            }
+        }
+    }
+
+    fn condition(premise: Atom, conclusion: Atom) -> Condition {
+        let spec = ConditionSpec {
+            name: "t".into(),
+            variables: vec!["x".into(), "y".into()],
+            domain: vec![[-1.0, 1.0], [-1.0, 1.0]],
+            premise: vec![premise],
+            conclusion: vec![conclusion],
+        };
+        Condition::compile(spec, &Functions::default()).unwrap()
+    }
+
+    /// A box across the premise's boundary, where the conclusion fails only beyond it,
+    /// closes whole by a multiplier on the premise bound it relies on; where the conclusion
+    /// fails within the premise too, it does not close.
+    #[test]
+    fn a_conclusion_that_fails_only_beyond_the_premise_closes_the_box() {
+        let bx = [Interval::new(0.0, 1.0), Interval::new(-0.5, 0.5)];
+        for (premise, relies) in [
+            (Atom::at_most("x + 0.1*y^2", 0.5, false), Relies::AnUpperBound),
+            (Atom { lo: Some(-0.5), hi: None, ..Atom::at_most("-x - 0.1*y^2", 0.0, false) }, Relies::LowerBounds),
+        ] {
+            let holds = condition(premise.clone(), Atom::at_most("x + 0.1*y^2 + 0.02*x*y", 0.58, true));
+            let mut ev = Evaluator::<2>::new(&holds, Enclosure::SecondOrder);
+            let status = ev.judge(&bx, false);
+            assert!(matches!(status, BoxStatus::Proved { relies: r, .. } if r == relies), "{status:?}");
+            let fails = condition(premise, Atom::at_most("x + 0.1*y^2 + 0.02*x*y", 0.45, true));
+            let mut ev = Evaluator::<2>::new(&fails, Enclosure::SecondOrder);
+            assert_eq!(ev.judge(&bx, false), BoxStatus::Stuck);
+        }
+    }
+
+    proptest::proptest! {
+        /// Wherever a box closes by its premise's bounds (`Part::Whole`), no sampled point
+        /// of it satisfies the premise and violates the conclusion.
+        #[test]
+        fn a_box_closed_within_its_premise_has_no_counterexample(
+            a in proptest::array::uniform6(-2.0f64..2.0),
+            b in proptest::array::uniform6(-2.0f64..2.0),
+            level in -0.5f64..0.5,
+            bound in -0.5f64..0.5,
+            corner in proptest::array::uniform2(-1.0f64..0.5),
+            width in 0.05f64..0.5,
+        ) {
+            let quadratic = |c: [f64; 6]| {
+                format!("{} + {}*x + {}*y + {}*x^2 + {}*x*y + {}*tanh(x - y)", c[0], c[1], c[2], c[3], c[4], c[5])
+            };
+            let cond = condition(Atom::at_most(quadratic(a), level, false), Atom::at_most(quadratic(b), bound, true));
+            let bx = [Interval::new(corner[0], corner[0] + width), Interval::new(corner[1], corner[1] + width)];
+            let mut ev = Evaluator::<2>::new(&cond, Enclosure::SecondOrder);
+            if ev.judge(&bx, false).closure().is_some_and(|c| c.by == Part::Whole) {
+                for i in 0..=20 {
+                    for k in 0..=20 {
+                        let p = [bx[0].lo + width * i as f64 / 20.0, bx[1].lo + width * k as f64 / 20.0];
+                        let v = cond.values_at(&p);
+                        proptest::prop_assert!(!(v[0] <= level) || v[1] < bound, "{p:?}: {v:?}");
+                    }
+                }
             }
         }
     }

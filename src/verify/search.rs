@@ -2,7 +2,7 @@
 //! splits is the proof; levels are processed in a fixed order, so the verdict and the tree
 //! do not depend on the thread count (only a time limit can make a run end earlier).
 
-use super::enclose::{Bounds, BoxStatus, Closure, Enclosure, Evaluator};
+use super::enclose::{Bounds, BoxStatus, Closure, Enclosure, Evaluator, Relies};
 use super::Condition;
 use crate::num::Interval;
 use crate::sim::halton_points;
@@ -76,7 +76,8 @@ pub enum Outcome {
     /// Every leaf closed. `tree` is the split tree in preorder, `hints` how each leaf
     /// closed and `shares` which ancestors' bounds close it too (see `encode`);
     /// `reopenable` the preorder indices of the leaves closed only because a premise value
-    /// lay above its upper bound (see `Prior`).
+    /// lay above its upper bound, or proved only where a premise upper bound holds (see
+    /// `Prior`).
     Proved { tree: String, hints: String, shares: String, reopenable: Vec<usize>, stats: SearchStats },
     /// A point where the premise holds and a conclusion fails.
     Refuted { point: Vec<f64>, stats: SearchStats },
@@ -122,9 +123,10 @@ pub fn domain_box(cond: &Condition) -> Vec<Interval> {
 
 /// A proof to build on: a condition that differs from the one searched only in premise
 /// upper bounds that the new one raises (the next level of a bisection), with the same
-/// functions. Every leaf of its tree that was proved, or closed by a premise value below
-/// its lower bound, stays closed under the new condition; only its `reopenable` leaves are
-/// judged again, so a bisection does not re-prove the part of the band it has proved.
+/// functions. Every leaf of its tree that was proved without relying on a premise upper
+/// bound, or closed by a premise value below its lower bound, stays closed under the new
+/// condition; only its `reopenable` leaves are judged again, so a bisection does not
+/// re-prove the part of the band it has proved.
 pub struct Prior<'a> {
     pub spec: &'a super::ConditionSpec,
     pub tree: &'a str,
@@ -308,7 +310,11 @@ fn grow<const N: usize>(
             next.push(OpenBox { node: left, bx: l, ancestors: ancestors.clone() });
             next.push(OpenBox { node: left + 1, bx: r, ancestors });
         } else {
-            let reopenable = matches!(j.status, BoxStatus::PremiseInfeasible { above: true, .. });
+            let reopenable = matches!(
+                j.status,
+                BoxStatus::PremiseInfeasible { above: true, .. }
+                    | BoxStatus::Proved { relies: Relies::AnUpperBound, .. }
+            );
             nodes[open.node] = Node::Leaf { reopenable, hint: j.status.closure(), shares: j.shares };
         }
     }
