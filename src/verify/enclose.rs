@@ -572,75 +572,99 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     }
 
     /// Whether every conclusion holds where the premise does, each side of a conclusion
-    /// atom that its enclosure leaves open by a multiplier on one open side of a premise
-    /// atom (`proves_given`); if so, on which bounds of the premise the proof relies. This
-    /// closes a box that straddles the premise's boundary where a conclusion fails only
-    /// beyond it, which the enclosures of each atom alone leave to ever smaller boxes along
-    /// that boundary. It needs the derivatives, so not in natural mode.
+    /// atom that its enclosure leaves open by multipliers on the open sides of the premise
+    /// atoms (`proves_within`); if so, on which bounds of the premise the proof relies.
+    /// This closes a box that straddles the premise's boundary where a conclusion fails
+    /// only beyond it, which the enclosures of each atom alone leave to ever smaller boxes
+    /// along that boundary. It needs the derivatives, so not in natural mode.
     fn proved_where_premise_holds(&self, form: Form, bx: &[Interval], centre: &[f64]) -> Option<Relies> {
         let np = self.n_premise;
         if self.mode == Enclosure::Natural || np == 0 {
             return None;
         }
         let premise: Vec<Side> = (0..np).flat_map(|k| open_sides(&self.atoms[k], k, self.enclosures[k])).collect();
+        if premise.is_empty() {
+            // The premise holds on the whole box: nothing to condition on.
+            return None;
+        }
         let upper_used = std::cell::Cell::new(false);
         let holds = |i: usize| {
             let j = np + i;
             open_sides(&self.atoms[j], j, self.enclosures[j]).all(|r| {
-                let by = premise.iter().find(|&&q| self.proves_given(r, q, form, bx, centre));
-                by.inspect(|q| upper_used.set(upper_used.get() || q.upper)).is_some()
+                let upper = self.proves_within(r, &premise, form, bx, centre);
+                upper.inspect(|&u| upper_used.set(upper_used.get() || u)).is_some()
             })
         };
         self.cond.concludes(holds).then(|| if upper_used.get() { Relies::AnUpperBound } else { Relies::LowerBounds })
     }
 
-    /// Whether r < 0 (≤ 0 if not strict) on `bx` wherever q ≤ 0: by r − λq < 0 on all of
-    /// `bx` for a multiplier λ ≥ 0, since λq ≤ 0 there. The enclosures of r − λq are those
-    /// of `form` (the derivatives of a linear combination are the same combination of the
-    /// atoms' derivatives, whose enclosures are at hand); λ is `multiplier`'s.
-    fn proves_given(&self, r: Side, q: Side, form: Form, bx: &[Interval], centre: &[f64]) -> bool {
-        let Some(lambda) = self.multiplier(r, q, bx) else {
-            return false;
-        };
-        let (j, k) = (r.atom, q.atom);
-        let at_centre = r.less(q, lambda, self.point_out[j], self.point_out[k]);
-        let over_box = r.less(q, lambda, self.dual_out[j], self.dual_out[k]);
+    /// Whether r < 0 (≤ 0 if not strict) on `bx` wherever every q_k of `premise` is ≤ 0: by
+    /// r − Σ λ_k q_k < 0 on all of `bx` for multipliers λ_k ≥ 0, since each λ_k q_k ≤ 0
+    /// there. The enclosures of that combination are those of `form` (the derivatives of a
+    /// linear combination are the same combination of the atoms' derivatives, whose
+    /// enclosures are at hand); the λ_k are `multipliers`'. If so, whether a side with a
+    /// positive multiplier is an upper bound.
+    fn proves_within(&self, r: Side, premise: &[Side], form: Form, bx: &[Interval], centre: &[f64]) -> Option<bool> {
+        let lambdas = self.multipliers(r, premise, bx)?;
+        let at_centre = combination(r, premise, &lambdas, |j| self.point_out[j]);
+        let over_box = combination(r, premise, &lambdas, |j| self.dual_out[j]);
         let mut e = first_order_form(self.mode, at_centre, &over_box, bx, centre);
         if form == Form::SecondOrder && self.second_order {
-            let at_centre = r.less(q, lambda, self.at_centre[j], self.at_centre[k]);
-            let over_box = r.less(q, lambda, self.hyper_out[j], self.hyper_out[k]);
+            let at_centre = combination(r, premise, &lambdas, |j| self.at_centre[j]);
+            let over_box = combination(r, premise, &lambdas, |j| self.hyper_out[j]);
             let t = taylor_form(&at_centre, &over_box, &offsets(bx, centre));
             e = t.intersect(e).unwrap_or(t);
         }
-        if r.strict {
-            e.hi < 0.0
-        } else {
-            e.hi <= 0.0
-        }
+        let proved = if r.strict { e.hi < 0.0 } else { e.hi <= 0.0 };
+        proved.then(|| premise.iter().zip(&lambdas).any(|(q, &l)| q.upper && l > 0.0))
     }
 
-    /// The λ > 0 that minimises an estimate of the upper bound of r − λq over `bx`, from the
-    /// midpoints and radii of the centre values and of the gradients' enclosures:
-    /// U(λ) = r(c) − λ q(c) + Σ_i ρ_i (|ṙ_i − λ q̇_i| + rad ṙ_i + λ rad q̇_i), ρ the box's
-    /// radii. U is convex and piecewise linear, so its least value on λ ≥ 0 lies at 0 or at
-    /// a kink ṙ_i / q̇_i; `None` where 0 is as good (the bound of r alone, already tried).
-    fn multiplier(&self, r: Side, q: Side, bx: &[Interval]) -> Option<f64> {
+    /// Multipliers λ_k ≥ 0 that lower an estimate of the upper bound of r − Σ λ_k q_k over
+    /// `bx`, from the midpoints and radii of the centre values and of the gradients'
+    /// enclosures: U(λ) = r(c) − Σ λ_k q_k(c) + Σ_i ρ_i (|ṙ_i − Σ λ_k q̇_ki| + rad ṙ_i +
+    /// Σ λ_k rad q̇_ki), ρ the box's radii. U is convex and piecewise linear in each λ_k, so
+    /// its least value over one λ_k ≥ 0, the others fixed, lies at 0 or at a kink; two
+    /// rounds over the sides, each λ_k in turn. `None` where that does not lower U below
+    /// U(0) (the bound of r alone, already tried).
+    fn multipliers(&self, r: Side, premise: &[Side], bx: &[Interval]) -> Option<Vec<f64>> {
         let n = bx.len();
         let value = |s: Side| s.of(self.point_out[s.atom]).mid();
-        let slope = |s: Side, i: usize| {
-            let d = s.of_slope(self.dual_out[s.atom].d[i]);
-            (d.mid(), 0.5 * d.width())
+        let slopes = |s: Side| -> Vec<(f64, f64)> {
+            let d = &self.dual_out[s.atom].d;
+            (0..n).map(|i| s.of_slope(d[i])).map(|d| (d.mid(), 0.5 * d.width())).collect()
         };
-        let (r0, q0) = (value(r), value(q));
-        let bound = |lambda: f64| {
-            (0..n).fold(r0 - lambda * q0, |acc, i| {
-                let ((rm, rr), (qm, qr)) = (slope(r, i), slope(q, i));
-                acc + 0.5 * bx[i].width() * ((rm - lambda * qm).abs() + rr + lambda * qr)
+        let (r0, dr) = (value(r), slopes(r));
+        let (q0, dq): (Vec<f64>, Vec<Vec<(f64, f64)>>) = premise.iter().map(|&q| (value(q), slopes(q))).unzip();
+        let estimate = |lambdas: &[f64]| {
+            let at_centre = r0 - lambdas.iter().zip(&q0).map(|(l, q)| l * q).sum::<f64>();
+            (0..n).fold(at_centre, |acc, i| {
+                let mid = dr[i].0 - lambdas.iter().zip(&dq).map(|(l, q)| l * q[i].0).sum::<f64>();
+                let rad = dr[i].1 + lambdas.iter().zip(&dq).map(|(l, q)| l * q[i].1).sum::<f64>();
+                acc + 0.5 * bx[i].width() * (mid.abs() + rad)
             })
         };
-        let kinks = (0..n).map(|i| slope(r, i).0 / slope(q, i).0).filter(|l| l.is_finite() && *l > 0.0);
-        let best = kinks.map(|l| (bound(l), l)).min_by(|a, b| a.0.total_cmp(&b.0))?;
-        (best.0 < bound(0.0)).then_some(best.1)
+        let mut lambdas = vec![0.0; premise.len()];
+        let unconditioned = estimate(&lambdas);
+        let mut best = unconditioned;
+        for _ in 0..2 {
+            for k in 0..premise.len() {
+                // The kinks in λ_k: where the i-th slope of the rest of the combination vanishes.
+                let rest = |i: usize| {
+                    dr[i].0 - (0..premise.len()).filter(|&m| m != k).map(|m| lambdas[m] * dq[m][i].0).sum::<f64>()
+                };
+                let kinks: Vec<f64> =
+                    (0..n).map(|i| rest(i) / dq[k][i].0).filter(|l| l.is_finite() && *l > 0.0).collect();
+                for l in kinks.into_iter().chain([0.0]) {
+                    let mut trial = lambdas.clone();
+                    trial[k] = l;
+                    let u = estimate(&trial);
+                    if u < best {
+                        (best, lambdas) = (u, trial);
+                    }
+                }
+            }
+        }
+        (best < unconditioned).then_some(lambdas)
     }
 
     /// How atom `j`'s enclosure relates to its bounds.
@@ -809,11 +833,13 @@ impl Side {
             -slope
         }
     }
+}
 
-    /// s − λq, from the values (with their derivatives) of the two atoms.
-    fn less<T: Scalar>(self, q: Side, lambda: f64, own: T, other: T) -> T {
-        self.of(own) - q.of(other).scale(lambda)
-    }
+/// r − Σ λ_k q_k over the sides of `premise` with a positive λ_k, from each atom's value
+/// (with its derivatives, in any sound arithmetic).
+fn combination<T: Scalar>(r: Side, premise: &[Side], lambdas: &[f64], value: impl Fn(usize) -> T) -> T {
+    let weighted = premise.iter().zip(lambdas).filter(|(_, &l)| l > 0.0);
+    weighted.fold(r.of(value(r.atom)), |acc, (q, &l)| acc - q.of(value(q.atom)).scale(l))
 }
 
 /// The sides of atom `j` that its enclosure `e` does not show to hold on the whole box.
@@ -914,15 +940,20 @@ mod tests {
         }
     }
 
-    fn condition(premise: Atom, conclusion: Atom) -> Condition {
+    fn condition(premise: Vec<Atom>, conclusion: Atom) -> Condition {
         let spec = ConditionSpec {
             name: "t".into(),
             variables: vec!["x".into(), "y".into()],
             domain: vec![[-1.0, 1.0], [-1.0, 1.0]],
-            premise: vec![premise],
+            premise,
             conclusion: vec![conclusion],
         };
         Condition::compile(spec, &Functions::default()).unwrap()
+    }
+
+    fn judged(premise: Vec<Atom>, conclusion: Atom, bx: &[Interval]) -> BoxStatus {
+        let cond = condition(premise, conclusion);
+        Evaluator::<2>::new(&cond, Enclosure::SecondOrder).judge(bx, false)
     }
 
     /// A box across the premise's boundary, where the conclusion fails only beyond it,
@@ -931,18 +962,26 @@ mod tests {
     #[test]
     fn a_conclusion_that_fails_only_beyond_the_premise_closes_the_box() {
         let bx = [Interval::new(0.0, 1.0), Interval::new(-0.5, 0.5)];
+        let conclusion = |bound| Atom::at_most("x + 0.1*y^2 + 0.02*x*y", bound, true);
         for (premise, relies) in [
             (Atom::at_most("x + 0.1*y^2", 0.5, false), Relies::AnUpperBound),
             (Atom { lo: Some(-0.5), hi: None, ..Atom::at_most("-x - 0.1*y^2", 0.0, false) }, Relies::LowerBounds),
         ] {
-            let holds = condition(premise.clone(), Atom::at_most("x + 0.1*y^2 + 0.02*x*y", 0.58, true));
-            let mut ev = Evaluator::<2>::new(&holds, Enclosure::SecondOrder);
-            let status = ev.judge(&bx, false);
+            let status = judged(vec![premise.clone()], conclusion(0.58), &bx);
             assert!(matches!(status, BoxStatus::Proved { relies: r, .. } if r == relies), "{status:?}");
-            let fails = condition(premise, Atom::at_most("x + 0.1*y^2 + 0.02*x*y", 0.45, true));
-            let mut ev = Evaluator::<2>::new(&fails, Enclosure::SecondOrder);
-            assert_eq!(ev.judge(&bx, false), BoxStatus::Stuck);
+            assert_eq!(judged(vec![premise], conclusion(0.45), &bx), BoxStatus::Stuck);
         }
+    }
+
+    /// At a corner of the premise, a conclusion that fails only beyond both of its bounds
+    /// needs a multiplier on each: the box closes all the same.
+    #[test]
+    fn a_box_at_a_corner_of_the_premise_closes_by_both_bounds() {
+        let bx = [Interval::new(0.0, 1.0), Interval::new(0.0, 1.0)];
+        let premise = || vec![Atom::at_most("x", 0.5, false), Atom::at_most("y", 0.5, false)];
+        let status = judged(premise(), Atom::at_most("x + y + 0.01*x*y", 1.05, true), &bx);
+        assert!(matches!(status, BoxStatus::Proved { relies: Relies::AnUpperBound, .. }), "{status:?}");
+        assert_eq!(judged(premise(), Atom::at_most("x + y", 0.95, true), &bx), BoxStatus::Stuck);
     }
 
     proptest::proptest! {
@@ -952,15 +991,17 @@ mod tests {
         fn a_box_closed_within_its_premise_has_no_counterexample(
             a in proptest::array::uniform6(-2.0f64..2.0),
             b in proptest::array::uniform6(-2.0f64..2.0),
-            level in -0.5f64..0.5,
-            bound in -0.5f64..0.5,
+            c in proptest::array::uniform6(-2.0f64..2.0),
+            levels in proptest::array::uniform3(-0.5f64..0.5),
             corner in proptest::array::uniform2(-1.0f64..0.5),
             width in 0.05f64..0.5,
         ) {
             let quadratic = |c: [f64; 6]| {
                 format!("{} + {}*x + {}*y + {}*x^2 + {}*x*y + {}*tanh(x - y)", c[0], c[1], c[2], c[3], c[4], c[5])
             };
-            let cond = condition(Atom::at_most(quadratic(a), level, false), Atom::at_most(quadratic(b), bound, true));
+            let below = Atom::at_most(quadratic(a), levels[0], false);
+            let above = Atom { lo: Some(levels[1]), hi: None, ..Atom::at_most(quadratic(c), 0.0, false) };
+            let cond = condition(vec![below, above], Atom::at_most(quadratic(b), levels[2], true));
             let bx = [Interval::new(corner[0], corner[0] + width), Interval::new(corner[1], corner[1] + width)];
             let mut ev = Evaluator::<2>::new(&cond, Enclosure::SecondOrder);
             if ev.judge(&bx, false).closure().is_some_and(|c| c.by == Part::Whole) {
@@ -968,7 +1009,8 @@ mod tests {
                     for k in 0..=20 {
                         let p = [bx[0].lo + width * i as f64 / 20.0, bx[1].lo + width * k as f64 / 20.0];
                         let v = cond.values_at(&p);
-                        proptest::prop_assert!(!(v[0] <= level) || v[1] < bound, "{p:?}: {v:?}");
+                        let premise = v[0] <= levels[0] && levels[1] <= v[1];
+                        proptest::prop_assert!(!premise || v[2] < levels[2], "{p:?}: {v:?}");
                     }
                 }
             }
