@@ -591,7 +591,12 @@ fn print_verified(v: &Verified) {
                     say!("  {role:<10} {ok:<5} value {value:e}: {}", shorten(&atom.describe_own()));
                 }
             }
-            Outcome::Unknown { reason, .. } => say!("  {reason}"),
+            Outcome::Unknown { reason, open, .. } => {
+                say!("  {reason}");
+                if let Some(open) = open {
+                    say!("  {}", open.describe(cond));
+                }
+            }
             Outcome::Proved { .. } => {}
         }
     }

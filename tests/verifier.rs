@@ -551,3 +551,23 @@ fn boxes_that_only_the_premise_can_close_split_along_the_premise() {
     assert!(hints.chars().all(|h| h == 'p' || h == 'P'), "{hints}");
     assert!(!tree.contains('1'), "split along w: {tree}");
 }
+
+/// An unknown verdict says where the search left its boxes open: here around x = 0.3, where
+/// the strict conclusion (x − 0.3)² > 0 fails at one point that no box centre reaches, so
+/// the boxes there are never decided.
+#[test]
+fn an_unknown_verdict_says_where_the_open_boxes_lie() {
+    let premise = vec![Atom::at_most("y", 0.5, false)];
+    let conclusion = vec![Atom { lo: Some(0.0), hi: None, ..Atom::at_most("(x - 0.3)^2", 0.0, true) }];
+    let cond = condition(premise, conclusion, &["x", "y"], vec![[-1.0, 1.0], [-1.0, 1.0]]);
+    let limits = Limits { max_boxes: 3_000, ..quick_limits() };
+    let Outcome::Unknown { open: Some(open), .. } = search(&cond, Enclosure::default(), &limits) else {
+        panic!("the search is unknown, with its open boxes");
+    };
+    assert!(open.count > 0);
+    let [lo, hi] = open.centres[0];
+    assert!(0.25 < lo && lo <= hi && hi < 0.35, "the open boxes' x: [{lo}, {hi}]");
+    let [y_lo, y_hi] = open.premise_values[0];
+    assert!(-1.0 <= y_lo && y_lo <= y_hi && y_hi <= 1.0, "y at their centres: [{y_lo}, {y_hi}]");
+    assert!(open.describe(&cond).contains(&format!("{} boxes open", open.count)));
+}

@@ -81,8 +81,65 @@ pub enum Outcome {
     Proved { tree: String, hints: String, shares: String, reopenable: Vec<usize>, stats: SearchStats },
     /// A point where the premise holds and a conclusion fails.
     Refuted { point: Vec<f64>, stats: SearchStats },
-    /// A limit was reached, or a box could not be decided nor split.
-    Unknown { reason: String, stats: SearchStats },
+    /// A limit was reached, or a box could not be decided nor split; `open` says where the
+    /// boxes still open lay (`None` where the search did not start).
+    Unknown { reason: String, stats: SearchStats, open: Option<OpenBoxes> },
+}
+
+/// Where the boxes an unknown search left open lie: how many, the middle 90 % of their
+/// centres in each variable, and the range of each premise atom's value at those centres
+/// (of at most `OPEN_SAMPLE` boxes, evenly spaced through the frontier). What a user needs
+/// to see which part of the condition, and which level, the search could not decide.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OpenBoxes {
+    pub count: usize,
+    pub centres: Vec<[f64; 2]>,
+    pub premise_values: Vec<[f64; 2]>,
+}
+
+/// At most this many open boxes are summarised (a frontier may hold millions).
+const OPEN_SAMPLE: usize = 10_000;
+
+impl OpenBoxes {
+    fn of(cond: &Condition, boxes: &[&[Interval]]) -> Option<OpenBoxes> {
+        let step = boxes.len().div_ceil(OPEN_SAMPLE).max(1);
+        let centres: Vec<Vec<f64>> =
+            boxes.iter().step_by(step).map(|bx| bx.iter().map(|b| b.mid()).collect()).collect();
+        if centres.is_empty() {
+            return None;
+        }
+        let values: Vec<Vec<f64>> = centres.iter().map(|c| cond.values_at(c)).collect();
+        let middle = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+            [at(0.05), at(0.95)]
+        };
+        let range = |v: Vec<f64>| {
+            v.into_iter()
+                .filter(|x| !x.is_nan())
+                .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], x| [lo.min(x), hi.max(x)])
+        };
+        Some(OpenBoxes {
+            count: boxes.len(),
+            centres: (0..cond.dim()).map(|i| middle(centres.iter().map(|c| c[i]).collect())).collect(),
+            premise_values: (0..cond.n_premise()).map(|j| range(values.iter().map(|v| v[j]).collect())).collect(),
+        })
+    }
+
+    /// One line: `836810 boxes open, 90 % of them with x1 in [a, b], …; there V(x) in [c, d], …`.
+    pub fn describe(&self, cond: &Condition) -> String {
+        // Four decimals where they show four significant digits or more, an exponent below.
+        let short = |x: f64| if x == 0.0 || x.abs() >= 0.1 { format!("{x:.4}") } else { format!("{x:.3e}") };
+        let within = |name: &str, [lo, hi]: [f64; 2]| format!("{name} in [{}, {}]", short(lo), short(hi));
+        let centres: Vec<String> = cond.spec.variables.iter().zip(&self.centres).map(|(v, &r)| within(v, r)).collect();
+        let premise: Vec<String> =
+            cond.atoms().iter().zip(&self.premise_values).map(|(a, &r)| within(&a.expr, r)).collect();
+        let mut line = format!("{} boxes open, the middle 90 % of their centres at {}", self.count, centres.join(", "));
+        if !premise.is_empty() {
+            line += &format!("; at those centres {}", premise.join(", "));
+        }
+        line
+    }
 }
 
 impl Outcome {
@@ -186,7 +243,8 @@ pub fn search(cond: &Condition, mode: Enclosure, limits: &Limits) -> Outcome {
 /// (from scratch otherwise). Counted in `stats`: only the boxes this search judged.
 pub fn search_from(cond: &Condition, mode: Enclosure, limits: &Limits, prior: Option<&Prior>) -> Outcome {
     if cond.dim() > crate::num::DUAL_MAX {
-        return unknown(format!("conditions have at most {} variables", crate::num::DUAL_MAX), SearchStats::default());
+        let reason = format!("conditions have at most {} variables", crate::num::DUAL_MAX);
+        return Outcome::Unknown { reason, stats: SearchStats::default(), open: None };
     }
     let prior = prior.filter(|p| p.extends_to(&cond.spec));
     crate::with_dual_width!(cond.dim(), search_with(cond, mode, limits, prior))
@@ -347,16 +405,20 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         true => format!("time limit {:.0} s reached", limits.time.as_secs_f64()),
         false => "the stage's time budget is spent".to_string(),
     };
+    let unknown = |reason: String, frontier: &[OpenBox<N>], stats| {
+        let boxes: Vec<&[Interval]> = frontier.iter().map(|o| o.bx.as_slice()).collect();
+        Outcome::Unknown { reason, stats: finish(stats), open: OpenBoxes::of(cond, &boxes) }
+    };
     while !frontier.is_empty() {
         spinner.set_message(format!("depth {depth}: {} open boxes", frontier.len()));
         if depth > limits.max_depth {
-            return unknown(format!("depth limit {} reached", limits.max_depth), finish(stats));
+            return unknown(format!("depth limit {} reached", limits.max_depth), &frontier, stats);
         }
         if stats.boxes + frontier.len() > limits.max_boxes {
-            return unknown(format!("box limit {} reached", limits.max_boxes), finish(stats));
+            return unknown(format!("box limit {} reached", limits.max_boxes), &frontier, stats);
         }
         if timed_out() {
-            return unknown(why_timed_out(), finish(stats));
+            return unknown(why_timed_out(), &frontier, stats);
         }
         let judged = judge_depth(cond, mode, &frontier, &|| spinner.inc(1), &timed_out);
         stats.boxes += judged.iter().flatten().count();
@@ -368,11 +430,11 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
             return Outcome::Refuted { point, stats: finish(stats) };
         }
         if judged.iter().any(Option::is_none) {
-            return unknown(why_timed_out(), finish(stats));
+            return unknown(why_timed_out(), &frontier, stats);
         }
         let judged: Vec<Judged<N>> = judged.into_iter().flatten().collect();
         if judged.iter().any(|j| j.status == BoxStatus::Stuck) {
-            return unknown("a box too small to split could not be decided".into(), finish(stats));
+            return unknown("a box too small to split could not be decided".into(), &frontier, stats);
         }
         frontier = grow(&mut nodes, &mut kept, frontier, judged);
         depth += 1;
@@ -380,10 +442,6 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
     let (tree, hints, shares, reopenable) = encode(&nodes);
     stats.leaves = hints.len();
     Outcome::Proved { tree, hints, shares, reopenable, stats: finish(stats) }
-}
-
-fn unknown(reason: String, stats: SearchStats) -> Outcome {
-    Outcome::Unknown { reason, stats }
 }
 
 /// The tree in preorder: `.` for a leaf, the split dimension as a base-36 digit otherwise;
