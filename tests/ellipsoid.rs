@@ -120,6 +120,21 @@ fn a_given_initial_roa_is_reported_as_an_assumption() {
     assert!(e.c2 > e.c1);
 }
 
+/// A given ν that is negative somewhere on X_v is warned about, with where; the example's
+/// positive definite one is not.
+#[test]
+fn a_given_nu_negative_on_x_v_is_warned_about() {
+    let text = std::fs::read_to_string(format!("{}/examples/polynomial.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    assert!(text.contains("nu = \"x1^2 + x2^2\""));
+    let indefinite = text.replace("nu = \"x1^2 + x2^2\"", "nu = \"x1^2 - 0.5*x2^2\"");
+    let mut p = Problem::from_str(&indefinite, "indefinite.toml").unwrap();
+    p.initial_budget = 1.0; // E_c2's search (whatever it finds) is not what is tested
+    let e = ellipsoids(&p, "robust", &Limits::default(), 2_000).unwrap();
+    assert_eq!(e.warnings.len(), 1, "{:?}", e.warnings);
+    assert!(e.warnings[0].contains("the given nu is negative at"), "{}", e.warnings[0]);
+    assert!(ellipsoids(&example("polynomial"), "robust", &Limits::default(), 2_000).unwrap().warnings.is_empty());
+}
+
 /// `[initial] budget` bounds E_c1's box proofs and E_c2's bisection: with nothing to spend,
 /// no box is proved, so E_c1 fails with a message that names the key and E_c2 stays E_c1.
 #[test]

@@ -45,6 +45,10 @@ pub struct Ellipsoids {
     pub certificate_c1: Certificate,
     #[serde(skip)]
     pub certificate_c2: Certificate,
+    /// What the run should tell the user about the initial ROA (a given ν negative
+    /// somewhere on X_v), printed by `ellipsoid_stage`.
+    #[serde(skip)]
+    pub warnings: Vec<String>,
     /// E_c1's and E_c2's certificates as re-checked from their files (set by
     /// `ellipsoid_stage`).
     #[serde(skip)]
@@ -122,6 +126,7 @@ pub fn ellipsoids(
     };
     let t_c2 = start.elapsed().as_secs_f64();
 
+    let warnings = negative_nu_warning(initial.method, &points, &nu_values).into_iter().collect();
     let in_c1 = nu_values.iter().filter(|&&v| v <= c1).count();
     let (volume_fraction_c2, sample_c2) = super::fraction_and_sample(&points, nu_values.iter().map(|&v| v <= c2));
     let certificate_c1 = Certificate::new(&view, &subject, vec![initial.proof.clone()]);
@@ -144,8 +149,29 @@ pub fn ellipsoids(
         timings_s: EllipsoidTimings { e_c1: t_c1, e_c2: t_c2 },
         certificate_c1,
         certificate_c2: Certificate::new(&view, &subject, chain),
+        warnings,
         check_c1: None,
         check_c2: None,
+    })
+}
+
+/// Where a given ν is negative at sampled points of X_v, a warning naming the lowest: such
+/// a ν is no Lyapunov function's shape, and E_c1 = {ν ≤ c1} then holds points far from the
+/// origin, which the user asserts to lie in the ROA (the certificate's assumption). Often a
+/// typo in `[initial] nu`. The LMI's ν = xᵀPx is positive definite by construction.
+fn negative_nu_warning(method: &str, points: &[Vec<f64>], nu_values: &[f64]) -> Option<String> {
+    if method != "given" {
+        return None;
+    }
+    let negative = nu_values.iter().filter(|&&v| v < 0.0).count();
+    let (lowest, v) = points.iter().zip(nu_values).min_by(|a, b| a.1.total_cmp(b.1))?;
+    (negative > 0).then(|| {
+        format!(
+            "the given nu is negative at {negative} of {} sampled points of X_v, lowest {v:.4e} at x = {lowest:?}: \
+             E_c1 = {{nu <= c1}} then holds points far from the origin, which the certificate assumes to lie in \
+             the ROA; is `[initial] nu` what you meant?",
+            points.len()
+        )
     })
 }
 

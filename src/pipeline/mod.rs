@@ -420,6 +420,9 @@ pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec
         let bar = progress::bar(1, &format!("E_c2 {scenario}"));
         let mut e = ellipsoids(&p, scenario, &limits, volume_points(quick))?;
         bar.finish_and_clear();
+        for warning in &e.warnings {
+            eprintln!("warning: {scenario}: {warning}");
+        }
         e.check_c1 = Some(save_checked(&e.certificate_c1, &out.join(format!("e_c1_{scenario}.json")))?);
         e.check_c2 = Some(save_checked(&e.certificate_c2, &out.join(format!("e_c2_{scenario}.json")))?);
         results.push(e);
