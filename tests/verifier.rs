@@ -571,3 +571,30 @@ fn an_unknown_verdict_says_where_the_open_boxes_lie() {
     assert!(-1.0 <= y_lo && y_lo <= y_hi && y_hi <= 1.0, "y at their centres: [{y_lo}, {y_hi}]");
     assert!(open.describe(&cond).contains(&format!("{} boxes open", open.count)));
 }
+
+/// A leaf proved only where a premise upper bound holds (hint `w`/`W`) is judged again when a
+/// bisection raises that bound: x + 0.01·y < 0.6 holds wherever x ≤ 0.5, which closes the
+/// whole domain at once, but not wherever x ≤ 0.65. Without counterexample sampling, only
+/// the reopened leaf can refute the higher level.
+#[test]
+fn a_leaf_that_relies_on_a_premise_upper_bound_is_judged_again_when_it_rises() {
+    use zubov::verify::search::{search_from, Prior};
+    let band = |hi: f64| {
+        condition(
+            vec![Atom::at_most("x", hi, false)],
+            vec![Atom::at_most("x + 0.01*y", 0.6, true)],
+            &["x", "y"],
+            vec![[0.0, 1.0], [0.0, 1.0]],
+        )
+    };
+    let limits = Limits { samples: 0, ..quick_limits() };
+    let low = band(0.5);
+    let Outcome::Proved { tree, hints, shares, reopenable, .. } = search(&low, Enclosure::default(), &limits) else {
+        panic!("x + 0.01 y < 0.6 where x <= 0.5")
+    };
+    assert_eq!((tree.as_str(), reopenable.as_slice()), (".", &[0][..]), "the root closes at once, {hints}");
+    assert!(hints == "w" || hints == "W", "{hints}");
+    let prior = Prior { spec: &low.spec, tree: &tree, hints: &hints, shares: &shares, reopenable: &reopenable };
+    let warm = search_from(&band(0.65), Enclosure::default(), &limits, Some(&prior));
+    assert_eq!(warm.verdict(), "refuted");
+}
