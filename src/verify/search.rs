@@ -126,11 +126,15 @@ impl OpenBoxes {
         })
     }
 
-    /// One line: `836810 boxes open, 90 % of them with x1 in [a, b], …; there V(x) in [c, d], …`.
+    /// One line: `42394 boxes open, the middle 90 % of their centres at x1 in [a, b], …; at
+    /// those centres V(x1, x2, x3) in [c, d], …`.
     pub fn describe(&self, cond: &Condition) -> String {
         // Four decimals where they show four significant digits or more, an exponent below.
         let short = |x: f64| if x == 0.0 || x.abs() >= 0.1 { format!("{x:.4}") } else { format!("{x:.3e}") };
-        let within = |name: &str, [lo, hi]: [f64; 2]| format!("{name} in [{}, {}]", short(lo), short(hi));
+        let within = |name: &str, [lo, hi]: [f64; 2]| match lo <= hi {
+            true => format!("{name} in [{}, {}]", short(lo), short(hi)),
+            false => format!("{name} undefined"),
+        };
         let centres: Vec<String> = cond.spec.variables.iter().zip(&self.centres).map(|(v, &r)| within(v, r)).collect();
         let premise: Vec<String> =
             cond.atoms().iter().zip(&self.premise_values).map(|(a, &r)| within(&a.expr, r)).collect();
