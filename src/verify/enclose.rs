@@ -157,14 +157,30 @@ fn below_lower_bound(a: &Atom, e: Interval) -> bool {
     a.lo.is_some_and(|lo| if a.strict { e.hi <= lo } else { e.hi < lo })
 }
 
+/// Whether every value of `e` satisfies the atom's lower bound `lo`.
+fn lower_bound_holds(a: &Atom, e: Interval, lo: f64) -> bool {
+    if a.strict {
+        lo < e.lo
+    } else {
+        lo <= e.lo
+    }
+}
+
+/// Whether every value of `e` satisfies the atom's upper bound `hi`.
+fn upper_bound_holds(a: &Atom, e: Interval, hi: f64) -> bool {
+    if a.strict {
+        e.hi < hi
+    } else {
+        e.hi <= hi
+    }
+}
+
 fn relation(a: &Atom, e: Interval) -> Relation {
-    let below_ok = |lo: f64| if a.strict { lo < e.lo } else { lo <= e.lo };
-    let above_ok = |hi: f64| if a.strict { e.hi < hi } else { e.hi <= hi };
     let above_bad = |hi: f64| if a.strict { e.lo >= hi } else { e.lo > hi };
     if below_lower_bound(a, e) || a.hi.is_some_and(above_bad) {
         return Relation::Outside;
     }
-    if a.lo.is_none_or(below_ok) && a.hi.is_none_or(above_ok) {
+    if a.lo.is_none_or(|lo| lower_bound_holds(a, e, lo)) && a.hi.is_none_or(|hi| upper_bound_holds(a, e, hi)) {
         return Relation::Inside;
     }
     Relation::Straddles
@@ -631,7 +647,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let value = |s: Side| s.of(self.point_out[s.atom]).mid();
         let slopes = |s: Side| -> Vec<(f64, f64)> {
             let d = &self.dual_out[s.atom].d;
-            (0..n).map(|i| s.of_slope(d[i])).map(|d| (d.mid(), 0.5 * d.width())).collect()
+            (0..n).map(|i| s.signed(d[i])).map(|d| (d.mid(), 0.5 * d.width())).collect()
         };
         let (r0, dr) = (value(r), slopes(r));
         let (q0, dq): (Vec<f64>, Vec<Vec<(f64, f64)>>) = premise.iter().map(|&q| (value(q), slopes(q))).unzip();
@@ -817,20 +833,16 @@ struct Side {
 impl Side {
     /// s from the atom's value, in any sound arithmetic.
     fn of<T: Scalar>(self, value: T) -> T {
-        let s = value - T::from_f64(self.bound);
-        if self.upper {
-            s
-        } else {
-            -s
-        }
+        self.signed(value - T::from_f64(self.bound))
     }
 
-    /// ∂s from the atom's derivative.
-    fn of_slope(self, slope: Interval) -> Interval {
+    /// `x` with the side's sign: as it is for an upper bound, negated for a lower one (so
+    /// ∂s from the atom's derivative).
+    fn signed<T: Scalar>(self, x: T) -> T {
         if self.upper {
-            slope
+            x
         } else {
-            -slope
+            -x
         }
     }
 }
@@ -845,8 +857,8 @@ fn combination<T: Scalar>(r: Side, premise: &[Side], lambdas: &[f64], value: imp
 /// The sides of atom `j` that its enclosure `e` does not show to hold on the whole box.
 fn open_sides(a: &Atom, j: usize, e: Interval) -> impl Iterator<Item = Side> {
     let side = |upper, bound| Side { atom: j, upper, bound, strict: a.strict };
-    let upper = a.hi.filter(|&hi| !if a.strict { e.hi < hi } else { e.hi <= hi }).map(|hi| side(true, hi));
-    let lower = a.lo.filter(|&lo| !if a.strict { lo < e.lo } else { lo <= e.lo }).map(|lo| side(false, lo));
+    let upper = a.hi.filter(|&hi| !upper_bound_holds(a, e, hi)).map(|hi| side(true, hi));
+    let lower = a.lo.filter(|&lo| !lower_bound_holds(a, e, lo)).map(|lo| side(false, lo));
     upper.into_iter().chain(lower)
 }
 

@@ -108,7 +108,8 @@ impl OpenBoxes {
         if centres.is_empty() {
             return None;
         }
-        let values: Vec<Vec<f64>> = centres.iter().map(|c| cond.values_at(c)).collect();
+        // The premise's part of the tape alone: the conclusions' values are not reported.
+        let values: Vec<Vec<f64>> = centres.iter().map(|c| cond.premise_tape.eval_vec(c)).collect();
         let middle = |mut v: Vec<f64>| {
             v.sort_by(f64::total_cmp);
             let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
