@@ -561,7 +561,8 @@ fn an_unknown_verdict_says_where_the_open_boxes_lie() {
     let conclusion = vec![Atom { lo: Some(0.0), hi: None, ..Atom::at_most("(x - 0.3)^2", 0.0, true) }];
     let cond = condition(premise, conclusion, &["x", "y"], vec![[-1.0, 1.0], [-1.0, 1.0]]);
     let limits = Limits { max_boxes: 3_000, ..quick_limits() };
-    let Outcome::Unknown { open: Some(open), .. } = search(&cond, Enclosure::default(), &limits) else {
+    let outcome = search(&cond, Enclosure::default(), &limits);
+    let Outcome::Unknown { open: Some(open), .. } = &outcome else {
         panic!("the search is unknown, with its open boxes");
     };
     assert!(open.count > 0);
@@ -570,6 +571,8 @@ fn an_unknown_verdict_says_where_the_open_boxes_lie() {
     let [y_lo, y_hi] = open.premise_values[0];
     assert!(-1.0 <= y_lo && y_lo <= y_hi && y_hi <= 1.0, "y at their centres: [{y_lo}, {y_hi}]");
     assert!(open.describe(&cond).contains(&format!("{} boxes open", open.count)));
+    // The note a log of attempts (the pipeline's level search) adds to the summary.
+    assert_eq!(outcome.open_boxes_note(&cond), format!("; {}", open.describe(&cond)));
 }
 
 /// A leaf proved only where a premise upper bound holds (hint `w`/`W`) is judged again when a

@@ -3,7 +3,7 @@
 
 use crate::lyapunov::ellipsoid::{theorem, Linearisation, MapData, Theorem};
 use crate::lyapunov::lmi;
-use crate::problem::{Initial, Problem};
+use crate::problem::{symmetric_half_widths, Initial, Problem};
 use crate::sim::{halton_points, Fraction};
 use crate::verify::certificate::{Certificate, ProvedClaim};
 use crate::verify::claims::{Claim, Function, ProblemView};
@@ -211,10 +211,7 @@ fn initial_ellipsoid(problem: &Problem, view: &ProblemView, limits: &Limits) -> 
     let lmi = Some(lmi_report(&lin, &solution));
     // The largest box symmetric about 0 inside X_v (or the file's), then scaled down: k2
     // grows with the box and k1 shrinks, so several scales are tried, best c1 first.
-    let full: Vec<f64> = match &given_box {
-        Some(b) => b.iter().map(|[lo, hi]| (-lo).min(*hi)).collect(),
-        None => problem.verify.iter().map(|[lo, hi]| (-lo).min(*hi)).collect(),
-    };
+    let full = symmetric_half_widths(given_box.as_deref().unwrap_or(&problem.verify));
     let box_at = |s: f64| -> Vec<f64> { full.iter().map(|r| r * s).collect() };
     let at_scale = |s: f64| -> Option<(f64, Vec<f64>, Theorem)> {
         let r = box_at(s);

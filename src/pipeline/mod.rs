@@ -415,13 +415,14 @@ fn volume_points(quick: bool) -> usize {
 pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec<Ellipsoids>, String> {
     create_out(out)?;
     let limits = crate::verify::Limits::default();
-    let mut results = Vec::new();
+    let mut results: Vec<Ellipsoids> = Vec::new();
     for (scenario, p) in scenarios(problem) {
         let bar = progress::bar(1, &format!("E_c2 {scenario}"));
         let mut e = ellipsoids(&p, scenario, &limits, volume_points(quick))?;
         bar.finish_and_clear();
-        for warning in &e.warnings {
-            eprintln!("warning: {scenario}: {warning}");
+        // A warning about ν on X_v holds for both scenarios: said once.
+        for warning in e.warnings.iter().filter(|w| !results.iter().any(|r| r.warnings.contains(w))) {
+            eprintln!("warning: {warning}");
         }
         e.check_c1 = Some(save_checked(&e.certificate_c1, &out.join(format!("e_c1_{scenario}.json")))?);
         e.check_c2 = Some(save_checked(&e.certificate_c2, &out.join(format!("e_c2_{scenario}.json")))?);

@@ -563,8 +563,8 @@ fn largest_band(
         return Ok((None, top.level));
     }
     let first = log.len();
-    let found = largest_decrease_from(band, top, Enclosure::default(), limits, &mut |hi, _, o| {
-        log.push(format!("{}: {}", label(hi), o.summary()));
+    let found = largest_decrease_from(band, top, Enclosure::default(), limits, &mut |hi, cond, o| {
+        log.push(format!("{}: {}{}", label(hi), o.summary(), o.open_boxes_note(cond)));
     })?;
     let candidate = found.candidate;
     if found.candidate_violated {

@@ -695,7 +695,7 @@ fn doa_settings(ctx: &Ctx, spec: &FileSpec, value: &ValueSettings, verify: &[[f6
     };
     // A trajectory counts as converged inside the ball, so a ball that reaches X_v's faces
     // would count points that never converge (with ball = 100 every point of X_v).
-    let nearest_face = verify.iter().map(|[lo, hi]| (-lo).min(*hi)).fold(f64::INFINITY, f64::min);
+    let nearest_face = super::symmetric_half_widths(verify).into_iter().fold(f64::INFINITY, f64::min);
     if let Some(b) = d.ball.as_ref().filter(|_| ball >= nearest_face) {
         return ctx.fail(
             b.span(),

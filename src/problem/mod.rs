@@ -13,6 +13,12 @@ pub use load::ProblemError;
 
 use expr::Expr;
 
+/// The half-widths of the largest box symmetric about the origin inside `b` (a box that
+/// holds the origin): each axis's distance to its nearer face.
+pub fn symmetric_half_widths(b: &[[f64; 2]]) -> Vec<f64> {
+    b.iter().map(|[lo, hi]| (-lo).min(*hi)).collect()
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GammaMode {
     /// γ = γ0 + 1/ReLU(1 − max_i g_i) (Remark 2 with g = max g_i).

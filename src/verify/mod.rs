@@ -469,13 +469,15 @@ impl Verified {
         }
     }
 
-    /// The verdict with what the searches spent together (`SearchStats::summary`).
+    /// The verdict with what the searches spent together (`SearchStats::summary`), and where
+    /// the open boxes lay when the last search ended unknown.
     pub fn summary(&self) -> String {
         let mut spent = SearchStats::default();
         for (_, o) in &self.outcomes {
             (spent.seconds, spent.boxes) = (spent.seconds + o.stats().seconds, spent.boxes + o.stats().boxes);
         }
-        spent.summary(self.verdict())
+        let open = self.outcomes.last().map_or(String::new(), |(cond, o)| o.open_boxes_note(cond));
+        spent.summary(self.verdict()) + &open
     }
 }
 

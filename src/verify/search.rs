@@ -166,6 +166,15 @@ impl Outcome {
     pub fn summary(&self) -> String {
         self.stats().summary(self.verdict())
     }
+
+    /// Where an unknown search's open boxes lay (`OpenBoxes::describe`), after a "; ": what
+    /// a log of attempts adds to each summary; empty for the other verdicts.
+    pub fn open_boxes_note(&self, cond: &Condition) -> String {
+        match self {
+            Outcome::Unknown { open: Some(open), .. } => format!("; {}", open.describe(cond)),
+            _ => String::new(),
+        }
+    }
 }
 
 /// The two halves of `bx` at the midpoint of dimension `d` (shared with the checker's
