@@ -248,6 +248,11 @@ pub struct Evaluator<'a, const N: usize> {
     enclosures: Vec<Interval>,
     f64_regs: Registers<f64>,
     f64_out: Vec<f64>,
+    /// Which operations' values `centred` narrows (`Tape::read_by_nonlinear`).
+    narrowed: Vec<bool>,
+    /// The registers of `centre_duals`' evaluation: every operation's value and gradient at
+    /// the centre, whose values `eval_hyper` narrows by (`centred`).
+    centre_dual_regs: Registers<Dual<Interval, N>>,
 }
 
 impl<'a, const N: usize> Evaluator<'a, N> {
@@ -302,6 +307,8 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             enclosures: vec![Interval::ZERO; k],
             f64_regs: Registers::new(),
             f64_out: vec![0.0; k],
+            narrowed: tape.read_by_nonlinear(),
+            centre_dual_regs: Registers::new(),
         }
     }
 
@@ -347,7 +354,6 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                 // Straight to the second-order evaluation, whose value part is the
                 // first-order one: the same enclosures, one dual evaluation fewer.
                 self.eval_hyper(bx);
-                self.centre_duals(&centre);
                 self.first_order_forms(bx, &centre);
                 if let Some(closed) = self.closed(Form::FirstOrder, bx, &centre) {
                     return closed;
@@ -356,7 +362,6 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             } else {
                 self.first_order_tries += 1;
                 self.eval_duals(bx);
-                self.centre_values(&centre);
                 self.first_order_forms(bx, &centre);
                 if let Some(closed) = self.closed(Form::FirstOrder, bx, &centre) {
                     self.first_order_closes += 1;
@@ -366,7 +371,6 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                 // about N + 1 times as much.
                 if self.second_order {
                     self.eval_hyper(bx);
-                    self.centre_duals(&centre);
                     self.second_order_form(bx, &centre);
                 }
             }
@@ -496,11 +500,21 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             || self.judged.is_multiple_of(32)
     }
 
-    /// h and its interval Jacobian over `bx` (`Dual<Interval>`) into `dual_out`.
+    /// h and its interval Jacobian over `bx` (`Dual<Interval>`) into `dual_out`, each
+    /// operation's value narrowed by its mean-value form (`centred`); h(c) at the centre of
+    /// `bx` into `point_out` (`centre_values`), which that form needs.
     fn eval_duals(&mut self, bx: &[Interval]) {
+        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
+        self.centre_values(&centre);
         let duals: Vec<Dual<Interval, N>> =
             bx.iter().enumerate().map(|(i, &b)| Dual::variable(b, i, bx.len())).collect();
-        self.tape.eval(&duals, &mut self.dual_regs, &mut self.dual_out);
+        let (delta, narrowed, at_centre) = (offsets(bx, &centre), &self.narrowed, self.iv_regs.values());
+        self.tape.eval_adjusted(&duals, &mut self.dual_regs, &mut self.dual_out, |i, mut d| {
+            if narrowed[i] {
+                d.v = centred(d.v, &d.d, at_centre[i], &delta);
+            }
+            d
+        });
         self.mark_bounded(Form::FirstOrder, bx);
     }
 
@@ -520,15 +534,27 @@ impl<'a, const N: usize> Evaluator<'a, N> {
 
     /// h, its Jacobian and its Hessian over `bx` (`Dual2<Interval>`) into `hyper_out`, and
     /// their first-order parts — bit for bit what `eval_duals` computes, since `Dual2`'s
-    /// value and gradient follow `Dual`'s operations — into `dual_out`.
+    /// value and gradient follow `Dual`'s operations — into `dual_out`; h(c) and ∇h(c) at the
+    /// centre of `bx` into `at_centre` (`centre_duals`), by whose values it narrows.
     fn eval_hyper(&mut self, bx: &[Interval]) {
         let n = bx.len();
+        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
+        self.centre_duals(&centre);
         let over_box: Vec<Dual2<Interval, N>> = (0..n).map(|i| Dual2::variable(bx[i], i, n)).collect();
-        self.tape.eval(&over_box, &mut self.hyper_regs, &mut self.hyper_out);
+        let (delta, narrowed, at_centre) = (offsets(bx, &centre), &self.narrowed, self.centre_dual_regs.values());
+        // The centre duals' values are `centre_values`' bit for bit and the value and
+        // gradient parts here are `eval_duals`', so the values are narrowed alike.
+        self.tape.eval_adjusted(&over_box, &mut self.hyper_regs, &mut self.hyper_out, |i, mut h| {
+            if narrowed[i] {
+                h.v = centred(h.v, &h.g, at_centre[i].v, &delta);
+            }
+            h
+        });
         self.hyper_bounded_over(bx);
     }
 
-    /// h(c) by interval evaluation at the centre, into `point_out`.
+    /// h(c) by interval evaluation at the centre, into `point_out`; every operation's value
+    /// there stays in `iv_regs`, for `eval_duals`.
     fn centre_values(&mut self, centre: &[f64]) {
         let point: Vec<Interval> = centre.iter().map(|&c| Interval::point(c)).collect();
         self.tape.eval(&point, &mut self.iv_regs, &mut self.point_out);
@@ -541,7 +567,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let n = centre.len();
         let point: Vec<Dual<Interval, N>> =
             centre.iter().enumerate().map(|(i, &c)| Dual::variable(Interval::point(c), i, n)).collect();
-        self.tape.eval(&point, &mut self.dual_regs, &mut self.at_centre);
+        self.tape.eval(&point, &mut self.centre_dual_regs, &mut self.at_centre);
         for (p, d) in self.point_out.iter_mut().zip(&self.at_centre) {
             *p = d.v;
         }
@@ -903,6 +929,20 @@ fn taylor_form<const N: usize>(
     t
 }
 
+/// An operation's natural enclosure over a box, narrowed by its mean-value form from its
+/// value at the centre and its slopes over the box (δ = B − c): what the tape's later
+/// operations then read, over boxes that the duals are evaluated on. Through a network's
+/// layers the natural extension widens by the sum of the weights' magnitudes times each
+/// input's width; the mean-value form by the layer's slopes, in which the weights of
+/// opposite signs cancel. A value that may be undefined (ENTIRE) stays so.
+fn centred(natural: Interval, slopes: &[Interval], at_centre: Interval, delta: &[Interval]) -> Interval {
+    if natural == Interval::ENTIRE {
+        return natural;
+    }
+    let mv = slopes.iter().zip(delta).fold(at_centre, |acc, (&s, &d)| acc + s * d);
+    mv.intersect(natural).unwrap_or(natural)
+}
+
 /// h(c) + Σ_i slope_i · (B_i − c_i): encloses h on `bx` when every slope encloses ∂h/∂x_i
 /// there (the mean-value theorem; Clarke's for the Lipschitz kinks of abs, min and max).
 fn mean_value_form(value: Interval, slopes: &[Interval], bx: &[Interval], centre: &[f64]) -> Interval {
@@ -949,6 +989,29 @@ mod tests {
                 assert_eq!(a.v, b.v);
                 assert_eq!(a.d, b.d);
             }
+        }
+    }
+
+    /// A value that a nonlinear operation reads is narrowed by its own mean-value form first
+    /// (`centred`): over x ∈ [0.4, 0.6], 4x − 4x² is [0.16, 1.76] by its natural extension but
+    /// within [0.92, 1.08] by its mean-value form, so tanh of it takes slopes from the narrow
+    /// interval, and the first-order enclosure's width is about 0.07 where the natural value's
+    /// slopes would give about 0.16. It still holds every value.
+    #[test]
+    fn values_read_by_a_nonlinear_operation_are_narrowed_by_their_mean_value_form() {
+        let spec = ConditionSpec {
+            name: "t".into(),
+            variables: vec!["x".into()],
+            domain: vec![[0.4, 0.6]],
+            premise: vec![],
+            conclusion: vec![Atom::at_most("tanh(4*x - 4*x^2)", 0.0, false)],
+        };
+        let cond = Condition::compile(spec, &Functions::default()).unwrap();
+        let e = Evaluator::<1>::new(&cond, Enclosure::Both).enclose(&[Interval::new(0.4, 0.6)])[0];
+        assert!(e.hi - e.lo < 0.08, "{e:?}");
+        for k in 0..=200 {
+            let x = 0.4 + 0.001 * k as f64;
+            assert!(e.contains((4.0 * x - 4.0 * x * x).tanh()), "{e:?} at {x}");
         }
     }
 

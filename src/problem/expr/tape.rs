@@ -69,6 +69,11 @@ impl<S> Registers<S> {
     pub fn new() -> Self {
         Self::default()
     }
+
+    /// Every operation's value from the last evaluation, by operation index.
+    pub fn values(&self) -> &[S] {
+        &self.values
+    }
 }
 
 /// Hashable identity of an instruction (f64 fields by their bits).
@@ -336,6 +341,24 @@ impl Tape {
             .all(|op| !matches!(op, Op::Min(..) | Op::Max(..) | Op::Call(Func::Abs | Func::Sign | Func::Step, _)))
     }
 
+    /// Per operation, whether a nonlinear operation reads its value (a product, a quotient,
+    /// a power, min, max or a function): the values whose enclosures decide how wide the
+    /// later derivatives' enclosures are. Sums and scalings only add up their operands'.
+    pub fn read_by_nonlinear(&self) -> Vec<bool> {
+        let mut read = vec![false; self.ops.len()];
+        for op in &self.ops {
+            match *op {
+                Op::Mul(a, b) | Op::Div(a, b) | Op::Min(a, b) | Op::Max(a, b) => {
+                    read[a as usize] = true;
+                    read[b as usize] = true;
+                }
+                Op::PowI(a, _) | Op::PowF(a, _) | Op::Call(_, a) => read[a as usize] = true,
+                _ => {}
+            }
+        }
+        read
+    }
+
     pub fn n_outputs(&self) -> usize {
         self.outputs.len()
     }
@@ -343,6 +366,20 @@ impl Tape {
     /// Evaluate every output into `out`.
     #[inline]
     pub fn eval<S: Scalar>(&self, inputs: &[S], regs: &mut Registers<S>, out: &mut [S]) {
+        self.eval_adjusted(inputs, regs, out, |_, v| v);
+    }
+
+    /// As `eval`, passing each operation's value (but the constants' and the inputs') through
+    /// `adjust`, with the operation's index, before later operations read it: the verifier
+    /// tightens the enclosures over a box there (`verify::enclose`).
+    #[inline]
+    pub fn eval_adjusted<S: Scalar>(
+        &self,
+        inputs: &[S],
+        regs: &mut Registers<S>,
+        out: &mut [S],
+        mut adjust: impl FnMut(usize, S) -> S,
+    ) {
         debug_assert_eq!(inputs.len(), self.n_inputs);
         let first = if regs.tape == self.id {
             self.n_constant
@@ -373,7 +410,7 @@ impl Tape {
                 Op::Max(a, b) => r(a).max(r(b)),
                 Op::Call(f, a) => call(*f, r(a)),
             };
-            values[i] = v;
+            values[i] = if matches!(op, Op::Input(_) | Op::Const { .. }) { v } else { adjust(i, v) };
         }
         for (o, &i) in out.iter_mut().zip(&self.outputs) {
             *o = values[i as usize];
@@ -433,6 +470,25 @@ mod tests {
         let sins = t.ops.iter().filter(|o| matches!(o, Op::Call(Func::Sin, _))).count();
         let muls = t.ops.iter().filter(|o| matches!(o, Op::Mul(..))).count();
         assert_eq!((sins, muls), (1, 1));
+    }
+
+    /// In tanh(3x + y)·y + 2x, the sum inside tanh and the factors of the product are read by
+    /// nonlinear operations; the sums outside and the output are not.
+    #[test]
+    fn the_operands_of_nonlinear_operations_are_marked() {
+        let t = Tape::compile(&[parse("tanh(3*x + y)*y + 2*x", &xy).unwrap()], 2);
+        let read = t.read_by_nonlinear();
+        let marked = |f: &dyn Fn(&Op) -> bool| t.ops.iter().zip(&read).filter(|(o, _)| f(o)).all(|(_, &r)| r);
+        assert!(marked(&|o| matches!(o, Op::Call(Func::Tanh, _))), "tanh is a factor");
+        let inside = match t.ops.iter().find(|o| matches!(o, Op::Call(Func::Tanh, _))) {
+            Some(Op::Call(_, a)) => *a as usize,
+            _ => unreachable!("the tape has a tanh"),
+        };
+        assert!(read[inside], "the sum inside tanh");
+        let y = t.ops.iter().position(|o| matches!(o, Op::Input(1))).unwrap();
+        assert!(read[y], "y is a factor");
+        assert!(!read[t.outputs[0] as usize], "nothing reads the output");
+        assert_eq!(read.iter().filter(|&&r| r).count(), 3, "{:?} {read:?}", t.ops);
     }
 
     #[test]
