@@ -128,6 +128,9 @@ struct VerifyArgs {
     /// A certificate whose ν --outside uses (an E_c2 certificate of `zubov run`: e_c2_robust.json).
     #[arg(long, value_name = "CERTIFICATE")]
     nu: Option<PathBuf>,
+    /// V = network + λ·ν in every claim, with ν from --nu (`[levels] nu_weight`).
+    #[arg(long, value_name = "λ")]
+    nu_weight: Option<f64>,
     /// V ≤ LEVEL ⇒ the --into inequality.
     #[arg(long, value_name = "LEVEL")]
     inclusion: Option<f64>,
@@ -517,7 +520,11 @@ fn verify(args: &VerifyArgs) -> Result<(), Failure> {
     }
     let view = ProblemView::of(&problem);
     let (claim, search_from) = claim_of(args)?;
-    let subject = Subject { network: Some(network), nu: args.nu.as_deref().map(nu_of).transpose()? };
+    if args.nu_weight.is_some() && args.nu.is_none() {
+        return Err(Failure::Input("--nu-weight needs --nu CERTIFICATE (V = network + λ·nu)".into()));
+    }
+    let nu = args.nu.as_deref().map(nu_of).transpose()?;
+    let subject = Subject { network: Some(network), nu, nu_weight: args.nu_weight };
     let limits = Limits {
         max_boxes: args.max_boxes,
         time: Duration::from_secs_f64(args.time_limit.max(0.0)),
@@ -528,6 +535,7 @@ fn verify(args: &VerifyArgs) -> Result<(), Failure> {
         largest_band(&view, &subject, &claim, lo, args.enclosure, &limits)?
     } else {
         say!("claim     {}", claim.describe());
+        say_weighted_value(&subject);
         let v = verify_claim(&view, &subject, &claim, args.enclosure, &limits)?;
         print_verified(&v);
         v
@@ -623,11 +631,19 @@ fn finish(v: Verified, out: PathBuf) -> Result<(), Failure> {
     }
 }
 
+/// What `V` names where a subject weighs ν in (`Subject::nu_weight`).
+fn say_weighted_value(subject: &Subject) {
+    if let Some(lambda) = subject.nu_weight {
+        say!("where     V = network + {lambda}*nu");
+    }
+}
+
 fn check_file(path: &Path) -> Result<(), Failure> {
     let cert = Certificate::load(path)?;
     for c in &cert.claims {
         say!("claim     {}", c.claim.describe());
     }
+    say_weighted_value(&cert.subject);
     match check(&cert) {
         Ok(r) => {
             say!("valid: {} leaves re-verified in {:.3} s", r.leaves, r.seconds);

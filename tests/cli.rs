@@ -165,12 +165,17 @@ fn verify_outside_e_c2_reads_nu_from_a_certificate() {
     assert_eq!(checked.status.code(), Some(0));
     let checked = String::from_utf8_lossy(&checked.stdout);
     assert!(checked.contains("proved:  V(x) <= 0.4765625, 0.8591392713297208 <= nu(x) <= 1.5  =>"), "{checked}");
+    // With a weight on ν, V is the sum, and the claim's line says so.
+    let weighted = outside(&["--decrease", "0.4765625", "--nu-weight", "0.001", "--time-limit", "20"]);
+    let text = String::from_utf8_lossy(&weighted.stdout);
+    assert!(text.contains("where     V = network + 0.001*nu"), "{text}");
 
     for bad in [
         &["--decrease", "0.2:0.3", "--outside", "0.8", "--nu", nu_path][..],
         &["--decrease", "0.3", "--outside", "0.8"],
         &["--decrease", "0.3", "--outside", "0.8", "--nu", nu_path, "--nu-cap", "0.5"],
         &["--decrease", "0.2:0.3", "--nu-cap", "1.5"],
+        &["--decrease", "0.2:0.3", "--nu-weight", "2"],
     ] {
         assert_eq!(peer_args(bad).status.code(), Some(2), "{bad:?}");
     }

@@ -24,7 +24,15 @@ fn run_example_with(name: &str, extra: &str) -> (Value, std::path::PathBuf) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("examples/{name}.toml"));
     let text = std::fs::read_to_string(&path).unwrap() + extra;
     let problem = Problem::from_str(&text, &path.display().to_string()).unwrap().quick();
-    let tag = if extra.is_empty() { name.to_string() } else { format!("{name}-extra") };
+    // One directory per file text: tests of the same example run side by side.
+    let tag = if extra.is_empty() {
+        name.to_string()
+    } else {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        extra.hash(&mut h);
+        format!("{name}-extra-{:x}", h.finish())
+    };
     let dir = std::env::temp_dir().join(format!("zubov-pipeline-{tag}-{}", std::process::id()));
     let out = run(&problem, &dir, true).unwrap();
     let text = std::fs::read_to_string(dir.join("report.json")).unwrap();
@@ -138,6 +146,11 @@ fn svg_text_is_escaped(svg: &str) {
 /// which holds somewhere outside E_c2.)
 /// The run's own writer refuses it too (a run that produced it would stop).
 fn tampered_fails(cert: &Certificate, omega1: f64, omega2: f64, dir: &Path) {
+    if cert.subject.nu_weight.is_some() {
+        // The flip maps ω_nn's band onto itself, not V = ω_nn + λν's, and its claim may then
+        // hold vacuously; tests/verifier.rs rejects a weighted certificate with λ changed.
+        return;
+    }
     let mut bad = cert.clone();
     let last = bad.subject.network.as_mut().unwrap().layers.last_mut().unwrap();
     last.weight[0].iter_mut().for_each(|w| *w = -*w);
@@ -271,5 +284,24 @@ fn a_one_state_problem_runs_end_to_end_with_a_banded_plot() {
     assert_eq!(row(22), row(402), "the bands are not vertical");
     let orange = row(22).chunks(channels).filter(|p| p[..3] == [240, 150, 20]).count();
     assert!(orange >= 2, "E_c1's interval is not drawn ({orange} orange pixels)");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `[levels] nu_weight`: the sets are sublevel sets of V = ω_nn + λ·ν, and every certificate
+/// says so and checks.
+#[test]
+fn polynomial_end_to_end_with_the_value_plus_nu() {
+    let (report, dir) = run_example_with("polynomial", "\n[levels]\nlemma = \"outside\"\nnu_weight = 1\n");
+    let neural = assert_report_and_certificates(&report, &dir);
+    assert!(neural >= 1, "{report}");
+    for scenario in ["nominal", "robust"] {
+        for method in ["nominal_nn", "robust_nn"] {
+            let m = &report["scenarios"][scenario][method];
+            assert_eq!(m["nu_weight"], 1.0, "{m}");
+            if let Some(file) = m["certificate"].as_str() {
+                assert_eq!(Certificate::load(&dir.join(file)).unwrap().subject.nu_weight, Some(1.0));
+            }
+        }
+    }
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -183,7 +183,7 @@ fn refinement_settings_default_parse_are_checked_and_capped_by_quick() {
 fn level_settings_default_parse_and_are_capped_by_quick() {
     use zubov::problem::{Lemma, LevelSettings};
     let with = |lines: &str| with_section("levels", lines);
-    let levels = |condition_time, budget, lemma| LevelSettings { condition_time, budget, lemma };
+    let levels = |condition_time, budget, lemma| LevelSettings { condition_time, budget, lemma, nu_weight: None };
     let default = Problem::from_str(BASE, "l.toml").unwrap();
     assert_eq!(default.levels, levels(60.0, 150.0, Lemma::Seed));
     let longer = with("condition_time = 200\nbudget = 900.5\nlemma = \"outside\"").unwrap();
@@ -199,6 +199,8 @@ fn level_settings_default_parse_and_are_capped_by_quick() {
     expect_error("[domain]\n", "[levels]\nbudget = 0\n[domain]\n", 11, "`budget` must be a positive number");
     expect_error("[domain]\n", "[levels]\ncondition_time = -1\n[domain]\n", 11, "`condition_time` must be a positive");
     expect_error("[domain]\n", "[levels]\ntime = 1\n[domain]\n", 11, "unknown field `time`");
+    assert_eq!(with("nu_weight = 2.5").unwrap().levels.nu_weight, Some(2.5));
+    expect_error("[domain]\n", "[levels]\nnu_weight = 0\n[domain]\n", 11, "`nu_weight` must be a positive number");
 }
 
 #[test]
@@ -278,8 +280,16 @@ fn every_example_file_loads_under_its_own_name() {
         .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
         .collect();
     names.sort();
-    let expected =
-        ["pendulum", "polynomial", "rational", "rigid_rod", "rigid_rod_outside", "two_machine", "van_der_pol"];
+    let expected = [
+        "pendulum",
+        "polynomial",
+        "rational",
+        "rigid_rod",
+        "rigid_rod_outside",
+        "rigid_rod_refined",
+        "two_machine",
+        "van_der_pol",
+    ];
     assert_eq!(names, expected);
     for name in &names {
         let p = example(name);

@@ -255,7 +255,7 @@ fn nothing_is_proved_that_dense_sampling_refutes() {
         let nu_tape = zubov::problem::expr::Tape::compile(&[nu.expr(&view.states).unwrap()], view.states.len());
         for trial in 0..4u64 {
             let net = random_network(100 * k as u64 + trial, 2, 6);
-            let subject = Subject { network: Some(net.clone()), nu: Some(nu.clone()) };
+            let subject = Subject { network: Some(net.clone()), nu: Some(nu.clone()), nu_weight: None };
             let nu_at = |p: &[f64]| nu_tape.eval_one::<f64>(p);
             // Levels around each function's range on the domain, so outcomes vary.
             let (lo, hi) = levels(&view.verify, |p| net.forward(p), 0.3, 0.4 + 0.15 * trial as f64);
@@ -600,4 +600,49 @@ fn a_leaf_that_relies_on_a_premise_upper_bound_is_judged_again_when_it_rises() {
     let prior = Prior { spec: &low.spec, tree: &tree, hints: &hints, shares: &shares, reopenable: &reopenable };
     let warm = search_from(&band(0.65), Enclosure::default(), &limits, Some(&prior));
     assert_eq!(warm.verdict(), "refuted");
+}
+
+/// With `nu_weight` λ, `V` is the network plus λ·ν in every condition, and the certificate
+/// carries λ: on the two-machine example a network of tiny random weights does not decrease
+/// on its own range, but V = network + 2ν does on a band of ν inside E_c2 (ν's decrease
+/// outweighs the network's change). `zubov check` accepts that certificate, and rejects it
+/// with λ changed to one under which the claim is false.
+#[test]
+fn a_weighted_value_is_the_network_plus_lambda_nu_and_its_certificate_says_so() {
+    let problem = example("two_machine");
+    let view = ProblemView::of(&problem);
+    let mut net = random_network(7, 2, 6);
+    let last = net.layers.last_mut().unwrap();
+    last.weight.iter_mut().flatten().for_each(|w| *w *= 1e-4);
+    last.bias[0] = 0.0;
+    let nu = lmi_nu(&problem);
+    // ν in [0.02, 0.05] lies inside the example's E_c2 (c2 = 5.4e-2 under W), where ν decreases.
+    let claim = Claim::Decrease { function: Function::V, lo: 0.04, hi: 0.1, epsilon: 0.0 };
+    let alone = Subject { network: Some(net.clone()), nu: Some(nu.clone()), nu_weight: None };
+    let weighted = Subject { nu_weight: Some(2.0), ..alone.clone() };
+    let limits = quick_limits();
+    // The network alone (within ±1e-3) does not decrease on its own range.
+    let own = Claim::Decrease { function: Function::V, lo: -0.01, hi: 0.01, epsilon: 0.0 };
+    let v = verify_claim(&view, &alone, &own, Enclosure::default(), &limits).unwrap();
+    assert_eq!(v.verdict(), "refuted", "the network alone does not decrease");
+    let v = verify_claim(&view, &weighted, &claim, Enclosure::default(), &limits).unwrap();
+    assert_eq!(v.verdict(), "proved", "V = network + 2 nu decreases");
+    // The tape's V at a point is the network's value plus 2ν.
+    let (cond, _) = v.outcomes.last().unwrap();
+    let x = [0.3, -0.2];
+    let j = cond.atoms().iter().position(|a| a.expr == view.v_at_x()).expect("V(x) is the premise");
+    let at = |p: &[f64]| cond.values_at(&[p[0], p[1], 0.0][..view.domain().len()])[j];
+    let nu_tape = zubov::problem::expr::Tape::compile(&[nu.expr(&view.states).unwrap()], 2);
+    let expected = net.forward(&x) + 2.0 * nu_tape.eval_one::<f64>(&x);
+    assert!((at(&x) - expected).abs() < 1e-12, "{} against {expected}", at(&x));
+    let cert = v.certificate.unwrap();
+    assert!(serde_json::to_string(&cert).unwrap().contains("\"nu_weight\":2.0"));
+    assert!(check(&cert).is_ok());
+    // With λ = 0.8 the band reaches ν beyond E_c2, where ν's decrease fails: the claim is
+    // false, and the certificate with its λ changed to 0.8 must not check.
+    let low = Subject { nu_weight: Some(0.8), ..weighted.clone() };
+    assert_eq!(verify_claim(&view, &low, &claim, Enclosure::default(), &limits).unwrap().verdict(), "refuted");
+    assert!(check(&Certificate { subject: low, ..cert.clone() }).is_err(), "accepted with λ = 0.8");
+    let no_nu = Subject { nu: None, ..weighted };
+    assert!(no_nu.functions(&view.states).unwrap_err().contains("needs both a network and a nu"));
 }

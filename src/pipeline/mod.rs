@@ -629,6 +629,7 @@ fn report_json(
             "omega1": r.omega1,
             "omega2": r.omega2,
             "nu_cap": r.nu_cap,
+            "nu_weight": r.nu_weight,
             "epsilon": r.epsilon,
             "volume_fraction": r.volume_fraction,
             "simulation": r.simulation,

@@ -106,6 +106,9 @@ pub struct NeuralRoa {
     /// it has one (`Claim::DecreaseOutside`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub nu_cap: Option<f64>,
+    /// λ of V = ω_nn + λ·ν (`[levels] nu_weight`), whose levels ω1 and ω2 are; none: ω_nn's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nu_weight: Option<f64>,
     pub epsilon: f64,
     pub candidates: Candidates,
     /// Every verification attempt: which condition, at which levels, and its verdict.
@@ -140,6 +143,14 @@ impl NeuralRoa {
     /// The levels in words: "ω1 = …, ω2 = …" (or "ω2 = … ∪ E_c2" under `Lemma::Outside`)
     /// where certified; else the candidate ω1, or that there is none.
     pub fn levels_text(&self) -> String {
+        let levels = self.levels_of_omega_text();
+        match self.nu_weight {
+            Some(lambda) => format!("{levels} (of V = ω_nn + {lambda}·ν)"),
+            None => levels,
+        }
+    }
+
+    fn levels_of_omega_text(&self) -> String {
         match (self.omega2, self.lemma) {
             (Some(w2), Lemma::Seed) if self.certified => format!("ω1 = {:.4e}, ω2 = {w2:.4e}", self.omega1),
             (Some(w2), Lemma::Outside) if self.certified => match self.nu_cap {
@@ -232,9 +243,11 @@ fn no_candidate_omega1(omega1_underline: f64, omega1_bar: f64) -> String {
     )
 }
 
-/// What the conditions on `omega` are stated over: the problem, and ω_nn with `e`'s ν.
+/// What the conditions on `omega` are stated over: the problem, and V = ω_nn (+ λ·ν with
+/// `[levels] nu_weight`) with `e`'s ν.
 fn conditions_of(problem: &Problem, omega: &Mlp, e: &Ellipsoids) -> (ProblemView, Subject) {
-    (ProblemView::of(problem), Subject { network: Some(omega.clone()), nu: Some(e.nu.clone()) })
+    let subject = Subject { network: Some(omega.clone()), nu: Some(e.nu.clone()), nu_weight: problem.levels.nu_weight };
+    (ProblemView::of(problem), subject)
 }
 
 /// Counterexamples for the refinement of `omega` (`[train] refine`): the `keep` lowest-level
@@ -319,6 +332,7 @@ pub fn neural_roa(
         omega1: found.as_ref().map_or(f64::NAN, |c| c.omega1),
         omega2: None,
         nu_cap: None,
+        nu_weight: problem.levels.nu_weight,
         epsilon: DW_EPSILON,
         candidates: found.clone().unwrap_or_default(),
         attempts: Vec::new(),
@@ -388,10 +402,34 @@ pub fn measure_volume(
         return Ok(());
     }
     let points = halton_points(&problem.verify, volume_points);
-    let nu = NuAt::new(problem, e, roa.lemma)?;
-    let hits: Vec<bool> = points.par_iter().map(|x| roa.contains(omega.forward(x), nu.at(x), e.c2)).collect();
+    let (value, nu) = (ValueAt::new(problem, omega, e)?, NuAt::new(problem, e, roa.lemma)?);
+    let hits: Vec<bool> = points.par_iter().map(|x| roa.contains(value.at(x), nu.at(x), e.c2)).collect();
     (roa.volume_fraction, roa.sample) = super::fraction_and_sample(&points, hits.into_iter());
     Ok(())
+}
+
+/// V at a state as the conditions define it (`conditions_of`): ω_nn, plus λ·ν with
+/// `[levels] nu_weight` = λ.
+pub struct ValueAt<'a> {
+    omega: &'a Mlp,
+    weighted_nu: Option<(f64, crate::problem::expr::Tape)>,
+}
+
+impl<'a> ValueAt<'a> {
+    pub fn new(problem: &Problem, omega: &'a Mlp, e: &Ellipsoids) -> Result<ValueAt<'a>, String> {
+        let weighted_nu = match problem.levels.nu_weight {
+            None => None,
+            Some(lambda) => {
+                Some((lambda, crate::problem::expr::Tape::compile(&[e.nu.expr(&problem.states)?], problem.n())))
+            }
+        };
+        Ok(ValueAt { omega, weighted_nu })
+    }
+
+    pub fn at(&self, x: &[f64]) -> f64 {
+        let omega = self.omega.forward(x);
+        self.weighted_nu.as_ref().map_or(omega, |(lambda, nu)| omega + lambda * nu.eval_one::<f64>(x))
+    }
 }
 
 /// ν at a state where the lemma adds E_c2 = {ν ≤ c2} to the certified set (and a cap on ν may
@@ -428,8 +466,8 @@ struct Reach {
 impl Reach {
     fn new(problem: &Problem, omega: &Mlp, e: &Ellipsoids) -> Result<Reach, String> {
         let points = halton_points(&problem.verify, REACH_POINTS);
-        let nu = NuAt::new(problem, e, problem.levels.lemma)?;
-        let points: Vec<(f64, f64)> = points.par_iter().map(|x| (omega.forward(x), nu.at(x))).collect();
+        let (value, nu) = (ValueAt::new(problem, omega, e)?, NuAt::new(problem, e, problem.levels.lemma)?);
+        let points: Vec<(f64, f64)> = points.par_iter().map(|x| (value.at(x), nu.at(x))).collect();
         // Under the seed's lemma E_c2's measured fraction; where E_c2 is part of the set, its
         // fraction of these points, so that any level that adds a point counts.
         let e_c2 = match problem.levels.lemma {
@@ -625,6 +663,7 @@ mod tests {
             omega1: f64::NAN,
             omega2: Some(0.5),
             nu_cap: Some(2.0),
+            nu_weight: None,
             epsilon: DW_EPSILON,
             candidates: Candidates::default(),
             attempts: Vec::new(),

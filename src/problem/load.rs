@@ -678,6 +678,7 @@ fn level_settings(ctx: &Ctx, spec: &FileSpec) -> Result<LevelSettings> {
         condition_time: positive_real(ctx, &l.condition_time, default.condition_time, "condition_time")?,
         budget: positive_real(ctx, &l.budget, default.budget, "budget")?,
         lemma,
+        nu_weight: l.nu_weight.as_ref().map(|w| positive_real(ctx, &Some(w.clone()), 1.0, "nu_weight")).transpose()?,
     })
 }
 

@@ -171,6 +171,10 @@ pub struct LevelSettings {
     /// tried); past it no further attempt starts.
     pub budget: f64,
     pub lemma: Lemma,
+    /// λ of V = ω_nn + λ·ν, whose sublevel sets are certified in place of ω_nn's (None: ω_nn
+    /// alone, the seed's). The initial ν adds its own decrease to the network's where ν
+    /// decreases, which widens the margins that the verifier must resolve.
+    pub nu_weight: Option<f64>,
 }
 
 /// Which conditions certify a network's sublevel set.
@@ -186,7 +190,7 @@ pub enum Lemma {
 
 impl Default for LevelSettings {
     fn default() -> LevelSettings {
-        LevelSettings { condition_time: 60.0, budget: 150.0, lemma: Lemma::Seed }
+        LevelSettings { condition_time: 60.0, budget: 150.0, lemma: Lemma::Seed, nu_weight: None }
     }
 }
 

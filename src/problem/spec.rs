@@ -149,6 +149,7 @@ pub struct LevelsSpec {
     pub condition_time: Option<Spanned<f64>>,
     pub budget: Option<Spanned<f64>>,
     pub lemma: Option<Spanned<String>>,
+    pub nu_weight: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]

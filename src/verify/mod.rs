@@ -16,6 +16,7 @@ pub use search::{search, Limits, Outcome, SearchStats};
 use crate::nn::Mlp;
 use crate::problem::expr::{parse_with, Expr, Tape};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// `lo ≤ expr ≤ hi` (strict: `lo < expr < hi`); a missing bound is no constraint. A
 /// conclusion atom may have an alternative (`or`): it then holds where either does.
@@ -137,15 +138,19 @@ pub struct Subject {
     pub network: Option<Mlp>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nu: Option<Nu>,
+    /// λ of V = network + λ·ν (`[levels] nu_weight`): where given, `V` is that sum, whose
+    /// sublevel sets the claims are about; the network alone where not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nu_weight: Option<f64>,
 }
 
 impl Subject {
     pub fn network(net: &Mlp) -> Subject {
-        Subject { network: Some(net.clone()), nu: None }
+        Subject { network: Some(net.clone()), nu: None, nu_weight: None }
     }
 
     pub fn nu(nu: Nu) -> Subject {
-        Subject { network: None, nu: Some(nu) }
+        Subject { network: None, nu: Some(nu), nu_weight: None }
     }
 
     /// The callable functions, for conditions over `states`.
@@ -161,6 +166,20 @@ impl Subject {
             let at_x = nu.expr(states)?;
             f.nu_change = Some((2 * n, nu.change(&at_x, n)));
             f.nu = Some((n, at_x));
+        }
+        if let Some(lambda) = self.nu_weight {
+            let (Some((k, net)), Some((_, nu))) = (&f.network, &f.nu) else {
+                return Err("nu_weight: V = network + λ·nu needs both a network and a nu".into());
+            };
+            if !(lambda.is_finite() && lambda > 0.0) {
+                return Err(format!("nu_weight: λ = {lambda} must be a positive number"));
+            }
+            if *k != states.len() {
+                return Err(format!("nu_weight: the network takes {k} inputs but nu {} states", states.len()));
+            }
+            // λ is carried as its f64, exactly.
+            let weighted = Expr::Mul(Arc::new(Expr::num(lambda)), Arc::new(nu.clone()));
+            f.network = Some((*k, Expr::Add(Arc::new(net.clone()), Arc::new(weighted))));
         }
         Ok(f)
     }
