@@ -489,9 +489,35 @@ fn decrease_level(text: &str) -> Result<f64, String> {
     text.trim().parse().map_err(|_| format!("--decrease: `{text}` is not a number"))
 }
 
-/// The ν of the certificate `path` (--nu).
-fn nu_of(path: &Path) -> Result<Nu, String> {
-    Certificate::load(path)?.subject.nu.ok_or_else(|| format!("{}: the certificate has no nu", path.display()))
+/// The ν of the certificate `path` (--nu), and the largest level up to which it proves ν's
+/// decrease (its E_c2), if it proves one.
+fn nu_of(path: &Path) -> Result<(Nu, Option<f64>), String> {
+    let cert = Certificate::load(path)?;
+    let proved = cert
+        .claims
+        .iter()
+        .filter_map(|c| match c.claim {
+            Claim::Decrease { function: Function::Nu, hi, .. } => Some(hi),
+            _ => None,
+        })
+        .reduce(f64::max);
+    let nu = cert.subject.nu.ok_or_else(|| format!("{}: the certificate has no nu", path.display()))?;
+    Ok((nu, proved))
+}
+
+/// A C2 of --outside above the E_c2 that --nu's certificate proves: the condition may still
+/// be proved, but {V ≤ HI} ∪ {ν < C2} is then no ROA by that certificate.
+fn warn_beyond_e_c2(c2: Option<f64>, proved: Option<f64>, path: &Path) {
+    let Some(c2) = c2 else { return };
+    match proved {
+        Some(level) if c2 <= level => {}
+        Some(level) => eprintln!(
+            "warning: --outside {c2} lies above the level {level} up to which {} proves nu's decrease (its E_c2): \
+             the set this claim adds E_c2 to is no ROA by that certificate",
+            path.display()
+        ),
+        None => eprintln!("warning: {} proves no decrease of nu: --outside's E_c2 is not established", path.display()),
+    }
 }
 
 fn split_inequality(text: &str) -> Result<(String, f64, bool), String> {
@@ -523,7 +549,14 @@ fn verify(args: &VerifyArgs) -> Result<(), Failure> {
     if args.nu_weight.is_some() && args.nu.is_none() {
         return Err(Failure::Input("--nu-weight needs --nu CERTIFICATE (V = network + λ·nu)".into()));
     }
-    let nu = args.nu.as_deref().map(nu_of).transpose()?;
+    let nu = match args.nu.as_deref() {
+        Some(path) => {
+            let (nu, proved) = nu_of(path)?;
+            warn_beyond_e_c2(args.outside, proved, path);
+            Some(nu)
+        }
+        None => None,
+    };
     let subject = Subject { network: Some(network), nu, nu_weight: args.nu_weight };
     let limits = Limits {
         max_boxes: args.max_boxes,

@@ -150,6 +150,9 @@ fn verify_outside_e_c2_reads_nu_from_a_certificate() {
     let ok = outside(&["--decrease", "0.4765625"]);
     let text = String::from_utf8_lossy(&ok.stdout);
     assert_eq!(ok.status.code(), Some(0), "{text}");
+    // This ν's certificate proves an inclusion, not ν's decrease: no E_c2, and it says so.
+    let warned = String::from_utf8_lossy(&ok.stderr);
+    assert!(warned.contains("proves no decrease of nu: --outside's E_c2 is not established"), "{warned}");
     assert!(text.contains("or nu(f(x,w)) < 0.8591392713297208"), "{text}");
     assert_eq!(zubov().arg("check").arg(&out).output().unwrap().status.code(), Some(0));
     let refuted = outside(&["--decrease", "0.478515625"]);

@@ -508,10 +508,10 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         self.centre_values(&centre);
         let duals: Vec<Dual<Interval, N>> =
             bx.iter().enumerate().map(|(i, &b)| Dual::variable(b, i, bx.len())).collect();
-        let (delta, narrowed, at_centre) = (offsets(bx, &centre), &self.narrowed, self.iv_regs.values());
+        let (narrowed, at_centre) = (&self.narrowed, self.iv_regs.values());
         self.tape.eval_adjusted(&duals, &mut self.dual_regs, &mut self.dual_out, |i, mut d| {
             if narrowed[i] {
-                d.v = centred(d.v, &d.d, at_centre[i], &delta);
+                d.v = centred(d.v, &d.d, at_centre[i], bx, &centre);
             }
             d
         });
@@ -541,12 +541,12 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
         self.centre_duals(&centre);
         let over_box: Vec<Dual2<Interval, N>> = (0..n).map(|i| Dual2::variable(bx[i], i, n)).collect();
-        let (delta, narrowed, at_centre) = (offsets(bx, &centre), &self.narrowed, self.centre_dual_regs.values());
+        let (narrowed, at_centre) = (&self.narrowed, self.centre_dual_regs.values());
         // The centre duals' values are `centre_values`' bit for bit and the value and
         // gradient parts here are `eval_duals`', so the values are narrowed alike.
         self.tape.eval_adjusted(&over_box, &mut self.hyper_regs, &mut self.hyper_out, |i, mut h| {
             if narrowed[i] {
-                h.v = centred(h.v, &h.g, at_centre[i].v, &delta);
+                h.v = centred(h.v, &h.g, at_centre[i].v, bx, &centre);
             }
             h
         });
@@ -929,17 +929,17 @@ fn taylor_form<const N: usize>(
     t
 }
 
-/// An operation's natural enclosure over a box, narrowed by its mean-value form from its
-/// value at the centre and its slopes over the box (δ = B − c): what the tape's later
+/// An operation's natural enclosure over `bx`, narrowed by its mean-value form from its
+/// value at the centre and its slopes over the box: what the tape's later
 /// operations then read, over boxes that the duals are evaluated on. Through a network's
 /// layers the natural extension widens by the sum of the weights' magnitudes times each
 /// input's width; the mean-value form by the layer's slopes, in which the weights of
 /// opposite signs cancel. A value that may be undefined (ENTIRE) stays so.
-fn centred(natural: Interval, slopes: &[Interval], at_centre: Interval, delta: &[Interval]) -> Interval {
+fn centred(natural: Interval, slopes: &[Interval], at_centre: Interval, bx: &[Interval], centre: &[f64]) -> Interval {
     if natural == Interval::ENTIRE {
         return natural;
     }
-    let mv = slopes.iter().zip(delta).fold(at_centre, |acc, (&s, &d)| acc + s * d);
+    let mv = mean_value_form(at_centre, slopes, bx, centre);
     mv.intersect(natural).unwrap_or(natural)
 }
 
