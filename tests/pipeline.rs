@@ -41,6 +41,11 @@ fn run_example_with(name: &str, extra: &str) -> (Value, std::path::PathBuf) {
     (report, dir)
 }
 
+/// The report's network sets: both networks under both scenarios.
+fn network_sets(report: &Value) -> impl Iterator<Item = &Value> {
+    ["nominal", "robust"].into_iter().flat_map(move |s| ["nominal_nn", "robust_nn"].map(|m| &report["scenarios"][s][m]))
+}
+
 /// Every method of every scenario: the fields, and a certificate that checks for each set
 /// reported certified. Returns how many neural sets were certified.
 fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
@@ -203,15 +208,12 @@ fn polynomial_end_to_end_with_the_decrease_outside_e_c2() {
     let (report, dir) = run_example_with("polynomial", "\n[levels]\nlemma = \"outside\"\n");
     let neural = assert_report_and_certificates(&report, &dir);
     assert!(neural >= 1, "{report}");
-    for scenario in ["nominal", "robust"] {
-        for method in ["nominal_nn", "robust_nn"] {
-            let m = &report["scenarios"][scenario][method];
-            assert_eq!(m["lemma"], "outside");
-            let attempts = m["attempts"].as_array().unwrap();
-            assert!(attempts.iter().all(|a| !a.as_str().unwrap().contains("c2w2_inclusion")), "{attempts:?}");
-            if let Some(file) = m["certificate"].as_str() {
-                outside_a_larger_ellipsoid_proves_no_roa(&Certificate::load(&dir.join(file)).unwrap());
-            }
+    for m in network_sets(&report) {
+        assert_eq!(m["lemma"], "outside");
+        let attempts = m["attempts"].as_array().unwrap();
+        assert!(attempts.iter().all(|a| !a.as_str().unwrap().contains("c2w2_inclusion")), "{attempts:?}");
+        if let Some(file) = m["certificate"].as_str() {
+            outside_a_larger_ellipsoid_proves_no_roa(&Certificate::load(&dir.join(file)).unwrap());
         }
     }
     // The plots' legends name the certified sets as unions.
@@ -294,13 +296,10 @@ fn polynomial_end_to_end_with_the_value_plus_nu() {
     let (report, dir) = run_example_with("polynomial", "\n[levels]\nlemma = \"outside\"\nnu_weight = 1\n");
     let neural = assert_report_and_certificates(&report, &dir);
     assert!(neural >= 1, "{report}");
-    for scenario in ["nominal", "robust"] {
-        for method in ["nominal_nn", "robust_nn"] {
-            let m = &report["scenarios"][scenario][method];
-            assert_eq!(m["nu_weight"], 1.0, "{m}");
-            if let Some(file) = m["certificate"].as_str() {
-                assert_eq!(Certificate::load(&dir.join(file)).unwrap().subject.nu_weight, Some(1.0));
-            }
+    for m in network_sets(&report) {
+        assert_eq!(m["nu_weight"], 1.0, "{m}");
+        if let Some(file) = m["certificate"].as_str() {
+            assert_eq!(Certificate::load(&dir.join(file)).unwrap().subject.nu_weight, Some(1.0));
         }
     }
     std::fs::remove_dir_all(&dir).ok();
