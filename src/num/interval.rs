@@ -218,8 +218,19 @@ impl Interval {
     /// pole) give ENTIRE. Functions whose range has a finite bound (sin, cos, tanh, sign,
     /// step, exp, abs, even powers) and min/max then give ENTIRE too, as f64 gives NaN, so
     /// that no proof covers such a point (−abs(sqrt(1 − x)) < 1 would hold where x > 1).
-    fn may_be_undefined(self) -> bool {
+    pub(crate) fn may_be_undefined(self) -> bool {
         self.lo == f64::NEG_INFINITY && self.hi == f64::INFINITY
+    }
+
+    /// `f(self)` where `self` is defined; ENTIRE where it may not be (`may_be_undefined`):
+    /// the rule of the functions whose range is bounded.
+    #[inline]
+    fn where_defined(self, f: impl FnOnce(Self) -> Self) -> Self {
+        if self.may_be_undefined() {
+            Interval::ENTIRE
+        } else {
+            f(self)
+        }
     }
 }
 
@@ -389,39 +400,37 @@ impl Scalar for Interval {
     }
 
     fn sin(self) -> Self {
-        if self.may_be_undefined() {
-            return Interval::ENTIRE;
-        }
-        if !(self.hi - self.lo < 2.0 * PI) {
-            return Interval::new(-1.0, 1.0);
-        }
-        let (a, b) = (libm::sin(self.lo), libm::sin(self.hi));
-        let mut r = Interval::libm_bounds(a.min(b), a.max(b));
-        if may_contain_periodic(self.lo, self.hi, FRAC_PI_2, 2.0 * PI) {
-            r.hi = 1.0;
-        }
-        if may_contain_periodic(self.lo, self.hi, -FRAC_PI_2, 2.0 * PI) {
-            r.lo = -1.0;
-        }
-        r.clamp_to(-1.0, 1.0)
+        self.where_defined(|x| {
+            if !(x.hi - x.lo < 2.0 * PI) {
+                return Interval::new(-1.0, 1.0);
+            }
+            let (a, b) = (libm::sin(x.lo), libm::sin(x.hi));
+            let mut r = Interval::libm_bounds(a.min(b), a.max(b));
+            if may_contain_periodic(x.lo, x.hi, FRAC_PI_2, 2.0 * PI) {
+                r.hi = 1.0;
+            }
+            if may_contain_periodic(x.lo, x.hi, -FRAC_PI_2, 2.0 * PI) {
+                r.lo = -1.0;
+            }
+            r.clamp_to(-1.0, 1.0)
+        })
     }
 
     fn cos(self) -> Self {
-        if self.may_be_undefined() {
-            return Interval::ENTIRE;
-        }
-        if !(self.hi - self.lo < 2.0 * PI) {
-            return Interval::new(-1.0, 1.0);
-        }
-        let (a, b) = (libm::cos(self.lo), libm::cos(self.hi));
-        let mut r = Interval::libm_bounds(a.min(b), a.max(b));
-        if may_contain_periodic(self.lo, self.hi, 0.0, 2.0 * PI) {
-            r.hi = 1.0;
-        }
-        if may_contain_periodic(self.lo, self.hi, PI, 2.0 * PI) {
-            r.lo = -1.0;
-        }
-        r.clamp_to(-1.0, 1.0)
+        self.where_defined(|x| {
+            if !(x.hi - x.lo < 2.0 * PI) {
+                return Interval::new(-1.0, 1.0);
+            }
+            let (a, b) = (libm::cos(x.lo), libm::cos(x.hi));
+            let mut r = Interval::libm_bounds(a.min(b), a.max(b));
+            if may_contain_periodic(x.lo, x.hi, 0.0, 2.0 * PI) {
+                r.hi = 1.0;
+            }
+            if may_contain_periodic(x.lo, x.hi, PI, 2.0 * PI) {
+                r.lo = -1.0;
+            }
+            r.clamp_to(-1.0, 1.0)
+        })
     }
 
     fn tan(self) -> Self {
@@ -432,11 +441,10 @@ impl Scalar for Interval {
     }
 
     fn exp(self) -> Self {
-        if self.may_be_undefined() {
-            return Interval::ENTIRE;
-        }
-        let r = self.increasing(libm::exp);
-        Interval { lo: r.lo.max(0.0), hi: r.hi }
+        self.where_defined(|x| {
+            let r = x.increasing(libm::exp);
+            Interval { lo: r.lo.max(0.0), hi: r.hi }
+        })
     }
 
     fn ln(self) -> Self {
@@ -456,37 +464,27 @@ impl Scalar for Interval {
     }
 
     fn tanh(self) -> Self {
-        if self.may_be_undefined() {
-            return Interval::ENTIRE;
-        }
-        self.increasing(libm::tanh).clamp_to(-1.0, 1.0)
+        self.where_defined(|x| x.increasing(libm::tanh).clamp_to(-1.0, 1.0))
     }
 
     fn abs(self) -> Self {
-        if self.may_be_undefined() {
-            return Interval::ENTIRE;
-        }
-        if self.lo >= 0.0 {
-            self
-        } else if self.hi <= 0.0 {
-            -self
-        } else {
-            Interval { lo: 0.0, hi: (-self.lo).max(self.hi) }
-        }
+        self.where_defined(|x| {
+            if x.lo >= 0.0 {
+                x
+            } else if x.hi <= 0.0 {
+                -x
+            } else {
+                Interval { lo: 0.0, hi: (-x.lo).max(x.hi) }
+            }
+        })
     }
 
     fn min(self, o: Self) -> Self {
-        if self.may_be_undefined() || o.may_be_undefined() {
-            return Interval::ENTIRE;
-        }
-        Interval { lo: self.lo.min(o.lo), hi: self.hi.min(o.hi) }
+        self.where_defined(|a| o.where_defined(|b| Interval { lo: a.lo.min(b.lo), hi: a.hi.min(b.hi) }))
     }
 
     fn max(self, o: Self) -> Self {
-        if self.may_be_undefined() || o.may_be_undefined() {
-            return Interval::ENTIRE;
-        }
-        Interval { lo: self.lo.max(o.lo), hi: self.hi.max(o.hi) }
+        self.where_defined(|a| o.where_defined(|b| Interval { lo: a.lo.max(b.lo), hi: a.hi.max(b.hi) }))
     }
 
     fn powi(self, n: i32) -> Self {
@@ -496,23 +494,22 @@ impl Scalar for Interval {
         if n < 0 {
             return self.powi(-n).recip();
         }
-        if self.may_be_undefined() {
-            return Interval::ENTIRE;
-        }
         let k = n as u32;
-        let pow_signed = |x: f64, round_up: bool| {
-            if x >= 0.0 {
-                Interval::pow_nonneg(x, k, round_up)
+        let pow_signed = |v: f64, round_up: bool| {
+            if v >= 0.0 {
+                Interval::pow_nonneg(v, k, round_up)
             } else {
-                -Interval::pow_nonneg(-x, k, !round_up)
+                -Interval::pow_nonneg(-v, k, !round_up)
             }
         };
-        if k % 2 == 1 {
-            Interval::checked(pow_signed(self.lo, false), pow_signed(self.hi, true))
-        } else {
-            let m = self.abs();
-            Interval::checked(Interval::pow_nonneg(m.lo, k, false), Interval::pow_nonneg(m.hi, k, true))
-        }
+        self.where_defined(|x| {
+            if k % 2 == 1 {
+                Interval::checked(pow_signed(x.lo, false), pow_signed(x.hi, true))
+            } else {
+                let m = x.abs();
+                Interval::checked(Interval::pow_nonneg(m.lo, k, false), Interval::pow_nonneg(m.hi, k, true))
+            }
+        })
     }
 
     fn powf(self, p: f64) -> Self {
@@ -525,19 +522,15 @@ impl Scalar for Interval {
     }
 
     fn sign(self) -> Self {
-        if self.may_be_undefined() {
-            return Interval::ENTIRE;
-        }
-        Interval { lo: Scalar::sign(self.lo), hi: Scalar::sign(self.hi) }
+        self.where_defined(|x| Interval { lo: Scalar::sign(x.lo), hi: Scalar::sign(x.hi) })
     }
 
     fn step(self) -> Self {
-        if self.may_be_undefined() {
-            return Interval::ENTIRE;
-        }
-        let lo = if self.lo > 0.0 { 1.0 } else { 0.0 };
-        let hi = if self.hi >= 0.0 { 1.0 } else { 0.0 };
-        Interval { lo, hi }
+        self.where_defined(|x| {
+            let lo = if x.lo > 0.0 { 1.0 } else { 0.0 };
+            let hi = if x.hi >= 0.0 { 1.0 } else { 0.0 };
+            Interval { lo, hi }
+        })
     }
 }
 

@@ -936,7 +936,7 @@ fn taylor_form<const N: usize>(
 /// input's width; the mean-value form by the layer's slopes, in which the weights of
 /// opposite signs cancel. A value that may be undefined (ENTIRE) stays so.
 fn centred(natural: Interval, slopes: &[Interval], at_centre: Interval, bx: &[Interval], centre: &[f64]) -> Interval {
-    if natural == Interval::ENTIRE {
+    if natural.may_be_undefined() {
         return natural;
     }
     let mv = mean_value_form(at_centre, slopes, bx, centre);
