@@ -402,50 +402,52 @@ pub fn measure_volume(
         return Ok(());
     }
     let points = halton_points(&problem.verify, volume_points);
-    let (value, nu) = (ValueAt::new(problem, omega, e)?, NuAt::new(problem, e, roa.lemma)?);
-    let hits: Vec<bool> = points.par_iter().map(|x| roa.contains(value.at(x), nu.at(x), e.c2)).collect();
+    let at = LevelCoordinates::new(problem, omega, e, roa.lemma)?;
+    let hits: Vec<bool> = points
+        .par_iter()
+        .map(|x| {
+            let (value, nu) = at.at(x);
+            roa.contains(value, nu, e.c2)
+        })
+        .collect();
     (roa.volume_fraction, roa.sample) = super::fraction_and_sample(&points, hits.into_iter());
     Ok(())
 }
 
-/// V at a state as the conditions define it (`conditions_of`): ω_nn, plus λ·ν with
-/// `[levels] nu_weight` = λ.
-pub struct ValueAt<'a> {
+/// A state's coordinates in a level's set (`in_level_set`): V as the conditions define it
+/// (`conditions_of`: ω_nn, plus λ·ν with `[levels] nu_weight` = λ), and ν where `lemma` adds
+/// E_c2 = {ν ≤ c2} to the set (and a cap on ν may bound it), +∞ under the seed's lemma,
+/// whose sets do not depend on ν. ν's tape is compiled once, and evaluated at most once a
+/// state.
+pub struct LevelCoordinates<'a> {
     omega: &'a Mlp,
-    weighted_nu: Option<(f64, crate::problem::expr::Tape)>,
+    nu: crate::problem::expr::Tape,
+    nu_weight: Option<f64>,
+    with_e_c2: bool,
 }
 
-impl<'a> ValueAt<'a> {
-    pub fn new(problem: &Problem, omega: &'a Mlp, e: &Ellipsoids) -> Result<ValueAt<'a>, String> {
-        let weighted_nu = match problem.levels.nu_weight {
-            None => None,
-            Some(lambda) => {
-                Some((lambda, crate::problem::expr::Tape::compile(&[e.nu.expr(&problem.states)?], problem.n())))
-            }
-        };
-        Ok(ValueAt { omega, weighted_nu })
+impl<'a> LevelCoordinates<'a> {
+    pub fn new(
+        problem: &Problem,
+        omega: &'a Mlp,
+        e: &Ellipsoids,
+        lemma: Lemma,
+    ) -> Result<LevelCoordinates<'a>, String> {
+        let nu = crate::problem::expr::Tape::compile(&[e.nu.expr(&problem.states)?], problem.n());
+        Ok(LevelCoordinates { omega, nu, nu_weight: problem.levels.nu_weight, with_e_c2: lemma == Lemma::Outside })
     }
 
-    pub fn at(&self, x: &[f64]) -> f64 {
+    /// (V, ν) at `x`.
+    pub fn at(&self, x: &[f64]) -> (f64, f64) {
+        let needs_nu = self.nu_weight.is_some() || self.with_e_c2;
+        self.with_nu(x, if needs_nu { self.nu.eval_one::<f64>(x) } else { f64::INFINITY })
+    }
+
+    /// (V, ν) at `x`, whose ν(x) the caller has already evaluated.
+    pub fn with_nu(&self, x: &[f64], nu: f64) -> (f64, f64) {
         let omega = self.omega.forward(x);
-        self.weighted_nu.as_ref().map_or(omega, |(lambda, nu)| omega + lambda * nu.eval_one::<f64>(x))
-    }
-}
-
-/// ν at a state where the lemma adds E_c2 = {ν ≤ c2} to the certified set (and a cap on ν may
-/// bound it); +∞ under the seed's lemma, whose sets do not depend on ν.
-struct NuAt(Option<crate::problem::expr::Tape>);
-
-impl NuAt {
-    fn new(problem: &Problem, e: &Ellipsoids, lemma: Lemma) -> Result<NuAt, String> {
-        Ok(NuAt(match lemma {
-            Lemma::Seed => None,
-            Lemma::Outside => Some(crate::problem::expr::Tape::compile(&[e.nu.expr(&problem.states)?], problem.n())),
-        }))
-    }
-
-    fn at(&self, x: &[f64]) -> f64 {
-        self.0.as_ref().map_or(f64::INFINITY, |nu| nu.eval_one::<f64>(x))
+        let value = self.nu_weight.map_or(omega, |lambda| omega + lambda * nu);
+        (value, if self.with_e_c2 { nu } else { f64::INFINITY })
     }
 }
 
@@ -466,8 +468,8 @@ struct Reach {
 impl Reach {
     fn new(problem: &Problem, omega: &Mlp, e: &Ellipsoids) -> Result<Reach, String> {
         let points = halton_points(&problem.verify, REACH_POINTS);
-        let (value, nu) = (ValueAt::new(problem, omega, e)?, NuAt::new(problem, e, problem.levels.lemma)?);
-        let points: Vec<(f64, f64)> = points.par_iter().map(|x| (value.at(x), nu.at(x))).collect();
+        let at = LevelCoordinates::new(problem, omega, e, problem.levels.lemma)?;
+        let points: Vec<(f64, f64)> = points.par_iter().map(|x| at.at(x)).collect();
         // Under the seed's lemma E_c2's measured fraction; where E_c2 is part of the set, its
         // fraction of these points, so that any level that adds a point counts.
         let e_c2 = match problem.levels.lemma {
@@ -480,7 +482,8 @@ impl Reach {
     /// The sampled fraction of X_v in the set that `level` certifies: where ω_nn ≤ `level`
     /// (and ν ≤ `cap`, if any), or in E_c2, where the lemma adds it.
     fn below(&self, level: f64, cap: Option<f64>) -> f64 {
-        // ν is +∞ here where the lemma does not add E_c2 (`NuAt`), so E_c2 adds nothing then.
+        // ν is +∞ here where the lemma does not add E_c2 (`LevelCoordinates`), so E_c2 adds
+        // nothing then.
         let inside = |p: &&(f64, f64)| in_level_set(**p, level, cap, (self.c2, true));
         self.points.iter().filter(inside).count() as f64 / self.points.len().max(1) as f64
     }

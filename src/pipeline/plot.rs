@@ -156,8 +156,9 @@ fn draw_panel(
     let safe = (!p.safe.is_empty()).then(|| Tape::compile(&p.safe, p.n()));
     let e = sets.ellipsoid;
     let (c1, c2) = (e.c1, e.c2);
-    let values = [0, 1].map(|k| super::neural::ValueAt::new(p, sets.networks[k], e));
-    let values = values.into_iter().collect::<Result<Vec<_>, String>>()?;
+    let coordinates =
+        [0, 1].map(|k| super::neural::LevelCoordinates::new(p, sets.networks[k], e, sets.neural[k].lemma));
+    let coordinates = coordinates.into_iter().collect::<Result<Vec<_>, String>>()?;
     // Per pixel: [unsafe, E_c1, E_c2, W nominal, W robust].
     let masks: Vec<[bool; 5]> = (0..PX * PX)
         .into_par_iter()
@@ -168,7 +169,12 @@ fn draw_panel(
             let unsafe_ = safe.as_ref().is_some_and(|g| !g.eval_vec::<f64>(&x).iter().all(|&g| g < 1.0));
             // (`contains` is false where nothing is certified: no network evaluation there.)
             let r = &sets.neural;
-            let inside = |k: usize| r[k].certified && r[k].contains(values[k].at(&x), v, c2);
+            let inside = |k: usize| {
+                r[k].certified && {
+                    let (value, nu) = coordinates[k].with_nu(&x, v);
+                    r[k].contains(value, nu, c2)
+                }
+            };
             [unsafe_, v <= c1, v <= c2, inside(0), inside(1)]
         })
         .collect();

@@ -555,10 +555,14 @@ fn non_negative(ctx: &Ctx, v: &Option<Spanned<i64>>, default: usize, what: &str)
 
 /// A positive finite real setting, or its default.
 fn positive_real(ctx: &Ctx, v: &Option<Spanned<f64>>, default: f64, what: &str) -> Result<f64> {
-    match v {
-        None => Ok(default),
-        Some(s) if s.get_ref().is_finite() && *s.get_ref() > 0.0 => Ok(*s.get_ref()),
-        Some(s) => ctx.fail(s.span(), format!("`{what}` must be a positive number")),
+    v.as_ref().map_or(Ok(default), |s| given_positive_real(ctx, s, what))
+}
+
+/// A positive finite real setting that the file gives (one without a default, too).
+fn given_positive_real(ctx: &Ctx, s: &Spanned<f64>, what: &str) -> Result<f64> {
+    match *s.get_ref() {
+        v if v.is_finite() && v > 0.0 => Ok(v),
+        _ => ctx.fail(s.span(), format!("`{what}` must be a positive number")),
     }
 }
 
@@ -678,7 +682,7 @@ fn level_settings(ctx: &Ctx, spec: &FileSpec) -> Result<LevelSettings> {
         condition_time: positive_real(ctx, &l.condition_time, default.condition_time, "condition_time")?,
         budget: positive_real(ctx, &l.budget, default.budget, "budget")?,
         lemma,
-        nu_weight: l.nu_weight.as_ref().map(|w| positive_real(ctx, &Some(w.clone()), 1.0, "nu_weight")).transpose()?,
+        nu_weight: l.nu_weight.as_ref().map(|w| given_positive_real(ctx, w, "nu_weight")).transpose()?,
     })
 }
 
