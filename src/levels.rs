@@ -11,6 +11,9 @@ pub enum LevelVerdict {
         counterexample_level: f64,
     },
     Unknown,
+    /// Not verified: the budget for the whole search is spent, so it ends here, and the
+    /// level is not recorded as an attempt.
+    BudgetSpent,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -57,6 +60,9 @@ pub fn largest_level(
     }
     loop {
         let verdict = verify(level);
+        if verdict == LevelVerdict::BudgetSpent {
+            return (best, attempts);
+        }
         attempts.push(Attempt { level, verdict: format!("{verdict:?}") });
         match verdict {
             LevelVerdict::Proved => (best, descent) = (Some(level), None),
@@ -65,6 +71,7 @@ pub fn largest_level(
                 descent = descent.map(|step| 2.0 * step);
             }
             LevelVerdict::Unknown => (upper, descent) = (level, None),
+            LevelVerdict::BudgetSpent => unreachable!("the search has ended"),
         }
         let lower = best.unwrap_or(lo);
         if upper - lower <= tolerance || attempts.len() >= 64 {
@@ -133,5 +140,26 @@ mod tests {
         let (best, attempts) = largest_level(0.1, 1.0, false, 1e-4, uninformative);
         assert_near_threshold(best);
         assert!(attempts.len() < 30, "{}", attempts.len());
+    }
+
+    /// Once the budget is spent the search ends with the best level proved so far, and the
+    /// level it would have tried next is not among the attempts.
+    #[test]
+    fn a_spent_budget_ends_the_search() {
+        let mut calls = 0;
+        let (best, attempts) = largest_level(0.1, 1.0, false, 1e-4, |_| {
+            calls += 1;
+            match calls {
+                1 => LevelVerdict::Unknown,
+                2 => LevelVerdict::Proved,
+                _ => LevelVerdict::BudgetSpent,
+            }
+        });
+        assert_eq!(calls, 3);
+        let verdicts: Vec<&str> = attempts.iter().map(|a| a.verdict.as_str()).collect();
+        assert_eq!(verdicts, ["Unknown", "Proved"]);
+        assert_eq!(best, Some(attempts[1].level));
+        let (none, attempts) = largest_level(0.1, 1.0, false, 1e-4, |_| LevelVerdict::BudgetSpent);
+        assert_eq!((none, attempts.len()), (None, 0));
     }
 }

@@ -183,7 +183,13 @@ fn refinement_settings_default_parse_are_checked_and_capped_by_quick() {
 fn level_settings_default_parse_and_are_capped_by_quick() {
     use zubov::problem::{Lemma, LevelSettings};
     let with = |lines: &str| with_section("levels", lines);
-    let levels = |condition_time, budget, lemma| LevelSettings { condition_time, budget, lemma, nu_weight: None };
+    let levels = |condition_time, budget, lemma| LevelSettings {
+        condition_time,
+        budget,
+        max_boxes: 4_000_000,
+        lemma,
+        nu_weight: None,
+    };
     let default = Problem::from_str(BASE, "l.toml").unwrap();
     assert_eq!(default.levels, levels(60.0, 150.0, Lemma::Seed));
     let longer = with("condition_time = 200\nbudget = 900.5\nlemma = \"outside\"").unwrap();
@@ -201,6 +207,9 @@ fn level_settings_default_parse_and_are_capped_by_quick() {
     expect_error("[domain]\n", "[levels]\ntime = 1\n[domain]\n", 11, "unknown field `time`");
     assert_eq!(with("nu_weight = 2.5").unwrap().levels.nu_weight, Some(2.5));
     expect_error("[domain]\n", "[levels]\nnu_weight = 0\n[domain]\n", 11, "`nu_weight` must be a positive number");
+    assert_eq!(with("max_boxes = 12000000").unwrap().levels.max_boxes, 12_000_000);
+    expect_error("[domain]\n", "[levels]\nmax_boxes = 0\n[domain]\n", 11, "`max_boxes` must be a positive integer");
+    expect_error("[domain]\n", "[levels]\nmax_boxes = 2.5\n[domain]\n", 11, "floating point `2.5`, expected i64");
 }
 
 #[test]

@@ -571,8 +571,10 @@ fn an_unknown_verdict_says_where_the_open_boxes_lie() {
     let [y_lo, y_hi] = open.premise_values[0];
     assert!(-1.0 <= y_lo && y_lo <= y_hi && y_hi <= 1.0, "y at their centres: [{y_lo}, {y_hi}]");
     assert!(open.describe(&cond).contains(&format!("{} boxes open", open.count)));
-    // The note a log of attempts (the pipeline's level search) adds to the summary.
-    assert_eq!(outcome.open_boxes_note(&cond), format!("; {}", open.describe(&cond)));
+    // The note a log of attempts (the pipeline's level search) adds to the summary: the
+    // limit that stopped the search, then the open boxes.
+    let note = format!("; box limit 3000 reached; {}", open.describe(&cond));
+    assert_eq!(outcome.unknown_note(&cond), note);
 }
 
 /// A leaf proved only where a premise upper bound holds (hint `w`/`W`) is judged again when a

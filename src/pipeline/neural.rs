@@ -67,7 +67,11 @@ impl NeuralSettings {
             refine_samples: if quick { 50_000 } else { 600_000 },
             volume_points: super::volume_points(quick),
             rounds: if quick { 2 } else { 4 },
-            limits: Limits { time: seconds(problem.levels.condition_time), ..Limits::default() },
+            limits: Limits {
+                time: seconds(problem.levels.condition_time),
+                max_boxes: problem.levels.max_boxes,
+                ..Limits::default()
+            },
             budget: seconds(problem.levels.budget),
         }
     }
@@ -605,7 +609,7 @@ fn largest_band(
     }
     let first = log.len();
     let found = largest_decrease_from(band, top, Enclosure::default(), limits, &mut |hi, cond, o| {
-        log.push(format!("{}: {}{}", label(hi), o.summary(), o.open_boxes_note(cond)));
+        log.push(format!("{}: {}{}", label(hi), o.summary(), o.unknown_note(cond)));
     })?;
     let candidate = found.candidate;
     if found.candidate_violated {

@@ -681,6 +681,7 @@ fn level_settings(ctx: &Ctx, spec: &FileSpec) -> Result<LevelSettings> {
     Ok(LevelSettings {
         condition_time: positive_real(ctx, &l.condition_time, default.condition_time, "condition_time")?,
         budget: positive_real(ctx, &l.budget, default.budget, "budget")?,
+        max_boxes: positive(ctx, &l.max_boxes, default.max_boxes, "max_boxes")?,
         lemma,
         nu_weight: l.nu_weight.as_ref().map(|w| given_positive_real(ctx, w, "nu_weight")).transpose()?,
     })

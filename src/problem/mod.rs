@@ -170,6 +170,9 @@ pub struct LevelSettings {
     /// The whole verification of one network under one scenario (every band and inclusion
     /// tried); past it no further attempt starts.
     pub budget: f64,
+    /// The boxes one condition's search may judge (its memory grows with them: about
+    /// 0.45 kB a box on the rigid rod).
+    pub max_boxes: usize,
     pub lemma: Lemma,
     /// λ of V = ω_nn + λ·ν, whose sublevel sets are certified in place of ω_nn's (None: ω_nn
     /// alone, the seed's). The initial ν adds its own decrease to the network's where ν
@@ -190,7 +193,7 @@ pub enum Lemma {
 
 impl Default for LevelSettings {
     fn default() -> LevelSettings {
-        LevelSettings { condition_time: 60.0, budget: 150.0, lemma: Lemma::Seed, nu_weight: None }
+        LevelSettings { condition_time: 60.0, budget: 150.0, max_boxes: 4_000_000, lemma: Lemma::Seed, nu_weight: None }
     }
 }
 

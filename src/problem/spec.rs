@@ -148,6 +148,7 @@ pub struct LossWeightsSpec {
 pub struct LevelsSpec {
     pub condition_time: Option<Spanned<f64>>,
     pub budget: Option<Spanned<f64>>,
+    pub max_boxes: Option<Spanned<i64>>,
     pub lemma: Option<Spanned<String>>,
     pub nu_weight: Option<Spanned<f64>>,
 }

@@ -495,7 +495,7 @@ impl Verified {
         for (_, o) in &self.outcomes {
             (spent.seconds, spent.boxes) = (spent.seconds + o.stats().seconds, spent.boxes + o.stats().boxes);
         }
-        let open = self.outcomes.last().map_or(String::new(), |(cond, o)| o.open_boxes_note(cond));
+        let open = self.outcomes.last().map_or(String::new(), |(cond, o)| o.unknown_note(cond));
         spent.summary(self.verdict()) + &open
     }
 }
@@ -631,6 +631,10 @@ pub fn largest_decrease_from(
     let mut proved: Option<Verified> = None;
     let mut error = None;
     let (best, attempts) = largest_level(lo, candidate, candidate_violated, tolerance, |hi| {
+        // Past a shared budget's end a search would judge nothing; none starts.
+        if limits.remaining().is_some_and(|left| left.is_zero()) {
+            return LevelVerdict::BudgetSpent;
+        }
         let claim = band.claim(hi);
         // Each level above the best proved one builds on that proof's tree.
         let prior = proved.as_ref().and_then(|v| match v.outcomes.last() {

@@ -167,11 +167,13 @@ impl Outcome {
         self.stats().summary(self.verdict())
     }
 
-    /// Where an unknown search's open boxes lay (`OpenBoxes::describe`), after a "; ": what
-    /// a log of attempts adds to each summary; empty for the other verdicts.
-    pub fn open_boxes_note(&self, cond: &Condition) -> String {
+    /// Why an unknown search stopped and where its open boxes lay (`OpenBoxes::describe`),
+    /// each after a "; ": what a log of attempts adds to each summary, so that a reader
+    /// knows which limit to raise; empty for the other verdicts.
+    pub fn unknown_note(&self, cond: &Condition) -> String {
         match self {
-            Outcome::Unknown { open: Some(open), .. } => format!("; {}", open.describe(cond)),
+            Outcome::Unknown { reason, open: Some(open), .. } => format!("; {reason}; {}", open.describe(cond)),
+            Outcome::Unknown { reason, open: None, .. } => format!("; {reason}"),
             _ => String::new(),
         }
     }
