@@ -401,7 +401,11 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// closed status, or `None` where they leave it undecided. Not for natural mode.
     pub fn close_by(&mut self, bx: &[Interval], form: Form) -> Option<BoxStatus> {
         self.bound_over(bx, form);
-        self.close_within(bx, form)
+        // Bounding over `bx` itself evaluated its centre too (`eval_duals`, `eval_hyper`):
+        // only the forms remain, not a second evaluation there (a sixth of a check's time).
+        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
+        self.forms_at_evaluated_centre(bx, &centre, form);
+        self.closed(form, bx, &centre)
     }
 
     /// Bound, over `outer`, the derivatives that the enclosures of `form` take over a box
@@ -412,7 +416,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// several leaves instead of once per leaf. Not for natural mode.
     pub fn bound_over(&mut self, outer: &[Interval], form: Form) {
         debug_assert!(self.mode != Enclosure::Natural, "a hint names dual evaluations");
-        if form == Form::SecondOrder && self.second_order {
+        if self.takes_hessians(form) {
             self.eval_hyper(outer);
         } else {
             self.eval_duals(outer);
@@ -479,14 +483,26 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// intersected with the second-order one for `SecondOrder` where the tape is twice
     /// differentiable.
     fn forms_from_bounds(&mut self, bx: &[Interval], centre: &[f64], form: Form) {
-        if form == Form::SecondOrder && self.second_order {
+        if self.takes_hessians(form) {
             self.centre_duals(centre);
-            self.first_order_forms(bx, centre);
-            self.second_order_form(bx, centre);
         } else {
             self.centre_values(centre);
-            self.first_order_forms(bx, centre);
         }
+        self.forms_at_evaluated_centre(bx, centre, form);
+    }
+
+    /// `forms_from_bounds` once `centre` is evaluated as `form` needs (h(c), and ∇h(c) for
+    /// the second-order form).
+    fn forms_at_evaluated_centre(&mut self, bx: &[Interval], centre: &[f64], form: Form) {
+        self.first_order_forms(bx, centre);
+        if self.takes_hessians(form) {
+            self.second_order_form(bx, centre);
+        }
+    }
+
+    /// Whether the enclosures of `form` include the second-order one on this tape.
+    fn takes_hessians(&self, form: Form) -> bool {
+        form == Form::SecondOrder && self.second_order
     }
 
     /// Whether to try the first-order forms alone before the second-order one: while they
@@ -651,7 +667,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
         let at_centre = combination(r, premise, &lambdas, |j| self.point_out[j]);
         let over_box = combination(r, premise, &lambdas, |j| self.dual_out[j]);
         let mut e = first_order_form(self.mode, at_centre, &over_box, bx, centre);
-        if form == Form::SecondOrder && self.second_order {
+        if self.takes_hessians(form) {
             let at_centre = combination(r, premise, &lambdas, |j| self.at_centre[j]);
             let over_box = combination(r, premise, &lambdas, |j| self.hyper_out[j]);
             let t = taylor_form(&at_centre, &over_box, &offsets(bx, centre));
