@@ -353,7 +353,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
             if self.second_order && !self.first_order_pays() {
                 // Straight to the second-order evaluation, whose value part is the
                 // first-order one: the same enclosures, one dual evaluation fewer.
-                self.eval_hyper(bx);
+                self.eval_hyper(bx, &centre);
                 self.first_order_forms(bx, &centre);
                 if let Some(closed) = self.closed(Form::FirstOrder, bx, &centre) {
                     return closed;
@@ -361,7 +361,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                 self.second_order_form(bx, &centre);
             } else {
                 self.first_order_tries += 1;
-                self.eval_duals(bx);
+                self.eval_duals(bx, &centre);
                 self.first_order_forms(bx, &centre);
                 if let Some(closed) = self.closed(Form::FirstOrder, bx, &centre) {
                     self.first_order_closes += 1;
@@ -370,7 +370,7 @@ impl<'a, const N: usize> Evaluator<'a, N> {
                 // The second-order form only where the first-order one fails: it costs
                 // about N + 1 times as much.
                 if self.second_order {
-                    self.eval_hyper(bx);
+                    self.eval_hyper(bx, &centre);
                     self.second_order_form(bx, &centre);
                 }
             }
@@ -400,10 +400,10 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// Close `bx` with the enclosures of `form` alone (the checker, following a hint): the
     /// closed status, or `None` where they leave it undecided. Not for natural mode.
     pub fn close_by(&mut self, bx: &[Interval], form: Form) -> Option<BoxStatus> {
-        self.bound_over(bx, form);
+        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
+        self.bound_over_centred(bx, &centre, form);
         // Bounding over `bx` itself evaluated its centre too (`eval_duals`, `eval_hyper`):
         // only the forms remain, not a second evaluation there (a sixth of a check's time).
-        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
         self.forms_at_evaluated_centre(bx, &centre, form);
         self.closed(form, bx, &centre)
     }
@@ -415,11 +415,17 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     /// stay sound there, if looser: the checker bounds them once over an ancestor of
     /// several leaves instead of once per leaf. Not for natural mode.
     pub fn bound_over(&mut self, outer: &[Interval], form: Form) {
+        let centre: Vec<f64> = outer.iter().map(|b| b.mid()).collect();
+        self.bound_over_centred(outer, &centre, form);
+    }
+
+    /// `bound_over`, given `outer`'s centre.
+    fn bound_over_centred(&mut self, outer: &[Interval], centre: &[f64], form: Form) {
         debug_assert!(self.mode != Enclosure::Natural, "a hint names dual evaluations");
         if self.takes_hessians(form) {
-            self.eval_hyper(outer);
+            self.eval_hyper(outer, centre);
         } else {
-            self.eval_duals(outer);
+            self.eval_duals(outer, centre);
         }
         // On a tape without second derivatives the second-order enclosures are the
         // first-order ones, so these bounds serve `form` either way.
@@ -517,17 +523,16 @@ impl<'a, const N: usize> Evaluator<'a, N> {
     }
 
     /// h and its interval Jacobian over `bx` (`Dual<Interval>`) into `dual_out`, each
-    /// operation's value narrowed by its mean-value form (`centred`); h(c) at the centre of
-    /// `bx` into `point_out` (`centre_values`), which that form needs.
-    fn eval_duals(&mut self, bx: &[Interval]) {
-        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
-        self.centre_values(&centre);
+    /// operation's value narrowed by its mean-value form (`centred`); h(c) at `centre`, the
+    /// middle of `bx`, into `point_out` (`centre_values`), which that form needs.
+    fn eval_duals(&mut self, bx: &[Interval], centre: &[f64]) {
+        self.centre_values(centre);
         let duals: Vec<Dual<Interval, N>> =
             bx.iter().enumerate().map(|(i, &b)| Dual::variable(b, i, bx.len())).collect();
         let (narrowed, at_centre) = (&self.narrowed, self.iv_regs.values());
         self.tape.eval_adjusted(&duals, &mut self.dual_regs, &mut self.dual_out, |i, mut d| {
             if narrowed[i] {
-                d.v = centred(d.v, &d.d, at_centre[i], bx, &centre);
+                d.v = centred(d.v, &d.d, at_centre[i], bx, centre);
             }
             d
         });
@@ -550,19 +555,19 @@ impl<'a, const N: usize> Evaluator<'a, N> {
 
     /// h, its Jacobian and its Hessian over `bx` (`Dual2<Interval>`) into `hyper_out`, and
     /// their first-order parts — bit for bit what `eval_duals` computes, since `Dual2`'s
-    /// value and gradient follow `Dual`'s operations — into `dual_out`; h(c) and ∇h(c) at the
-    /// centre of `bx` into `at_centre` (`centre_duals`), by whose values it narrows.
-    fn eval_hyper(&mut self, bx: &[Interval]) {
+    /// value and gradient follow `Dual`'s operations — into `dual_out`; h(c) and ∇h(c) at
+    /// `centre`, the middle of `bx`, into `at_centre` (`centre_duals`), by whose values it
+    /// narrows.
+    fn eval_hyper(&mut self, bx: &[Interval], centre: &[f64]) {
         let n = bx.len();
-        let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
-        self.centre_duals(&centre);
+        self.centre_duals(centre);
         let over_box: Vec<Dual2<Interval, N>> = (0..n).map(|i| Dual2::variable(bx[i], i, n)).collect();
         let (narrowed, at_centre) = (&self.narrowed, self.centre_dual_regs.values());
         // The centre duals' values are `centre_values`' bit for bit and the value and
         // gradient parts here are `eval_duals`', so the values are narrowed alike.
         self.tape.eval_adjusted(&over_box, &mut self.hyper_regs, &mut self.hyper_out, |i, mut h| {
             if narrowed[i] {
-                h.v = centred(h.v, &h.g, at_centre[i].v, bx, &centre);
+                h.v = centred(h.v, &h.g, at_centre[i].v, bx, centre);
             }
             h
         });
@@ -998,9 +1003,10 @@ mod tests {
                 Interval::new(0.3 - t, 0.35 - 0.5 * t),
                 Interval::new(0.2 + 0.1 * t, 0.25 + 0.3 * t),
             ];
-            ev.eval_duals(&bx);
+            let centre: Vec<f64> = bx.iter().map(|b| b.mid()).collect();
+            ev.eval_duals(&bx, &centre);
             let first: Vec<Dual<Interval, 3>> = ev.dual_out.clone();
-            ev.eval_hyper(&bx);
+            ev.eval_hyper(&bx, &centre);
             for (a, b) in first.iter().zip(&ev.dual_out) {
                 assert_eq!(a.v, b.v);
                 assert_eq!(a.d, b.d);
