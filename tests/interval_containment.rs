@@ -55,7 +55,12 @@ fn exact_with(e: &Expr, vars: &[BigFloat], cc: &mut Consts) -> Option<BigFloat> 
             let base = exact_with(a, vars, cc)?;
             let n = b.exact_value()?;
             if n.fract() != 0.0 {
-                return None;
+                // A real power: defined for a positive base, and at 0 for a positive exponent.
+                return match base.cmp(&big(0.0)) {
+                    Some(1) => Some(base.pow(&big(n), P, RM, cc)).filter(is_finite),
+                    Some(0) if n > 0.0 => Some(big(0.0)),
+                    _ => None,
+                };
             }
             if n < 0.0 && base.is_zero() {
                 return None;
@@ -81,6 +86,8 @@ fn exact_with(e: &Expr, vars: &[BigFloat], cc: &mut Consts) -> Option<BigFloat> 
                 Func::Sqrt if positive || x.is_zero() => x.sqrt(P, RM),
                 Func::Tanh => x.tanh(P, RM, cc),
                 Func::Abs => x.abs(),
+                Func::Sign => big(x.cmp(&big(0.0))? as f64),
+                Func::Step => big(0.5 * (1.0 + x.cmp(&big(0.0))? as f64)),
                 _ => return None,
             }
         }
@@ -301,8 +308,7 @@ fn parts_sum_as_intervals_do(tape: &Tape, ivs: &[Interval]) -> Result<(), TestCa
     for (name, got, want) in [
         ("value", sum.v, alone(&value)),
         ("g0", sum.g[0], alone(&g0)),
-        // (Exactly zero where the sum is one `Linear` operation; a short sum is a chain of
-        // additions, which round even 0 + 0 outward.)
+        // (Exactly zero: a `Linear` operation and an addition of exact zeros alike.)
         ("g1", sum.g[1], alone(&vec![Interval::ZERO; n])),
         ("h00", sum.h[0][0], alone(&h00)),
         ("h01", sum.h[0][1], alone(&h01)),
@@ -327,34 +333,78 @@ proptest! {
         s in 0.0f64..=1.0, t in 0.0f64..=1.0,
         shrink in proptest::array::uniform4(0.0f64..=1.0),
     ) {
-        use zubov::verify::{Atom, Condition, ConditionSpec, Enclosure, Evaluator, Functions};
-        let bx = [interval_and_point(a, b, s), interval_and_point(c, d, t)];
-        let names = |v: usize| ["x", "y"][v].to_string();
-        let spec = ConditionSpec {
-            name: "enclosure".into(),
-            variables: vec!["x".into(), "y".into()],
-            domain: bx.iter().map(|(iv, _)| [iv.lo, iv.hi]).collect(),
-            premise: vec![],
-            conclusion: vec![Atom::at_most(e.to_text(&names), 0.0, false)],
-        };
-        let Ok(cond) = Condition::compile(spec, &Functions::default()) else { return Ok(()) };
-        let point: Vec<BigFloat> = bx.iter().map(|b| big(b.1)).collect();
-        let Some(v) = exact(&e, &point) else { return Ok(()) };
-        let ivs: Vec<Interval> = bx.iter().map(|b| b.0).collect();
-        // A sub-box that still holds the point: each side moved towards it by a fraction.
-        let sub: Vec<Interval> = bx
-            .iter()
-            .zip(shrink.chunks(2))
-            .map(|(&(iv, p), f)| Interval::new(iv.lo + f[0] * (p - iv.lo), p + f[1] * (iv.hi - p)))
-            .collect();
-        for mode in [Enclosure::Natural, Enclosure::MeanValue, Enclosure::Both, Enclosure::SecondOrder] {
-            let mut ev = Evaluator::<2>::new(&cond, mode);
-            let enclosure = ev.enclose(&ivs)[0];
-            prop_assert!(inside(&v, enclosure), "{mode:?}: {e}: exact {v} outside {enclosure:?} at {bx:?}");
-            let within = ev.enclose_within(&ivs, &sub)[0];
-            prop_assert!(inside(&v, within), "{mode:?}: {e}: exact {v} outside {within:?} on {sub:?} in {bx:?}");
-        }
+        check_evaluator_forms(&e, [interval_and_point(a, b, s), interval_and_point(c, d, t)], shrink)?;
     }
+
+    /// The same for expressions of the awkward operations (`awkward_expr_strategy`) over
+    /// boxes across their jumps, kinks, poles and domain edges (`awkward_interval`).
+    #[test]
+    fn every_enclosure_form_contains_the_exact_value_of_awkward_expressions(
+        e in awkward_expr_strategy(),
+        bx in proptest::array::uniform2(awkward_interval()),
+        t in proptest::array::uniform2(fraction()),
+        shrink in proptest::array::uniform4(0.0f64..=1.0),
+    ) {
+        check_evaluator_forms(&e, [(bx[0], at(bx[0], t[0])), (bx[1], at(bx[1], t[1]))], shrink)?;
+    }
+}
+
+/// Every enclosure form of the verifier's `Evaluator` over the box `bx` (each interval with
+/// a point of it) contains the exact value of `e` at the point, and so does each form over a
+/// sub-box around the point (each side moved towards it by a fraction of `shrink`) from the
+/// derivatives bounded over the whole box.
+fn check_evaluator_forms(e: &Expr, bx: [(Interval, f64); 2], shrink: [f64; 4]) -> Result<(), TestCaseError> {
+    use zubov::verify::{Atom, Condition, ConditionSpec, Enclosure, Evaluator, Functions};
+    let names = |v: usize| ["x", "y"][v].to_string();
+    let spec = ConditionSpec {
+        name: "enclosure".into(),
+        variables: vec!["x".into(), "y".into()],
+        domain: bx.iter().map(|(iv, _)| [iv.lo, iv.hi]).collect(),
+        premise: vec![],
+        conclusion: vec![Atom::at_most(e.to_text(&names), 0.0, false)],
+    };
+    let Ok(cond) = Condition::compile(spec, &Functions::default()) else { return Ok(()) };
+    let point: Vec<BigFloat> = bx.iter().map(|b| big(b.1)).collect();
+    let Some(v) = exact(e, &point) else { return Ok(()) };
+    let ivs: Vec<Interval> = bx.iter().map(|b| b.0).collect();
+    let sub: Vec<Interval> = bx
+        .iter()
+        .zip(shrink.chunks(2))
+        .map(|(&(iv, p), f)| Interval::new(iv.lo + f[0] * (p - iv.lo), p + f[1] * (iv.hi - p)))
+        .collect();
+    for mode in [Enclosure::Natural, Enclosure::MeanValue, Enclosure::Both, Enclosure::SecondOrder] {
+        let mut ev = Evaluator::<2>::new(&cond, mode);
+        let enclosure = ev.enclose(&ivs)[0];
+        prop_assert!(inside(&v, enclosure), "{mode:?}: {e}: exact {v} outside {enclosure:?} at {bx:?}");
+        let within = ev.enclose_within(&ivs, &sub)[0];
+        prop_assert!(inside(&v, within), "{mode:?}: {e}: exact {v} outside {within:?} on {sub:?} in {bx:?}");
+    }
+    Ok(())
+}
+
+/// Random expressions of the awkward operations (`awkward_ops`) and the usual ones, whose
+/// values may be huge, tiny or undefined: every such value must still be enclosed.
+fn awkward_expr_strategy() -> impl Strategy<Value = Expr> {
+    let leaf = prop_oneof![Just(var(0)), Just(var(1)), (-8i32..8).prop_map(|k| Expr::num(k as f64 * 0.25))];
+    let call = |f: Func| move |a: Expr| Expr::call(f, a);
+    leaf.prop_recursive(3, 16, 2, move |inner| {
+        prop_oneof![
+            (inner.clone(), inner.clone()).prop_map(|(a, b)| Expr::add(a, b)),
+            (inner.clone(), inner.clone()).prop_map(|(a, b)| Expr::mul(a, b)),
+            (inner.clone(), inner.clone()).prop_map(|(a, b)| Expr::div(a, b)),
+            (inner.clone(), prop_oneof![Just(-3.0), Just(0.5), Just(-0.5), Just(2.5), Just(46342.0), Just(50000.0)])
+                .prop_map(|(a, p)| Expr::pow(a, Expr::num(p))),
+            inner.clone().prop_map(call(Func::Step)),
+            inner.clone().prop_map(call(Func::Sign)),
+            inner.clone().prop_map(call(Func::Abs)),
+            inner.clone().prop_map(call(Func::Ln)),
+            inner.clone().prop_map(call(Func::Sqrt)),
+            inner.clone().prop_map(call(Func::Tan)),
+            inner.clone().prop_map(call(Func::Tanh)),
+            inner.clone().prop_map(call(Func::Sin)),
+            (inner.clone(), inner).prop_map(|(a, b)| Expr::min(a, b)),
+        ]
+    })
 }
 
 /// Random expressions over x (var 0) and y (var 1), kept in ranges where f64 does not
@@ -425,4 +475,116 @@ fn exact_operations_give_exact_bounds_and_inexact_ones_are_rounded_outward() {
     // Products whose significands need more than 53 bits together are inexact.
     let wide = Interval::point(1.0 + f64::EPSILON) * Interval::point(1.0 + 2.0 * f64::EPSILON);
     assert!(wide.lo < wide.hi, "{wide:?}");
+}
+
+/// The operations at the places where they misbehave, on two variables: jumps (step,
+/// sign), kinks (abs, min, max), poles (1/x, tan, negative powers), domain edges (ln,
+/// sqrt, real powers at 0) and exponents whose second derivative's coefficient n(n − 1)
+/// does not fit in 32 bits (n ≥ 46 342).
+fn awkward_ops() -> Vec<(&'static str, Expr)> {
+    let (x, y) = (var(0), var(1));
+    let call = |f: Func, e: Expr| Expr::call(f, e);
+    let pow = |p: f64| Expr::pow(x.clone(), Expr::num(p));
+    let mut ops = single_ops();
+    ops.extend([
+        ("step", call(Func::Step, x.clone())),
+        ("sign", call(Func::Sign, x.clone())),
+        (
+            "step(x) - step(x - y)",
+            Expr::sub(call(Func::Step, x.clone()), call(Func::Step, Expr::sub(x.clone(), y.clone()))),
+        ),
+        ("sign(x)*y", Expr::mul(call(Func::Sign, x.clone()), y.clone())),
+        ("x^46342", pow(46342.0)),
+        ("x^46343", pow(46343.0)),
+        ("x^50000", pow(50000.0)),
+        ("x^1000000", pow(1e6)),
+        ("x^-7", pow(-7.0)),
+        ("x^0.5", pow(0.5)),
+        ("x^-0.5", pow(-0.5)),
+        ("x^2.5", pow(2.5)),
+        ("1/x", Expr::div(Expr::one(), x.clone())),
+        ("y*log(x)", Expr::mul(y.clone(), call(Func::Ln, x.clone()))),
+    ]);
+    ops
+}
+
+/// An interval where the operations misbehave: around a special point (0: jumps, kinks,
+/// poles and domain edges; ±π/2 and 3π/2: poles of tan; ±1: where huge powers turn), on one
+/// side of it or across it, with widths from 1e-300 to 1e3 (0 included: touching it);
+/// or anywhere (`wide_f64`).
+fn awkward_interval() -> impl Strategy<Value = Interval> {
+    use std::f64::consts::FRAC_PI_2;
+    let special =
+        prop_oneof![Just(0.0), Just(FRAC_PI_2), Just(-FRAC_PI_2), Just(3.0 * FRAC_PI_2), Just(1.0), Just(-1.0)];
+    let width = || prop_oneof![Just(0.0), (-300.0f64..3.0).prop_map(|e| 10f64.powf(e))];
+    prop_oneof![
+        3 => (special, width(), width()).prop_map(|(s, a, b)| Interval::new(s - a, s + b)),
+        1 => (wide_f64(), wide_f64()).prop_map(|(a, b)| Interval::new(a.min(b), a.max(b))),
+    ]
+}
+
+/// A point of `iv` from a fraction (0 and 1 are the ends).
+fn at(iv: Interval, t: f64) -> f64 {
+    (iv.lo + (iv.hi - iv.lo) * t).clamp(iv.lo, iv.hi)
+}
+
+fn fraction() -> impl Strategy<Value = f64> {
+    prop_oneof![Just(0.0), Just(1.0), Just(0.5), 0.0f64..=1.0]
+}
+
+/// The three forms of `e` over the box `bx`, at the point `y` from any centre `c` of the
+/// box, contain the exact value f(y): the natural enclosure; the mean-value form
+/// f(c) + J(B)·(y − c) with J(B) from `Dual<Interval>` over the box; and the second-order
+/// form f(c) + ∇f(c)·(y − c) + ½ (y − c)ᵀ H(B) (y − c) with H(B) from `Dual2<Interval>`.
+fn check_every_form(name: &str, e: &Expr, bx: [Interval; 2], y: [f64; 2], c: [f64; 2]) -> Result<(), TestCaseError> {
+    use zubov::num::Dual;
+    let Some(v) = exact(e, &[big(y[0]), big(y[1])]) else { return Ok(()) };
+    let tape = Tape::compile(std::slice::from_ref(e), 2);
+    let natural: Interval = tape.eval_one(&bx);
+    prop_assert!(inside(&v, natural), "{name}: natural: exact {v} outside {natural:?} at y = {y:?} in {bx:?}");
+    let point = |x: f64| Interval::point(x);
+    let over_box: Dual<Interval, 2> = tape.eval_one(&[Dual::variable(bx[0], 0, 2), Dual::variable(bx[1], 1, 2)]);
+    let at_c: Dual<Interval, 2> =
+        tape.eval_one(&[Dual::variable(point(c[0]), 0, 2), Dual::variable(point(c[1]), 1, 2)]);
+    let delta = [point(y[0]) - point(c[0]), point(y[1]) - point(c[1])];
+    let mean_value = at_c.v + over_box.d[0] * delta[0] + over_box.d[1] * delta[1];
+    prop_assert!(
+        inside(&v, mean_value),
+        "{name}: mean value: exact {v} outside {mean_value:?} at y = {y:?} from c = {c:?} in {bx:?} (J = {:?})",
+        over_box.d
+    );
+    let h: Dual2<Interval, 2> = tape.eval_one(&[Dual2::variable(bx[0], 0, 2), Dual2::variable(bx[1], 1, 2)]);
+    let second_order = at_c.v
+        + at_c.d[0] * delta[0]
+        + at_c.d[1] * delta[1]
+        + h.hessian(0, 0).scale(0.5) * delta[0].powi(2)
+        + h.hessian(1, 1).scale(0.5) * delta[1].powi(2)
+        + h.hessian(0, 1) * (delta[0] * delta[1]);
+    prop_assert!(
+        inside(&v, second_order),
+        "{name}: second order: exact {v} outside {second_order:?} at y = {y:?} from c = {c:?} in {bx:?} (H = {:?})",
+        h.h
+    );
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(3000))]
+
+    /// Every operation of the tape, in every `Scalar` form the verifier builds on, contains
+    /// the exact value (astro-float) at random points of random boxes, the boxes placed
+    /// across jumps, kinks, poles and domain edges, with huge and tiny widths and huge
+    /// exponents among the operations.
+    #[test]
+    fn every_form_of_every_operation_contains_the_exact_value(
+        bx in proptest::array::uniform2(awkward_interval()),
+        ty in proptest::array::uniform2(fraction()),
+        tc in proptest::array::uniform2(fraction()),
+    ) {
+        let y = [at(bx[0], ty[0]), at(bx[1], ty[1])];
+        let c = [at(bx[0], tc[0]), at(bx[1], tc[1])];
+        for (name, e) in awkward_ops() {
+            check_every_form(name, &e, bx, y, c)?;
+        }
+    }
 }

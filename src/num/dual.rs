@@ -178,16 +178,31 @@ impl<S: Scalar, const N: usize> Scalar for Dual<S, N> {
         self.combine(o, self.v.max(o.v), S::from_f64(1.0) - s, s)
     }
     fn powi(self, n: i32) -> Self {
-        let slope = if n == 0 { S::from_f64(0.0) } else { S::from_f64(n as f64) * self.v.powi(n - 1) };
-        self.chain(self.v.powi(n), slope)
+        self.chain(self.v.powi(n), power_slope(self.v, n, 1))
     }
     fn powf(self, p: f64) -> Self {
         self.chain(self.v.powf(p), S::from_f64(p) * self.v.powf(p - 1.0))
     }
+    // A jump's slope is 0 only away from it: over an interval across it, unbounded.
     fn sign(self) -> Self {
-        self.chain(self.v.sign(), S::from_f64(0.0))
+        self.chain(self.v.sign(), self.v.jump_slope())
     }
     fn step(self) -> Self {
-        self.chain(self.v.step(), S::from_f64(0.0))
+        self.chain(self.v.step(), self.v.jump_slope())
+    }
+    fn jump_slope(self) -> Self {
+        self.chain(self.v.jump_slope(), self.v.jump_slope())
+    }
+}
+
+/// The k-th derivative of x^n at `x` (k ≤ 2): n(n − 1)…(n − k + 1)·x^(n−k), by
+/// `power_rule` (no integer arithmetic that can wrap); 0 where the coefficient is, and NaN
+/// (no bound) where the exponent n − k leaves i32.
+pub(super) fn power_slope<S: Scalar>(x: S, n: i32, k: u32) -> S {
+    let (coefficient, exponent) = super::power_rule::<S>(n, k);
+    match exponent {
+        _ if (0..k as i32).contains(&n) => S::from_f64(0.0),
+        Some(e) => coefficient * x.powi(e),
+        None => S::from_f64(f64::NAN),
     }
 }

@@ -7,6 +7,7 @@
 //! The value and gradient follow `Dual`'s formulas operation for operation, so they are bit
 //! for bit what a first-order `Dual` evaluation computes (the verifier relies on it).
 
+use super::dual::power_slope;
 use super::{Dual, Scalar};
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -232,9 +233,7 @@ impl<S: Scalar, const N: usize> Scalar for Dual2<S, N> {
         self.chain(t, slope, (t * slope).scale(-2.0))
     }
     fn powi(self, n: i32) -> Self {
-        let slope = if n == 0 { S::from_f64(0.0) } else { S::from_f64(n as f64) * self.v.powi(n - 1) };
-        let curvature =
-            if n == 0 || n == 1 { S::from_f64(0.0) } else { S::from_f64((n * (n - 1)) as f64) * self.v.powi(n - 2) };
+        let (slope, curvature) = (power_slope(self.v, n, 1), power_slope(self.v, n, 2));
         self.chain(self.v.powi(n), slope, curvature)
     }
     fn powf(self, p: f64) -> Self {
@@ -257,5 +256,8 @@ impl<S: Scalar, const N: usize> Scalar for Dual2<S, N> {
     }
     fn step(self) -> Self {
         Self::without_hessian(self.first_order().step())
+    }
+    fn jump_slope(self) -> Self {
+        Self::without_hessian(self.first_order().jump_slope())
     }
 }

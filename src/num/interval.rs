@@ -167,10 +167,27 @@ fn may_contain_periodic(lo: f64, hi: f64, phase: f64, period: f64) -> bool {
     (a - slack).ceil() <= (b + slack).floor()
 }
 
+impl Interval {
+    /// Exactly zero: adding it needs no rounding step.
+    #[inline(always)]
+    fn is_zero(self) -> bool {
+        self.lo == 0.0 && self.hi == 0.0
+    }
+}
+
+/// A sum with an exact zero is the other operand exactly (a derivative part that does not
+/// depend on a variable; a map's terms at the origin, whose sum must stay exactly 0 for
+/// f(0, w) = 0 to be proved); else rounded outward.
 impl Add for Interval {
     type Output = Interval;
     #[inline(always)]
     fn add(self, o: Interval) -> Interval {
+        if o.is_zero() {
+            return self;
+        }
+        if self.is_zero() {
+            return o;
+        }
         Interval::checked(down(self.lo + o.lo), up(self.hi + o.hi))
     }
 }
@@ -179,6 +196,12 @@ impl Sub for Interval {
     type Output = Interval;
     #[inline(always)]
     fn sub(self, o: Interval) -> Interval {
+        if o.is_zero() {
+            return self;
+        }
+        if self.is_zero() {
+            return -o;
+        }
         Interval::checked(down(self.lo - o.hi), up(self.hi - o.lo))
     }
 }
@@ -447,12 +470,13 @@ impl Scalar for Interval {
         })
     }
 
+    /// Undefined (ENTIRE) unless the whole interval is positive: ln(0) is no number, and
+    /// an interval that reaches 0 holds a point where ln is undefined.
     fn ln(self) -> Self {
-        if self.lo < 0.0 || self.lo.is_nan() {
+        if !(self.lo > 0.0) {
             return Interval::ENTIRE;
         }
-        let lo = if self.lo == 0.0 { f64::NEG_INFINITY } else { libm::log(self.lo) };
-        Interval::libm_bounds(lo, libm::log(self.hi))
+        Interval::libm_bounds(libm::log(self.lo), libm::log(self.hi))
     }
 
     fn sqrt(self) -> Self {
@@ -487,33 +511,20 @@ impl Scalar for Interval {
         self.where_defined(|a| o.where_defined(|b| Interval { lo: a.lo.max(b.lo), hi: a.hi.max(b.hi) }))
     }
 
+    /// x^n, n of either sign (a negative power is the reciprocal of the positive one, so it
+    /// is undefined where the interval holds 0); x^0 = 1 where x is defined.
     fn powi(self, n: i32) -> Self {
-        if n == 0 {
-            return Interval::point(1.0);
-        }
+        let power = self.pow_unsigned(n.unsigned_abs());
         if n < 0 {
-            return self.powi(-n).recip();
+            power.recip()
+        } else {
+            power
         }
-        let k = n as u32;
-        let pow_signed = |v: f64, round_up: bool| {
-            if v >= 0.0 {
-                Interval::pow_nonneg(v, k, round_up)
-            } else {
-                -Interval::pow_nonneg(-v, k, !round_up)
-            }
-        };
-        self.where_defined(|x| {
-            if k % 2 == 1 {
-                Interval::checked(pow_signed(x.lo, false), pow_signed(x.hi, true))
-            } else {
-                let m = x.abs();
-                Interval::checked(Interval::pow_nonneg(m.lo, k, false), Interval::pow_nonneg(m.hi, k, true))
-            }
-        })
     }
 
     fn powf(self, p: f64) -> Self {
-        if self.lo < 0.0 {
+        // Undefined below 0, and at 0 for a negative exponent (0^p is +∞ in f64, no number).
+        if self.lo < 0.0 || (self.lo == 0.0 && p < 0.0) || !p.is_finite() {
             return Interval::ENTIRE;
         }
         let (a, b) = (libm::pow(self.lo, p), libm::pow(self.hi, p));
@@ -530,6 +541,39 @@ impl Scalar for Interval {
             let lo = if x.lo > 0.0 { 1.0 } else { 0.0 };
             let hi = if x.hi >= 0.0 { 1.0 } else { 0.0 };
             Interval { lo, hi }
+        })
+    }
+
+    /// 0 on an interval away from 0; the whole line on one that holds 0 (or may be undefined).
+    fn jump_slope(self) -> Self {
+        if self.contains_zero() || self.may_be_undefined() {
+            Interval::ENTIRE
+        } else {
+            Interval::ZERO
+        }
+    }
+}
+
+impl Interval {
+    /// x^k, k ≥ 0, rounded outward: 1 for k = 0 where x is defined.
+    fn pow_unsigned(self, k: u32) -> Self {
+        if k == 0 {
+            return self.where_defined(|_| Interval::point(1.0));
+        }
+        let pow_signed = |v: f64, round_up: bool| {
+            if v >= 0.0 {
+                Interval::pow_nonneg(v, k, round_up)
+            } else {
+                -Interval::pow_nonneg(-v, k, !round_up)
+            }
+        };
+        self.where_defined(|x| {
+            if k % 2 == 1 {
+                Interval::checked(pow_signed(x.lo, false), pow_signed(x.hi, true))
+            } else {
+                let m = x.abs();
+                Interval::checked(Interval::pow_nonneg(m.lo, k, false), Interval::pow_nonneg(m.hi, k, true))
+            }
         })
     }
 }
@@ -619,6 +663,36 @@ mod tests {
         assert_eq!(Interval::ZERO * Interval::new(-3.0, 2.0), Interval::ZERO);
         assert_eq!(Interval::new(1.0, 2.0).scale(0.0), Interval::ZERO);
         assert_eq!(Interval::new(0.0, 1.0) * Interval::new(1.0, f64::INFINITY), Interval::new(0.0, f64::INFINITY));
+    }
+
+    /// ln at 0 and a negative real power at 0 are undefined, not ±∞: an interval that
+    /// reaches 0 gives the whole line; x^0 of an undefined x stays undefined; and integer
+    /// powers take any exponent without overflow.
+    #[test]
+    fn undefined_at_a_domain_edge_is_undefined() {
+        assert_eq!(Interval::new(0.0, 1.0).ln(), Interval::ENTIRE);
+        assert_eq!(Interval::point(0.0).ln(), Interval::ENTIRE);
+        assert!(Interval::new(1e-300, 1.0).ln().lo > -700.0);
+        assert_eq!(Interval::new(0.0, 1.0).powf(-0.5), Interval::ENTIRE);
+        assert_eq!(Interval::new(0.0, 4.0).powf(0.5).lo, 0.0);
+        let undefined = Interval::new(-2.0, -1.0).sqrt();
+        assert_eq!(undefined.powi(0), Interval::ENTIRE);
+        assert_eq!(Interval::new(-2.0, 3.0).powi(0), Interval::point(1.0));
+        let tiny = Interval::new(2.0, 3.0).powi(i32::MIN);
+        assert!(tiny.lo <= 0.0 && 0.0 < tiny.hi && tiny.hi < 1e-300, "{tiny:?}");
+        assert_eq!(Interval::new(-1.0, 1.0).powi(i32::MIN), Interval::ENTIRE);
+        assert_eq!(<f64 as Scalar>::ln(0.0).to_bits(), f64::NAN.to_bits());
+        assert!(<f64 as Scalar>::powf(0.0, -0.5).is_nan());
+    }
+
+    /// A jump's slope: 0 away from it, the whole line across it or where the argument may be
+    /// undefined.
+    #[test]
+    fn a_jump_has_no_slope_bound_across_it() {
+        assert_eq!(Interval::new(0.5, 1.0).jump_slope(), Interval::ZERO);
+        assert_eq!(Interval::new(-1.0, 0.0).jump_slope(), Interval::ENTIRE);
+        assert_eq!(Interval::new(-1.0, -1e-300).jump_slope(), Interval::ZERO);
+        assert_eq!(Interval::ENTIRE.jump_slope(), Interval::ENTIRE);
     }
 
     #[test]

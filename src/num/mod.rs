@@ -85,6 +85,11 @@ pub trait Scalar:
     fn sign(self) -> Self;
     /// Heaviside step: 0 below 0, 1 above, 1/2 at 0 (intervals containing 0: [0, 1]).
     fn step(self) -> Self;
+    /// The slope of a unit jump at 0, the derivative of `step` (and of `sign`, up to a
+    /// factor): 0 away from 0; where the argument may be 0, no bound at all (intervals: the
+    /// whole line; f64: NaN at 0). A jump has no derivative bound, so a mean-value or Taylor
+    /// form over a box across it must not collapse it to its value at the centre.
+    fn jump_slope(self) -> Self;
 
     fn from_f64(value: f64) -> Self {
         Self::constant(value, true)
@@ -121,8 +126,13 @@ impl Scalar for f64 {
     fn exp(self) -> Self {
         f64::exp(self)
     }
+    /// NaN at 0 as below it: ln is undefined there (f64 gives −∞), as `Interval::ln` says.
     fn ln(self) -> Self {
-        f64::ln(self)
+        if self > 0.0 {
+            f64::ln(self)
+        } else {
+            f64::NAN
+        }
     }
     fn sqrt(self) -> Self {
         f64::sqrt(self)
@@ -142,8 +152,13 @@ impl Scalar for f64 {
     fn powi(self, n: i32) -> Self {
         f64::powi(self, n)
     }
+    /// NaN where undefined: below 0, and at 0 for a negative exponent (f64 gives +∞).
     fn powf(self, p: f64) -> Self {
-        f64::powf(self, p)
+        if self == 0.0 && p < 0.0 {
+            f64::NAN
+        } else {
+            f64::powf(self, p)
+        }
     }
     fn sign(self) -> Self {
         sign_f64(self)
@@ -151,6 +166,20 @@ impl Scalar for f64 {
     fn step(self) -> Self {
         step_f64(self)
     }
+    fn jump_slope(self) -> Self {
+        jump_slope_f64(self)
+    }
+}
+
+/// The coefficient of x^(n−k) in the k-th derivative of x^n, n(n − 1)…(n − k + 1), as a
+/// constant of `S`, and the exponent n − k; `None` for the exponent where it leaves i32. The
+/// arithmetic is in i64, where it cannot wrap for k ≤ 2 (in i32, n(n − 1) wraps from
+/// n = 46 342 and turns a Hessian's sign); the coefficient is marked inexact beyond 2^53.
+pub fn power_rule<S: Scalar>(n: i32, k: u32) -> (S, Option<i32>) {
+    let n = i64::from(n);
+    let coefficient: i64 = (0..i64::from(k)).map(|j| n - j).product();
+    let exact = coefficient.unsigned_abs() <= 1 << 53;
+    (S::constant(coefficient as f64, exact), i32::try_from(n - i64::from(k)).ok())
 }
 
 /// Σ c_k · x(r_k), left to right, one scaled addition per term (±1 without a product): the
@@ -205,6 +234,15 @@ fn sign_f64(x: f64) -> f64 {
         0.0
     } else {
         f64::NAN
+    }
+}
+
+#[inline]
+fn jump_slope_f64(x: f64) -> f64 {
+    if x == 0.0 || x.is_nan() {
+        f64::NAN
+    } else {
+        0.0
     }
 }
 

@@ -147,7 +147,7 @@ impl<const N: usize> Scalar for Pack<N> {
         self.map(f64::exp)
     }
     fn ln(self) -> Self {
-        self.map(f64::ln)
+        self.map(<f64 as Scalar>::ln)
     }
     #[inline]
     fn sqrt(self) -> Self {
@@ -188,13 +188,16 @@ impl<const N: usize> Scalar for Pack<N> {
         }
     }
     fn powf(self, p: f64) -> Self {
-        self.map(|a| a.powf(p))
+        self.map(|a| <f64 as Scalar>::powf(a, p))
     }
     fn sign(self) -> Self {
         self.map(<f64 as Scalar>::sign)
     }
     fn step(self) -> Self {
         self.map(<f64 as Scalar>::step)
+    }
+    fn jump_slope(self) -> Self {
+        self.map(<f64 as Scalar>::jump_slope)
     }
 }
 
