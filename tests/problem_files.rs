@@ -87,6 +87,13 @@ fn an_origin_that_is_not_an_equilibrium_for_every_w_is_an_error() {
     // f(0, w) = dt*(w - 0.5): zero at the centre only.
     expect_error("sin(x1))", "sin(x1) - w + 0.5)", 6, "not an equilibrium for every disturbance");
     expect_error("x1 + dt*x2", "x1 + dt*x2 + 0.001", 6, "not an equilibrium");
+    // No tolerance: 1e-13 moves the origin as surely as 0.001 does.
+    expect_error("x1 + dt*x2", "x1 + dt*x2 + 1e-13", 6, "cannot show it to be exactly 0");
+    // sin(pi/3) written as a decimal is not sin(pi/3): f(0) ≈ 1e-17, not 0.
+    expect_error("sin(x1))", "sin(x1 + pi/3) - 0.8660254037844386)", 6, "cannot show it to be exactly 0");
+    // Written as the expression itself, it folds to exactly 0, as does a term that is 0/b.
+    let exact = BASE.replacen("sin(x1))", "sin(x1 + pi/3) - sin(pi/3) + sin(x1)/(1 + w^2))", 1);
+    assert!(Problem::from_str(&exact, "ok.toml").is_ok());
 }
 
 #[test]

@@ -238,9 +238,14 @@ fn levels(domain: &[[f64; 2]], f: impl Fn(&[f64]) -> f64, a: f64, b: f64) -> (f6
     (min + a * (max - min), min + b * (max - min))
 }
 
-/// The example's quadratic Lyapunov function ν = xᵀPx (P from the LMI).
-fn lmi_nu(problem: &Problem) -> Nu {
+/// The example's initial Lyapunov function: the file's ν where it gives one (the
+/// polynomial example, whose linearisation is the identity: no LMI solution), else
+/// ν = xᵀPx with P from the LMI.
+fn example_nu(problem: &Problem) -> Nu {
     use zubov::lyapunov::{ellipsoid::MapData, lmi};
+    if let zubov::problem::Initial::Given { nu, .. } = &problem.initial {
+        return Nu::Given { expr: nu.to_text(&|v| problem.states[v].clone()) };
+    }
     let data = MapData { map: &problem.map, n: problem.n(), w_box: &problem.w_box };
     Nu::quadratic(&lmi::solve(&data.linearisation().unwrap().vertices).unwrap().p)
 }
@@ -251,7 +256,7 @@ fn nothing_is_proved_that_dense_sampling_refutes() {
     for (k, name) in ["two_machine", "polynomial", "rational"].iter().enumerate() {
         let problem = example(name);
         let view = ProblemView::of(&problem);
-        let nu = lmi_nu(&problem);
+        let nu = example_nu(&problem);
         let nu_tape = zubov::problem::expr::Tape::compile(&[nu.expr(&view.states).unwrap()], view.states.len());
         for trial in 0..4u64 {
             let net = random_network(100 * k as u64 + trial, 2, 6);
@@ -617,7 +622,7 @@ fn a_weighted_value_is_the_network_plus_lambda_nu_and_its_certificate_says_so() 
     let last = net.layers.last_mut().unwrap();
     last.weight.iter_mut().flatten().for_each(|w| *w *= 1e-4);
     last.bias[0] = 0.0;
-    let nu = lmi_nu(&problem);
+    let nu = example_nu(&problem);
     // ν in [0.02, 0.05] lies inside the example's E_c2 (c2 = 5.4e-2 under W), where ν decreases.
     let claim = Claim::Decrease { function: Function::V, lo: 0.04, hi: 0.1, epsilon: 0.0 };
     let alone = Subject { network: Some(net.clone()), nu: Some(nu.clone()), nu_weight: None };

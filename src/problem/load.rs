@@ -2,7 +2,7 @@
 //! reported as `file:line: plain sentence` — never a panic, never ignored.
 
 use super::control::{self, Control, ControlGain};
-use super::expr::{parse, parse_literal, Expr, Tape};
+use super::expr::{parse, parse_literal, Expr};
 use super::spec::*;
 use super::{
     DoaSettings, Embedding, GammaMode, Initial, Lemma, LevelSettings, Problem, Refine, Restarts, SignalKind,
@@ -38,10 +38,6 @@ pub type Result<T> = std::result::Result<T, ProblemError>;
 /// Names reserved by the expression language.
 const RESERVED: &[&str] =
     &["pi", "e", "nu", "sin", "cos", "tan", "exp", "log", "ln", "sqrt", "tanh", "abs", "min", "max", "norm2"];
-
-/// How far from 0 the interval enclosure of f(0, W) may reach and still count as 0: the
-/// rounding of a few elementary functions, not a modelling error.
-const EQUILIBRIUM_TOLERANCE: f64 = 1e-12;
 
 pub(crate) struct Ctx<'a> {
     pub file: &'a str,
@@ -410,25 +406,10 @@ fn closed_loop(
 }
 
 fn check_equilibrium(ctx: &Ctx, spec: &FileSpec, map: &[Expr], n: usize, w_box: &[[f64; 2]]) -> Result<()> {
-    let tape = Tape::compile(map, n + w_box.len());
-    let mut inputs = vec![Interval::ZERO; n];
-    inputs.extend(w_box.iter().map(|[lo, hi]| Interval::new(*lo, *hi)));
-    let fx = tape.eval_vec(&inputs);
-    for (i, v) in fx.iter().enumerate() {
-        if !(v.lo >= -EQUILIBRIUM_TOLERANCE && v.hi <= EQUILIBRIUM_TOLERANCE) {
-            let what = if w_box.is_empty() { String::new() } else { " for every disturbance in W".to_string() };
-            return ctx.fail(
-                spec.system.get_ref().map.span(),
-                format!(
-                    "the origin is not an equilibrium{what}: component {} of the map at x = 0 lies in [{:.3e}, {:.3e}], not 0",
-                    i + 1,
-                    v.lo,
-                    v.hi
-                ),
-            );
-        }
+    match super::equilibrium_failure(map, n, w_box) {
+        None => Ok(()),
+        Some(why) => ctx.fail(spec.system.get_ref().map.span(), why),
     }
-    Ok(())
 }
 
 fn check_origin_safe(ctx: &Ctx, spec: &FileSpec, safe: &[Expr], n: usize) -> Result<()> {

@@ -13,6 +13,39 @@ pub use load::ProblemError;
 
 use expr::Expr;
 
+/// f(0, w) over W: the map at the origin, folded exactly (`Expr::substitute` with x = 0,
+/// where sin 0 = 0 and a defined value minus itself is 0), enclosed by interval arithmetic
+/// over the box `w_box`; `map` is over [x, w] with `n` states. The origin is proved an
+/// equilibrium for every w ∈ W where every component is exactly [0, 0]: the Appendix
+/// theorem's expansion f(x, w) = D_x f(0, w)x + h(x, w) and every ROA's convergence rest
+/// on it, so no tolerance is allowed.
+pub fn map_at_origin(map: &[Expr], n: usize, w_box: &[[f64; 2]]) -> Vec<crate::num::Interval> {
+    use crate::num::Interval;
+    let at_origin: Vec<Expr> = map.iter().map(|f| f.substitute(&|v| (v < n).then(Expr::zero))).collect();
+    let mut inputs = vec![Interval::ZERO; n];
+    inputs.extend(w_box.iter().map(|&[lo, hi]| Interval::new(lo, hi)));
+    expr::Tape::compile(&at_origin, n + w_box.len()).eval_vec(&inputs)
+}
+
+/// Why the origin is not proved an equilibrium (`map_at_origin`): the first component that
+/// is not exactly 0, as a sentence; `None` where every one is.
+pub fn equilibrium_failure(map: &[Expr], n: usize, w_box: &[[f64; 2]]) -> Option<String> {
+    let residual = map_at_origin(map, n, w_box);
+    let (i, v) = residual.iter().enumerate().find(|(_, v)| !(v.lo == 0.0 && v.hi == 0.0))?;
+    let what = if w_box.is_empty() { String::new() } else { " for every disturbance in W".to_string() };
+    let why = if v.lo.abs() < 1e-12 && v.hi.abs() < 1e-12 {
+        ": interval arithmetic cannot show it to be exactly 0 (a decimal written for a value such as          sin(a)? write the expression itself, e.g. sin(x1 + a) - sin(a))"
+    } else {
+        ", not 0"
+    };
+    Some(format!(
+        "the origin is not an equilibrium{what}: component {} of the map at x = 0 lies in [{:.3e}, {:.3e}]{why}",
+        i + 1,
+        v.lo,
+        v.hi
+    ))
+}
+
 /// The half-widths of the largest box symmetric about the origin inside `b` (a box that
 /// holds the origin): each axis's distance to its nearer face.
 pub fn symmetric_half_widths(b: &[[f64; 2]]) -> Vec<f64> {

@@ -140,7 +140,8 @@ impl Expr {
     }
 
     pub fn mul(a: Expr, b: Expr) -> Expr {
-        if a.is_value(0.0) || b.is_value(0.0) {
+        // 0·e is 0 only where e is defined: an undefined factor keeps the product undefined.
+        if (a.is_value(0.0) && b.is_total()) || (b.is_value(0.0) && a.is_total()) {
             return Expr::zero();
         }
         if a.is_value(1.0) {
@@ -162,7 +163,8 @@ impl Expr {
     }
 
     pub fn div(a: Expr, b: Expr) -> Expr {
-        if a.is_value(0.0) {
+        // 0/b is 0 only where b ≠ 0: known for a non-zero constant alone.
+        if a.is_value(0.0) && b.is_nonzero_constant() {
             return Expr::zero();
         }
         if b.is_value(1.0) {
@@ -172,7 +174,7 @@ impl Expr {
     }
 
     pub fn pow(a: Expr, b: Expr) -> Expr {
-        if b.is_value(0.0) {
+        if b.is_value(0.0) && a.is_total() {
             return Expr::one();
         }
         if b.is_value(1.0) {
@@ -198,16 +200,69 @@ impl Expr {
     }
 
     pub fn call(f: Func, a: Expr) -> Expr {
-        if matches!(f, Func::Sign | Func::Step) && a.exact_value().is_some() {
-            let v = a.exact_value().unwrap_or(0.0);
-            let r = if f == Func::Sign {
-                <f64 as crate::num::Scalar>::sign(v)
-            } else {
-                <f64 as crate::num::Scalar>::step(v)
-            };
-            return Expr::num(r);
+        match a.exact_value().and_then(|v| Expr::exact_call(f, v)) {
+            Some(r) => Expr::num(r),
+            None => Expr::Call(f, Arc::new(a)),
         }
-        Expr::Call(f, Arc::new(a))
+    }
+
+    /// f(v) where it is exactly an f64 (sin 0 = 0, cos 0 = 1, ln 1 = 0, a step's value, …),
+    /// so that an expression at the origin folds to its exact value (the equilibrium
+    /// f(0, w) = 0 is proved exactly, not up to the rounding of sin(0)).
+    fn exact_call(f: Func, v: f64) -> Option<f64> {
+        use crate::num::Scalar;
+        match (f, v) {
+            (Func::Sign, _) => Some(v.sign()),
+            (Func::Step, _) => Some(v.step()),
+            (Func::Abs, _) => Some(v.abs()),
+            (Func::Sin | Func::Tan | Func::Tanh | Func::Sqrt, 0.0) => Some(0.0),
+            (Func::Cos | Func::Exp, 0.0) => Some(1.0),
+            (Func::Sqrt | Func::Ln, 1.0) => Some(if f == Func::Sqrt { 1.0 } else { 0.0 }),
+            _ => None,
+        }
+    }
+
+    /// Whether the expression is defined for every real value of its variables. A
+    /// simplification may drop a subexpression (0·e → 0, e^0 → 1) only where it is total,
+    /// since an undefined e makes the whole undefined. Total: variables, finite constants,
+    /// and what the total operations (+, −, ·, min, max, non-negative integer powers, and
+    /// the functions but ln, sqrt and tan) make of total operands; a division by a constant
+    /// that interval arithmetic shows non-zero; and any variable-free expression that it
+    /// shows defined (`pi/3`, `sqrt(2)`). Shared subtrees are visited once.
+    pub fn is_total(&self) -> bool {
+        fn total(e: &Expr, seen: &mut HashMap<*const Expr, bool>) -> bool {
+            let mut child = |a: &Arc<Expr>| match seen.get(&Arc::as_ptr(a)) {
+                Some(&t) => t,
+                None => {
+                    let t = total(a, seen);
+                    seen.insert(Arc::as_ptr(a), t);
+                    t
+                }
+            };
+            match e {
+                Expr::Const { value, .. } => value.is_finite(),
+                Expr::Var(_) => true,
+                Expr::Div(a, b) => child(a) && b.is_nonzero_constant(),
+                Expr::Call(Func::Ln | Func::Sqrt | Func::Tan, _) => e.is_defined_constant(),
+                Expr::Pow(a, b) if b.exact_value().is_some_and(|p| p.fract() == 0.0 && p >= 0.0) => child(a),
+                Expr::Pow(..) => e.is_defined_constant(),
+                Expr::Neg(a) | Expr::Call(_, a) => child(a),
+                Expr::Add(a, b) | Expr::Sub(a, b) | Expr::Mul(a, b) | Expr::Min(a, b) | Expr::Max(a, b) => {
+                    child(a) && child(b)
+                }
+            }
+        }
+        total(self, &mut HashMap::new())
+    }
+
+    /// A variable-free expression whose interval enclosure shows it defined.
+    pub fn is_defined_constant(&self) -> bool {
+        !self.any_var(&|_| true) && !self.eval::<crate::num::Interval>(&[]).may_be_undefined()
+    }
+
+    /// A variable-free expression whose interval enclosure excludes 0.
+    pub fn is_nonzero_constant(&self) -> bool {
+        !self.any_var(&|_| true) && !self.eval::<crate::num::Interval>(&[]).contains_zero()
     }
 
     /// Whether variable `var` occurs in the expression.

@@ -2,7 +2,7 @@
 //! registers, with common subexpressions shared, run by one evaluator generic over `Scalar`.
 
 use super::ast::{Expr, Func};
-use crate::num::Scalar;
+use crate::num::{Interval, Scalar};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -114,6 +114,11 @@ fn key_of(op: &Op) -> Key {
 
 struct Builder {
     ops: Vec<Op>,
+    /// Per operation, whether its value is defined wherever the inputs are (`Expr::is_total`).
+    total: Vec<bool>,
+    /// Per operation, its enclosure where it depends on no input (the constants' folding
+    /// for `total`).
+    constant: Vec<Option<Interval>>,
     terms: Vec<(u32, f64)>,
     seen: HashMap<Key, u32>,
     /// Already-compiled shared subtrees, by address (an `Arc` subtree compiles once).
@@ -126,10 +131,43 @@ impl Builder {
         if let Some(&r) = self.seen.get(&key) {
             return r;
         }
-        let r = self.ops.len() as u32;
+        self.append(op);
+        self.seen.insert(key, self.ops.len() as u32 - 1);
+        self.ops.len() as u32 - 1
+    }
+
+    /// Append `op` with what is known of it: its enclosure if it depends on no input, and
+    /// whether it is total.
+    fn append(&mut self, op: Op) {
+        let operands = operands(&op, &self.terms);
+        let constant = match op {
+            Op::Input(_) => None,
+            _ if operands.iter().all(|&r| self.constant[r as usize].is_some()) => {
+                let value = |r: u32| self.constant[r as usize].as_ref().expect("a constant operand");
+                Some(apply(&op, &self.terms, &[], value))
+            }
+            _ => None,
+        };
+        let defined_constant = constant.is_some_and(|v| !v.may_be_undefined());
+        self.total.push(defined_constant || self.is_total(&op));
+        self.constant.push(constant);
         self.ops.push(op);
-        self.seen.insert(key, r);
-        r
+    }
+
+    /// Whether `op`'s value is defined wherever the inputs are, as `Expr::is_total` rules
+    /// (a constant's enclosure decides the rest, in `append`).
+    fn is_total(&self, op: &Op) -> bool {
+        let t = |r: u32| self.total[r as usize];
+        match *op {
+            Op::Const { value, .. } => value.is_finite(),
+            Op::Input(_) => true,
+            Op::Div(a, b) => t(a) && self.constant[b as usize].is_some_and(|v| !v.contains_zero()),
+            Op::PowF(..) | Op::Call(Func::Ln | Func::Sqrt | Func::Tan, _) => false,
+            Op::PowI(a, n) => n >= 0 && t(a),
+            Op::Neg(a) | Op::Scale(a, _) | Op::Call(_, a) => t(a),
+            Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Min(a, b) | Op::Max(a, b) => t(a) && t(b),
+            Op::Linear { start, len } => self.terms[start as usize..(start + len) as usize].iter().all(|&(r, _)| t(r)),
+        }
     }
 
     fn node(&mut self, e: &Arc<Expr>) -> u32 {
@@ -150,7 +188,7 @@ impl Builder {
             Expr::Add(a, b) | Expr::Sub(a, b) => {
                 let mut terms = Vec::new();
                 self.flatten(e, 1.0, &mut terms);
-                let merged = merge_terms(&terms, &|r| matches!(self.ops[r as usize], Op::Input(_)));
+                let merged = merge_terms(&terms, &|r| self.total[r as usize]);
                 if terms.len() >= LINEAR_MIN_TERMS || merged.len() < terms.len() {
                     return self.sum(merged);
                 }
@@ -218,7 +256,7 @@ impl Builder {
         let op = Op::Linear { start: self.terms.len() as u32, len: terms.len() as u32 };
         self.terms.extend(terms);
         let r = self.ops.len() as u32;
-        self.ops.push(op);
+        self.append(op);
         self.seen.insert(key, r);
         r
     }
@@ -240,21 +278,22 @@ impl Builder {
     }
 }
 
-/// The terms of a sum with repeated variables combined where the coefficients add exactly
+/// The terms of a sum with repeated registers combined where the coefficients add exactly
 /// (so `(x + h) - x` becomes `h`, free of the dependency that interval arithmetic would
-/// otherwise pay for), cancelled ones dropped, first-appearance order kept. Only registers
-/// that `is_variable` are combined: a variable is defined everywhere, so `x - x` is 0, while
-/// `ln(y) - ln(y)` must stay undefined where `ln(y)` is.
-fn merge_terms(terms: &[(u32, f64)], is_variable: &dyn Fn(u32) -> bool) -> Vec<(u32, f64)> {
+/// otherwise pay for, and `sin(pi/3) - sin(pi/3)` is exactly 0), cancelled ones dropped,
+/// first-appearance order kept. Only registers that are `total` are combined: a value
+/// defined everywhere has `v - v = 0`, while `ln(y) - ln(y)` must stay undefined where
+/// `ln(y)` is.
+fn merge_terms(terms: &[(u32, f64)], total: &dyn Fn(u32) -> bool) -> Vec<(u32, f64)> {
     let mut merged: Vec<(u32, f64)> = Vec::with_capacity(terms.len());
     for &(r, c) in terms {
-        let exact_sum = merged.iter_mut().find(|(q, a)| *q == r && is_variable(r) && adds_exactly(*a, c));
+        let exact_sum = merged.iter_mut().find(|(q, a)| *q == r && total(r) && adds_exactly(*a, c));
         match exact_sum {
             Some((_, a)) => *a += c,
             None => merged.push((r, c)),
         }
     }
-    merged.retain(|&(r, c)| c != 0.0 || !is_variable(r));
+    merged.retain(|&(r, c)| c != 0.0 || !total(r));
     merged
 }
 
@@ -269,7 +308,14 @@ fn adds_exactly(a: f64, b: f64) -> bool {
 impl Tape {
     /// Compile `outputs`, expressions over variables `0..n_inputs`.
     pub fn compile(outputs: &[Expr], n_inputs: usize) -> Tape {
-        let mut b = Builder { ops: Vec::new(), terms: Vec::new(), seen: HashMap::new(), nodes: HashMap::new() };
+        let mut b = Builder {
+            ops: Vec::new(),
+            total: Vec::new(),
+            constant: Vec::new(),
+            terms: Vec::new(),
+            seen: HashMap::new(),
+            nodes: HashMap::new(),
+        };
         let outs: Vec<u32> = outputs.iter().map(|e| b.expr(e)).collect();
         let tape = Tape::constants_first(n_inputs, b.ops, b.terms, outs);
         assert!(
@@ -284,17 +330,7 @@ impl Tape {
     fn constants_first(n_inputs: usize, ops: Vec<Op>, mut terms: Vec<(u32, f64)>, outputs: Vec<u32>) -> Tape {
         let mut constant = vec![false; ops.len()];
         for (i, op) in ops.iter().enumerate() {
-            constant[i] = match *op {
-                Op::Const { .. } => true,
-                Op::Input(_) => false,
-                Op::Linear { start, len } => {
-                    terms[start as usize..(start + len) as usize].iter().all(|&(r, _)| constant[r as usize])
-                }
-                Op::Neg(a) | Op::PowI(a, _) | Op::PowF(a, _) | Op::Scale(a, _) | Op::Call(_, a) => constant[a as usize],
-                Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Min(a, b) | Op::Max(a, b) => {
-                    constant[a as usize] && constant[b as usize]
-                }
-            };
+            constant[i] = !matches!(op, Op::Input(_)) && operands(op, &terms).iter().all(|&r| constant[r as usize]);
         }
         let order: Vec<usize> =
             (0..ops.len()).filter(|&i| constant[i]).chain((0..ops.len()).filter(|&i| !constant[i])).collect();
@@ -391,25 +427,7 @@ impl Tape {
         };
         let values = &mut regs.values;
         for (i, op) in self.ops.iter().enumerate().skip(first) {
-            let r = |j: &u32| values[*j as usize];
-            let v = match op {
-                Op::Const { value, exact } => S::constant(*value, *exact),
-                Op::Input(i) => inputs[*i as usize],
-                Op::Neg(a) => -r(a),
-                Op::Add(a, b) => r(a) + r(b),
-                Op::Sub(a, b) => r(a) - r(b),
-                Op::Mul(a, b) => r(a) * r(b),
-                Op::Div(a, b) => r(a) / r(b),
-                Op::PowI(a, n) => r(a).powi(*n),
-                Op::PowF(a, p) => r(a).powf(*p),
-                Op::Scale(a, c) => r(a).scale(*c),
-                Op::Linear { start, len } => {
-                    S::linear(&self.terms[*start as usize..(*start + *len) as usize], |j| &values[j as usize])
-                }
-                Op::Min(a, b) => r(a).min(r(b)),
-                Op::Max(a, b) => r(a).max(r(b)),
-                Op::Call(f, a) => call(*f, r(a)),
-            };
+            let v = apply(op, &self.terms, inputs, |j| &values[j as usize]);
             values[i] = if matches!(op, Op::Input(_) | Op::Const { .. }) { v } else { adjust(i, v) };
         }
         for (o, &i) in out.iter_mut().zip(&self.outputs) {
@@ -428,6 +446,39 @@ impl Tape {
         let mut out = vec![S::from_f64(0.0); self.outputs.len()];
         self.eval(inputs, &mut regs, &mut out);
         out
+    }
+}
+
+/// The value of `op` from the tape's `inputs` and its operands' values (`value`, by
+/// register): the one rule per operation that every evaluation uses.
+#[inline(always)]
+fn apply<'a, S: Scalar + 'a>(op: &Op, terms: &[(u32, f64)], inputs: &[S], value: impl Fn(u32) -> &'a S) -> S {
+    let r = |j: &u32| *value(*j);
+    match op {
+        Op::Const { value, exact } => S::constant(*value, *exact),
+        Op::Input(i) => inputs[*i as usize],
+        Op::Neg(a) => -r(a),
+        Op::Add(a, b) => r(a) + r(b),
+        Op::Sub(a, b) => r(a) - r(b),
+        Op::Mul(a, b) => r(a) * r(b),
+        Op::Div(a, b) => r(a) / r(b),
+        Op::PowI(a, n) => r(a).powi(*n),
+        Op::PowF(a, p) => r(a).powf(*p),
+        Op::Scale(a, c) => r(a).scale(*c),
+        Op::Linear { start, len } => S::linear(&terms[*start as usize..(*start + *len) as usize], value),
+        Op::Min(a, b) => r(a).min(r(b)),
+        Op::Max(a, b) => r(a).max(r(b)),
+        Op::Call(f, a) => call(*f, r(a)),
+    }
+}
+
+/// The registers `op` reads.
+fn operands(op: &Op, terms: &[(u32, f64)]) -> Vec<u32> {
+    match *op {
+        Op::Const { .. } | Op::Input(_) => vec![],
+        Op::Neg(a) | Op::PowI(a, _) | Op::PowF(a, _) | Op::Scale(a, _) | Op::Call(_, a) => vec![a],
+        Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) | Op::Min(a, b) | Op::Max(a, b) => vec![a, b],
+        Op::Linear { start, len } => terms[start as usize..(start + len) as usize].iter().map(|&(r, _)| r).collect(),
     }
 }
 
@@ -519,6 +570,42 @@ mod tests {
                 let v: f64 = t.eval_one(&[x, y]);
                 assert!(enclosure.contains(v), "{v} outside {enclosure:?}");
             }
+        }
+    }
+
+    /// A simplification drops a subexpression only where it is defined everywhere: 0·ln(x),
+    /// ln(x)^0 and 0/x stay undefined over a box where x may be ≤ 0, while 0·sin(x) is 0.
+    #[test]
+    fn simplifications_keep_what_may_be_undefined() {
+        let over = |text: &str, lo: f64, hi: f64| -> Interval {
+            Tape::compile(&[parse(text, &xy).unwrap()], 2).eval_one(&[Interval::new(lo, hi), Interval::point(1.0)])
+        };
+        for text in ["0*log(x)", "log(x)*0", "log(x)^0", "0/x", "0*sqrt(x) + y", "0*(1/x)", "(x - x)*log(x)"] {
+            assert_eq!(over(text, -1.0, 1.0), Interval::ENTIRE, "{text}");
+        }
+        assert_eq!(over("0*log(x)", 1.0, 2.0), Interval::ZERO);
+        assert_eq!(over("0*sin(x)", -1.0, 1.0), Interval::ZERO);
+        assert_eq!(over("0/(1 + y^2)", -1.0, 1.0), Interval::ZERO);
+        assert_eq!(over("sin(x)^0", -1.0, 1.0), Interval::point(1.0));
+        assert_eq!(over("log(x) - log(x)", -2.0, -1.0), Interval::ENTIRE);
+    }
+
+    /// At the origin an expression folds to its exact value: sin(0), tanh(0) and sqrt(0)
+    /// are 0, cos(0) and exp(0) are 1, and a defined value minus itself is exactly 0 even
+    /// where it is an inexact constant (sin(pi/3) − sin(pi/3)), so that f(0, w) = 0 is
+    /// proved exactly.
+    #[test]
+    fn an_expression_at_the_origin_folds_to_its_exact_value() {
+        let zero = |v: usize| (v == 0).then(|| Expr::num(0.0));
+        for text in [
+            "sin(x + pi/3) - sin(pi/3) + y*x",
+            "tanh(x)*y + sqrt(x^2) + exp(x) - cos(x)",
+            "x*log(y) + sin(x)/(1 + y^2)",
+            "sqrt(2)*x - x*sqrt(2)",
+        ] {
+            let at_origin = parse(text, &xy).unwrap().substitute(&zero);
+            let v: Interval = Tape::compile(&[at_origin], 2).eval_one(&[Interval::ZERO, Interval::new(0.5, 2.0)]);
+            assert_eq!(v, Interval::ZERO, "{text}");
         }
     }
 
