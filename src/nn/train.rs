@@ -102,9 +102,14 @@ impl Scratch {
             let (before, after) = self.acts.split_at_mut(l + 1);
             let (prev, next) = (&before[l], &mut after[0]);
             let fout = shape.widths[l + 1];
-            combine(next, fout, prev, fin, |o| b[o], |o, i| w[o * fin + i]);
+            combine(next, fout, prev, fin, |o| b[o], |o, i| w[index(o, fin, i)]);
             if l + 1 < shape.layers() {
-                next.iter_mut().for_each(|z| *z = crate::num::fast::tanh(*z));
+                // Plain loops, not `for_each` closures, throughout the kernels: a closure that
+                // is not inlined leaves `with_fma`'s processor features behind, and its
+                // `mul_add` becomes a call (overflow checks tipped the inliner: 7× slower).
+                for z in next.iter_mut() {
+                    *z = crate::num::fast::tanh(*z);
+                }
             }
         }
         self.acts.last().expect("output layer")
@@ -128,8 +133,10 @@ impl Scratch {
             }
             // δ_prev[i] = (1 − a_i²) · Σ_o w_oi δ_o.
             let prev = &mut self.delta_prev[..fin * BLOCK];
-            combine(prev, fin, &self.delta, fout, |_| 0.0, |i, o| w[o * fin + i]);
-            prev.iter_mut().zip(a.iter()).for_each(|(p, a)| *p *= 1.0 - a * a);
+            combine(prev, fin, &self.delta, fout, |_| 0.0, |i, o| w[index(o, fin, i)]);
+            for (p, a) in prev.iter_mut().zip(a.iter()) {
+                *p *= 1.0 - a * a;
+            }
             std::mem::swap(&mut self.delta, &mut self.delta_prev);
         }
     }
@@ -138,10 +145,19 @@ impl Scratch {
 /// Samples per chunk: the kernels' innermost loops run over eight samples (one AVX-512 vector).
 const LANES: usize = 8;
 
+/// `row · stride + column`, the kernels' index into a row-major table, in arithmetic that
+/// is not overflow-checked: the checks of the release build kept these loops from being
+/// vectorised (a pass took 1.8× as long), and the index is checked anyway, by the slice
+/// it reads (the tables' sizes are bounded where the problem file is loaded).
+#[inline(always)]
+fn index(row: usize, stride: usize, column: usize) -> usize {
+    row.wrapping_mul(stride).wrapping_add(column)
+}
+
 /// The `LANES` samples of chunk `c` of a unit's row (`BLOCK` samples) in `rows`.
 #[inline(always)]
 fn chunk(rows: &[f64], unit: usize, c: usize) -> &[f64; LANES] {
-    let start = unit * BLOCK + c * LANES;
+    let start = index(unit, BLOCK, c * LANES);
     rows[start..start + LANES].try_into().expect("a whole chunk")
 }
 
@@ -196,7 +212,7 @@ fn combine_rows<const R: usize>(
             }
         }
         for (q, a) in acc.iter().enumerate() {
-            let start = (r0 + q) * BLOCK + c * LANES;
+            let start = index(r0 + q, BLOCK, c * LANES);
             out[start..start + LANES].copy_from_slice(&a[0]);
             out[start + LANES..start + 2 * LANES].copy_from_slice(&a[1]);
         }
@@ -227,9 +243,9 @@ fn outer_products(grad: &mut [f64], d: &[f64], fout: usize, a: &[f64], fin: usiz
                 }
             }
             for q in 0..(fin - i).min(4) {
-                grad[o * fin + is[q]] += s0[q].iter().sum::<f64>();
+                grad[index(o, fin, is[q])] += s0[q].iter().sum::<f64>();
                 if o1 > o {
-                    grad[o1 * fin + is[q]] += s1[q].iter().sum::<f64>();
+                    grad[index(o1, fin, is[q])] += s1[q].iter().sum::<f64>();
                 }
             }
         }
@@ -831,22 +847,32 @@ impl Kernel for Direction<'_> {
         let mut alphas = Vec::with_capacity(pairs.len());
         for (s, y, rho) in pairs.iter().rev() {
             let a = rho * dot(s, &q);
-            q.iter_mut().zip(y).for_each(|(q, &y)| *q = (-a).mul_add(y.into(), *q));
+            for (q, &y) in q.iter_mut().zip(y) {
+                *q = (-a).mul_add(y.into(), *q);
+            }
             alphas.push(a);
         }
         if let Some((s, y, _)) = pairs.back() {
             let gamma = dot(s, y) / dot(y, y);
-            q.iter_mut().for_each(|q| *q *= gamma);
+            for q in q.iter_mut() {
+                *q *= gamma;
+            }
         } else {
             // No curvature yet: a small steepest-descent step, scaled to the gradient.
             let norm = dot(g, g).sqrt().max(1e-300);
-            q.iter_mut().for_each(|q| *q *= 1e-3 / norm);
+            for q in q.iter_mut() {
+                *q *= 1e-3 / norm;
+            }
         }
         for ((s, y, rho), a) in pairs.iter().zip(alphas.iter().rev()) {
             let b = rho * dot(y, &q);
-            q.iter_mut().zip(s).for_each(|(q, &s)| *q = (a - b).mul_add(s.into(), *q));
+            for (q, &s) in q.iter_mut().zip(s) {
+                *q = (a - b).mul_add(s.into(), *q);
+            }
         }
-        q.iter_mut().for_each(|q| *q = -*q);
+        for q in q.iter_mut() {
+            *q = -*q;
+        }
         q
     }
 }

@@ -426,7 +426,10 @@ impl Tape {
             0
         };
         let values = &mut regs.values;
-        for (i, op) in self.ops.iter().enumerate().skip(first) {
+        // A range, not `enumerate().skip()`: the release build's overflow checks on an
+        // enumeration's counter kept the interpreter's state out of registers (value data
+        // took 1.3× as long).
+        for (i, op) in (first..self.ops.len()).zip(&self.ops[first..]) {
             let v = apply(op, &self.terms, inputs, |j| &values[j as usize]);
             values[i] = if matches!(op, Op::Input(_) | Op::Const { .. }) { v } else { adjust(i, v) };
         }
