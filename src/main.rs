@@ -11,7 +11,7 @@ use std::time::Duration;
 use zubov::nn::Mlp;
 use zubov::pipeline::{self, SimulateSummary};
 use zubov::problem::Problem;
-use zubov::verify::certificate::{check, Certificate};
+use zubov::verify::certificate::{check, scenario_of, Certificate};
 use zubov::verify::claims::{Claim, Function, ProblemView};
 use zubov::verify::{
     largest_decrease, smt2, verify_claim, Band, Enclosure, Limits, Nu, Outcome, Outside, Subject, Verified,
@@ -90,8 +90,17 @@ enum Command {
     /// Verify a network trained anywhere against the seed's condition shapes.
     /// Exit status: 0 proved, 1 refuted, 3 unknown, 2 bad input.
     Verify(VerifyArgs),
-    /// Re-verify a certificate from the file alone. Exit status: 0 valid, 1 not valid.
-    Check { certificate: PathBuf },
+    /// Re-verify a certificate from the file alone, and say what problem it is about.
+    /// Exit status: 0 valid, 1 not valid (or not about --problem's problem), 2 bad input.
+    Check {
+        /// The certificate (JSON) that `run`, `ellipsoid` or `verify` wrote.
+        certificate: PathBuf,
+        /// A problem file the certificate must be about: its map, W (full, or at its centre
+        /// for Scenario 1), safe set and X_v as loading resolves them (constants, closed
+        /// loop), else the check fails.
+        #[arg(long, value_name = "PROBLEM")]
+        problem: Option<PathBuf>,
+    },
     /// Write each condition of a certificate as an SMT-LIB2 query for dReal (unsat = holds).
     ExportSmt2 {
         certificate: PathBuf,
@@ -177,7 +186,7 @@ fn main() -> ExitCode {
         Some(Command::Train { problem, mode, out, quick }) => train(&problem, mode, out, quick),
         Some(Command::Paper { out, quick }) => paper(out, quick),
         Some(Command::Verify(args)) => verify(&args),
-        Some(Command::Check { certificate }) => check_file(&certificate),
+        Some(Command::Check { certificate, problem }) => check_file(&certificate, problem.as_deref()),
         Some(Command::ExportSmt2 { certificate, out }) => export_smt2(&certificate, out),
     };
     match result {
@@ -671,8 +680,22 @@ fn say_weighted_value(subject: &Subject) {
     }
 }
 
-fn check_file(path: &Path) -> Result<(), Failure> {
+fn check_file(path: &Path, problem: Option<&Path>) -> Result<(), Failure> {
     let cert = Certificate::load(path)?;
+    for line in cert.problem.describe() {
+        say!("{line}");
+    }
+    if let Some(file) = problem {
+        let problem = Problem::from_file_for_conditions(file).map_err(|e| e.to_string())?;
+        match scenario_of(&cert, &problem) {
+            Ok(_) if problem.w_is_point() => say!("the problem of {}", file.display()),
+            Ok(scenario) => say!("the problem of {} ({scenario} scenario)", file.display()),
+            Err(e) => {
+                say!("NOT valid for {}: {e}", file.display());
+                return Err(Failure::Verdict(1));
+            }
+        }
+    }
     for c in &cert.claims {
         say!("claim     {}", c.claim.describe());
     }

@@ -184,3 +184,35 @@ fn verify_outside_e_c2_reads_nu_from_a_certificate() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `check` says what problem a certificate is about, so that one with its safe set deleted
+/// no longer reads like the original; with `--problem` it fails unless the certificate's
+/// problem is the file's.
+#[test]
+fn check_says_what_problem_a_certificate_is_about() {
+    let dir = temp_folder("check-problem");
+    let cert = dir.join("inclusion.json");
+    let into = "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2 < 0.8591392713297208";
+    let proved = peer_args(&["--inclusion", "0.126953125", "--into", into, "--out", cert.to_str().unwrap()]);
+    assert_eq!(proved.status.code(), Some(0), "{}", String::from_utf8_lossy(&proved.stdout));
+    let problem = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer/problem.toml");
+    let checked = zubov().arg("check").arg(&cert).args(["--problem", problem]).output().unwrap();
+    let text = String::from_utf8_lossy(&checked.stdout);
+    assert_eq!(checked.status.code(), Some(0), "{text}");
+    for part in ["problem `", "x1+ = ", "x2+ = ", "X: ", "X_v: x1 in [", "the problem of ", "valid: "] {
+        assert!(text.contains(part), "{part} in {text}");
+    }
+    let mut no_safe_set: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&cert).unwrap()).unwrap();
+    no_safe_set["problem"]["safe"] = serde_json::json!([]);
+    let edited = dir.join("no_safe_set.json");
+    std::fs::write(&edited, no_safe_set.to_string()).unwrap();
+    let alone = zubov().arg("check").arg(&edited).output().unwrap();
+    let alone_text = String::from_utf8_lossy(&alone.stdout);
+    assert_eq!(alone.status.code(), Some(0), "the inclusion does not use the safe set");
+    assert!(alone_text.contains("X: all of R^n") && alone_text != text, "{alone_text}");
+    let against = zubov().arg("check").arg(&edited).args(["--problem", problem]).output().unwrap();
+    let against_text = String::from_utf8_lossy(&against.stdout);
+    assert_eq!(against.status.code(), Some(1), "{against_text}");
+    assert!(against_text.contains("NOT valid") && against_text.contains("the safe set"), "{against_text}");
+    std::fs::remove_dir_all(&dir).ok();
+}

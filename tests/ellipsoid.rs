@@ -69,6 +69,31 @@ learn = [[-1, 1], [-1, 1]]
     assert!(th.c1 <= k2);
 }
 
+/// E_c1 ⊂ B by k2 holds for ill-conditioned P, checked in 256-bit arithmetic: for
+/// P = [[1, p], [p, 1]], max over E_c1 of |x_i| is √(c1/(1 − p²)), so c1 ≤ R²(1 − p²) must
+/// hold exactly. (A floating-point inverse of P with a fixed 1e-9 margin gave a c1 above it
+/// for p near 1 − 7.5e-9, where 1 − p² loses eight digits.) The map x⁺ = x/2 makes every P
+/// decrease and has no remainder, so c1 = k2.
+#[test]
+fn e_c1_lies_in_the_box_for_an_ill_conditioned_p() {
+    use astro_float::{BigFloat, RoundingMode};
+    let text = "name = \"half\"\n[system]\nstate = [\"x1\", \"x2\"]\nmap = [\"0.5*x1\", \"0.5*x2\"]\n\
+                [domain]\nlearn = [[-1, 1], [-1, 1]]\n";
+    let problem = Problem::from_str(text, "half.toml").unwrap();
+    let data = MapData { map: &problem.map, n: 2, w_box: &problem.w_box };
+    let lin = data.linearisation().unwrap();
+    let big = |x: f64| BigFloat::from_f64(x, 256);
+    let rm = RoundingMode::ToEven;
+    for k in 0..2000 {
+        let p12 = 1.0 - 7.5e-9 * (1.0 + k as f64 * 1e-3);
+        let p = DMatrix::from_row_slice(2, 2, &[1.0, p12, p12, 1.0]);
+        let th = theorem(&data, &lin, &p, &[0.5, 0.5]).unwrap();
+        assert!(th.k1.is_infinite() && th.c1 == th.k2 && th.c1 > 0.0, "{th:?}");
+        let allowed = big(0.25).mul(&big(1.0).sub(&big(p12).mul(&big(p12), 256, rm), 256, rm), 256, rm);
+        assert!(big(th.c1).cmp(&allowed).is_some_and(|c| c <= 0), "p12 = {p12:?}: c1 = {:e} beyond the box", th.c1);
+    }
+}
+
 #[test]
 fn trajectories_from_the_certified_ellipsoids_stay_safe_and_converge() {
     let problem = example("two_machine");
@@ -108,6 +133,22 @@ fn ellipsoid_certificates_check_and_reject_an_inflated_c1() {
             *c1 *= 1.5;
         }
         assert!(check(&bad).unwrap_err().contains("exceeds the theorem"));
+    }
+}
+
+/// A certificate whose map is moved off the origin (`+ 0.05` on one component, everywhere in
+/// the file) is rejected: E_c1's theorem rests on f(0, w) = 0, which `check` proves again.
+#[test]
+fn a_certificate_whose_map_leaves_the_origin_is_rejected() {
+    let e = ellipsoids(&example("two_machine"), "robust", &Limits::default(), 2_000).unwrap();
+    for cert in [&e.certificate_c1, &e.certificate_c2] {
+        let text = serde_json::to_string(cert).unwrap();
+        let component = &cert.problem.map[1];
+        assert!(text.contains(component.as_str()));
+        let moved = text.replace(component.as_str(), &format!("{component} + 0.05"));
+        let forged: zubov::verify::certificate::Certificate = serde_json::from_str(&moved).unwrap();
+        let err = check(&forged).unwrap_err();
+        assert!(err.contains("origin being an equilibrium") && err.contains("component 2"), "{err}");
     }
 }
 

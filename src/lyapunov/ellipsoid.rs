@@ -1,23 +1,26 @@
 //! The initial ellipsoidal ROA of the seed's Appendix theorem: the polytope of linearisations,
-//! the LMI's P, and c1 = min(k1, k2) from rigorous interval bounds on the Hessian of f.
+//! the LMI's P, and c1 = min(k1, k2) from rigorous bounds.
 //!
-//! Floating-point margins (all make c1 smaller): eigenvalues computed by a symmetric
-//! eigen-decomposition are moved by 1e-12·(1 + ‖M‖_F) in the unfavourable direction; the
-//! vertices of an affine linearisation are interval-evaluated and their radius ρ enters
-//! λ_min(Q_i) through ‖ΔQ‖ ≤ 2‖P‖‖A_i‖ρ + ‖P‖ρ² and e2 through ‖P^½‖‖P^-½‖ρ; norms of P^½
-//! products get a relative 1e-9; the final c1 is scaled by 1 − 1e-9.
+//! Every number a proof rests on is an outward-rounded bound, not a floating-point estimate:
+//! the polytope's vertices are interval matrices holding the exact ones; λ_min(Q_i) of
+//! Q_i = P − A_iᵀPA_i for every A_i in them, λ_min(P), the contraction μ of Q_i ⪰ μP, the
+//! bound η_B on the Hessians and the diagonal of P⁻¹ are proved by interval Cholesky
+//! factorisations (`verified`); √P is not needed (see `theorem`).
 
 use super::lmi;
-use crate::num::Interval;
+use super::verified::{frobenius_upper, weighted_square_upper, SymmetricIntervals};
+use crate::num::{Interval, Scalar};
 use crate::problem::expr::{Expr, Func, Tape};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 /// The polytope containing D_x f(0, w) for every w ∈ W.
 #[derive(Clone, Debug)]
 pub struct Linearisation {
+    /// Each vertex's midpoint, for the LMI.
     pub vertices: Vec<DMatrix<f64>>,
-    /// Frobenius bound on each vertex's rounding radius.
-    pub radius: Vec<f64>,
+    /// Each vertex as an n × n interval matrix (row-major) holding the exact vertex: every
+    /// linearisation lies in the convex hull of the matrices these enclose.
+    pub enclosures: Vec<Vec<Interval>>,
     /// true: the entries are affine in w and the vertices are the images of W's corners;
     /// false: the vertices of the entries' interval hull over W.
     pub exact: bool,
@@ -30,22 +33,8 @@ pub struct MapData<'a> {
     pub w_box: &'a [[f64; 2]],
 }
 
-const EIGEN_MARGIN: f64 = 1e-12;
-const NORM_MARGIN: f64 = 1e-9;
-
-fn eigen_margin(m: &DMatrix<f64>) -> f64 {
-    EIGEN_MARGIN * (1.0 + m.norm())
-}
-
-/// λ_min(m), moved down by the eigenvalue margin.
-pub fn lambda_min_lower(m: &DMatrix<f64>) -> f64 {
-    m.clone().symmetric_eigenvalues().min() - eigen_margin(m)
-}
-
-/// λ_max(m), moved up by the eigenvalue margin.
-pub fn lambda_max_upper(m: &DMatrix<f64>) -> f64 {
-    m.clone().symmetric_eigenvalues().max() + eigen_margin(m)
-}
+/// The most disturbances whose 2^m corners make the polytope of an affine linearisation.
+const MAX_CORNER_DISTURBANCES: usize = 12;
 
 impl MapData<'_> {
     fn m(&self) -> usize {
@@ -72,17 +61,21 @@ impl MapData<'_> {
             inputs.extend_from_slice(w);
             tape.eval_vec(&inputs)
         };
-        let to_matrix = |vals: &[f64]| DMatrix::from_fn(n, n, |i, j| vals[i * n + j]);
+        let mid = |e: &[Interval]| DMatrix::from_fn(n, n, |i, j| e[i * n + j].mid());
+        let mut enclosures = Vec::new();
         if affine {
-            let corners = 1usize << m;
-            let (mut vertices, mut radius) = (Vec::new(), Vec::new());
-            for c in 0..corners {
-                let w: Vec<Interval> = (0..m).map(|k| Interval::point(self.w_box[k][(c >> k) & 1])).collect();
-                let e = at(&w);
-                vertices.push(to_matrix(&e.iter().map(|i| i.mid()).collect::<Vec<_>>()));
-                radius.push(e.iter().map(|i| (i.hi - i.lo).powi(2)).sum::<f64>().sqrt());
+            if m > MAX_CORNER_DISTURBANCES {
+                return Err(format!(
+                    "{m} disturbances: the 2^{m} corners of W are too many vertices for the LMI (at most \
+                     {MAX_CORNER_DISTURBANCES} disturbances)"
+                ));
             }
-            Ok(Linearisation { vertices, radius, exact: true })
+            // D_x f(0, w) is affine in w: within the hull of its values at W's corners, each
+            // of which its interval evaluation there holds.
+            for c in 0..1usize << m {
+                let w: Vec<Interval> = (0..m).map(|k| Interval::point(self.w_box[k][(c >> k) & 1])).collect();
+                enclosures.push(at(&w));
+            }
         } else {
             // Interval hulls over a grid of sub-boxes of W: every J(w) lies in the hull of the
             // sub-box holding w, so the corners of all the hulls span a polytope containing
@@ -90,7 +83,6 @@ impl MapData<'_> {
             // correlated (the rigid rod's two w-dependent entries).
             let pieces = if m == 0 { 1 } else { ((256f64).powf(1.0 / m as f64).floor() as usize).clamp(1, 16) };
             let depends_on_w: Vec<bool> = entries.iter().map(|e| (n..n + m).any(|w| e.depends_on(w))).collect();
-            let (mut vertices, mut radius): (Vec<DMatrix<f64>>, Vec<f64>) = (Vec::new(), Vec::new());
             for index in 0..pieces.pow(m as u32) {
                 let mut k = index;
                 let w: Vec<Interval> = self
@@ -106,9 +98,8 @@ impl MapData<'_> {
                     })
                     .collect();
                 let hull = at(&w);
-                // Entries that depend on w take both hull bounds; the others (widened only
-                // by the rounding of inexact constants) their midpoint, the rest going into
-                // the vertex radius.
+                // The hull's corners: entries that depend on w at either bound, the others
+                // (widened only by the rounding of inexact constants) as their interval.
                 let varying: Vec<usize> =
                     (0..hull.len()).filter(|&k| depends_on_w[k] && hull[k].lo != hull[k].hi).collect();
                 if varying.len() > 10 {
@@ -117,22 +108,17 @@ impl MapData<'_> {
                         varying.len()
                     ));
                 }
-                let rounding: f64 = (0..hull.len())
-                    .filter(|k| !varying.contains(k))
-                    .map(|k| (0.5 * (hull[k].hi - hull[k].lo)).next_up().powi(2))
-                    .sum::<f64>()
-                    .sqrt();
                 for c in 0..(1usize << varying.len()) {
-                    let mut vals: Vec<f64> = hull.iter().map(|i| i.mid()).collect();
+                    let mut corner = hull.clone();
                     for (b, &k) in varying.iter().enumerate() {
-                        vals[k] = if (c >> b) & 1 == 1 { hull[k].hi } else { hull[k].lo };
+                        corner[k] = Interval::point(if (c >> b) & 1 == 1 { hull[k].hi } else { hull[k].lo });
                     }
-                    vertices.push(to_matrix(&vals));
-                    radius.push(rounding * (1.0 + NORM_MARGIN));
+                    enclosures.push(corner);
                 }
             }
-            Ok(Linearisation { vertices, radius, exact: false })
         }
+        let vertices = enclosures.iter().map(|e| mid(e)).collect();
+        Ok(Linearisation { vertices, enclosures, exact: affine })
     }
 
     /// η_B: for each component, an upper bound of ‖Hessian_x f_i‖₂ over B × W, from interval
@@ -180,23 +166,37 @@ impl MapData<'_> {
             }
             tape.eval(&sub, &mut regs, &mut out);
             for (i, e) in eta.iter_mut().enumerate() {
-                let mag = DMatrix::from_fn(n, n, |j, k| {
-                    let h = out[i * n * n + j * n + k];
-                    h.lo.abs().max(h.hi.abs())
-                });
-                let frobenius = mag.norm();
-                if frobenius * (1.0 + NORM_MARGIN) <= *e {
-                    // min(Frobenius, spectral) cannot raise the maximum: skip the eigenvalues.
-                    continue;
-                }
-                let sym = (&mag + mag.transpose()) * 0.5;
-                let spectral = lambda_max_upper(&sym) * (1.0 + NORM_MARGIN);
-                let bound = frobenius.min(spectral) * (1.0 + NORM_MARGIN);
-                *e = e.max(if bound.is_nan() { f64::INFINITY } else { bound });
+                *e = e.max(curvature_bound(&out[i * n * n..(i + 1) * n * n], n, *e));
             }
         }
         Ok(eta)
     }
+}
+
+/// An upper bound, proved, on max |xᵀHx| / ‖x‖² over the Hessians H whose entries lie in
+/// `hessian` (row-major n × n intervals): λ_max of the symmetric part of M, the entries'
+/// magnitudes (|xᵀHx| ≤ |x|ᵀM|x|), or M's Frobenius norm; the smaller. A bound at most
+/// `known` (the largest so far) is returned as soon as the Frobenius norm shows it.
+fn curvature_bound(hessian: &[Interval], n: usize, known: f64) -> f64 {
+    let magnitude = DMatrix::from_fn(n, n, |j, k| {
+        let h = hessian[j * n + k];
+        if h.may_be_undefined() {
+            f64::INFINITY
+        } else {
+            h.lo.abs().max(h.hi.abs())
+        }
+    });
+    if magnitude.iter().any(|v| !v.is_finite()) {
+        return f64::INFINITY;
+    }
+    let frobenius = frobenius_upper(&magnitude);
+    if frobenius <= known {
+        return frobenius;
+    }
+    let symmetric = SymmetricIntervals::from_fn(n, |j, k| {
+        (Interval::point(magnitude[(j, k)]) + Interval::point(magnitude[(k, j)])).scale(0.5)
+    });
+    symmetric.lambda_max_upper().map_or(frobenius, |spectral| frobenius.min(spectral))
 }
 
 fn is_smooth(e: &Expr) -> bool {
@@ -211,16 +211,25 @@ fn is_smooth(e: &Expr) -> bool {
     }
 }
 
-/// Every quantity of the theorem, for the report and the certificate.
+/// Every quantity of the theorem, for the report and the certificate. Each is a proved
+/// bound on the side that makes c1 smaller: a lower bound for λ_min(P), q, μ and d, an upper
+/// one for η, λ_max(P), s, t, e1, e2 and the diagonal of P⁻¹; k1, k2 and c1 rounded down.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Theorem {
     pub r_b: Vec<f64>,
     pub eta: Vec<f64>,
     pub lambda_min_p: f64,
     pub lambda_max_p: f64,
+    /// q = min over the vertices of λ_min(Q_i): xᵀ(AᵀPA − P)x ≤ −q‖x‖² on the polytope.
     pub min_lambda_q: f64,
+    /// μ with Q_i ⪰ μP at every vertex: ‖P^½Ax‖² ≤ (1 − μ)ν(x) on the polytope.
+    pub mu: f64,
     pub epsilon: f64,
     pub d: f64,
+    /// s = √(ηᵀ|P|η): ‖P^½h‖ ≤ s‖x‖²/2 where |h| ≤ η‖x‖²/2.
+    pub s: f64,
+    /// t = √(1 − μ), the theorem's ‖P^½ D_x f(0, w) P^-½‖ bound.
+    pub transfer: f64,
     pub e1: f64,
     pub e2: f64,
     pub k1: f64,
@@ -228,65 +237,116 @@ pub struct Theorem {
     pub c1: f64,
 }
 
-/// c1 of the theorem for P, the box B = [−r_b, r_b] and the vertices (whose Q_i are
-/// recomputed here). B ⊂ X ∩ X_v is the caller's to prove.
+/// c1 of the seed's Appendix theorem for P, the box B = [−r_b, r_b] and the linearisation
+/// polytope, from proved bounds. B ⊂ X ∩ X_v and f(0, w) = 0 are the caller's to prove.
+///
+/// The theorem's inequalities, with ν = xᵀPx, A = D_x f(0, w) in the polytope and
+/// h = f − Ax (|h_i| ≤ η_i‖x‖²/2 on B × W, Taylor with f(0, w) = 0):
+/// ν(f) − ν = xᵀ(AᵀPA − P)x + 2xᵀAᵀPh + hᵀPh, where
+/// - xᵀ(AᵀPA − P)x ≤ −q‖x‖² (convex in A, so its largest value is at a vertex);
+/// - hᵀPh ≤ |h|ᵀ|P||h| ≤ s²‖x‖⁴/4 ≤ s²‖x‖²ν/(4λ_min(P)) = e1‖x‖²ν, with s² = ηᵀ|P|η, which is
+///   at most the seed's ‖|P^½|η‖² (|P^½|ᵀ|P^½| ≥ |P| entrywise);
+/// - 2xᵀAᵀPh ≤ 2‖P^½Ax‖‖P^½h‖ ≤ t·s·√ν‖x‖² = e2√ν‖x‖², since
+///   ‖P^½Ax‖² = ν − xᵀQ(A)x ≤ (1 − μ)ν (concave in A: smallest at a vertex); t equals the
+///   seed's max_i ‖P^½A_iP^-½‖.
+///
+/// So ν(f) − ν ≤ ‖x‖²(−ε − d + e2√ν + e1ν) ≤ −ε‖x‖² wherever ν ≤ k1, the square of the
+/// positive root of e1r² + e2r = d; and E_c1 ⊂ B where c1 ≤ k2 = min_i R_i²/(P⁻¹)_ii.
 pub fn theorem(data: &MapData, lin: &Linearisation, p: &DMatrix<f64>, r_b: &[f64]) -> Result<Theorem, String> {
     let n = data.n;
-    let p_norm = lambda_max_upper(p);
-    let lambda_min_p = lambda_min_lower(p);
-    if !(lambda_min_p > 0.0) {
-        return Err("P is not positive definite".into());
+    let p_exact = SymmetricIntervals::exact(p)?;
+    let lambda_min_p = p_exact.lambda_min_lower().filter(|&l| l > 0.0).ok_or("P is not positive definite")?;
+    let lambda_max_p = p_exact.lambda_max_upper().ok_or("P's largest eigenvalue could not be bounded")?;
+    let (mut q, mut mu) = (f64::INFINITY, f64::INFINITY);
+    for (i, a) in lin.enclosures.iter().enumerate() {
+        let q_i = decrease_matrix(p, a, n);
+        let q_min = q_i.lambda_min_lower().unwrap_or(f64::NEG_INFINITY);
+        if !(q_min > 0.0) {
+            return Err(format!(
+                "P does not make every vertex decrease: λ_min(Q_{}) is not proved positive (lower bound {q_min:.3e})",
+                i + 1
+            ));
+        }
+        q = q.min(q_min);
+        mu = mu.min(contraction_lower(&q_i, &p_exact, p).unwrap_or(0.0));
     }
-    let mut min_lambda_q = f64::INFINITY;
-    for (a, rho) in lin.vertices.iter().zip(&lin.radius) {
-        let q = p - a.transpose() * p * a;
-        let perturbation = 2.0 * p_norm * a.norm() * rho + p_norm * rho * rho;
-        min_lambda_q = min_lambda_q.min(lambda_min_lower(&q) - perturbation * (1.0 + NORM_MARGIN));
-    }
-    if !(min_lambda_q > 0.0) {
-        return Err(format!("P does not make every vertex decrease (min λ(Q_i) = {min_lambda_q:.3e})"));
-    }
-    let epsilon = 0.01 * min_lambda_q;
-    let d = min_lambda_q - epsilon;
-    let eig = p.clone().symmetric_eigen();
-    let sqrt_p =
-        &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(f64::sqrt)) * eig.eigenvectors.transpose();
-    let inv_sqrt_p = &eig.eigenvectors
-        * DMatrix::from_diagonal(&eig.eigenvalues.map(|l| 1.0 / l.sqrt()))
-        * eig.eigenvectors.transpose();
+    let epsilon = 0.01 * q;
+    let d = (Interval::point(q) - Interval::point(epsilon)).lo;
     let eta = data.hessian_bound(r_b)?;
-    let eta_v = DVector::from_column_slice(&eta);
-    let p_eta = (sqrt_p.abs() * &eta_v).norm() * (1.0 + NORM_MARGIN);
-    let e1 = p_eta * p_eta / (4.0 * lambda_min_p) * (1.0 + NORM_MARGIN);
-    let conditioning = sqrt_p.norm() * inv_sqrt_p.norm();
-    let mut transfer = 0.0f64;
-    for (a, rho) in lin.vertices.iter().zip(&lin.radius) {
-        let m = &sqrt_p * a * &inv_sqrt_p;
-        let norm = m.singular_values().max() * (1.0 + NORM_MARGIN) + conditioning * rho;
-        transfer = transfer.max(norm);
-    }
-    let e2 = p_eta * transfer * (1.0 + NORM_MARGIN);
-    // k1 = ((−e2 + √(e2² + 4 e1 d)) / (2 e1))², rationalised so that e1 = 0 is no special case.
-    let root = 2.0 * d / (e2 + (e2 * e2 + 4.0 * e1 * d).sqrt());
-    let k1 = if root.is_nan() { f64::INFINITY } else { root * root };
-    let p_inv = p.clone().try_inverse().ok_or("P is singular")?;
-    let k2 =
-        (0..n).map(|i| r_b[i] * r_b[i] / (p_inv[(i, i)].abs() * (1.0 + NORM_MARGIN))).fold(f64::INFINITY, f64::min);
-    let c1 = k1.min(k2) * (1.0 - NORM_MARGIN);
+    let s2 = weighted_square_upper(p, &eta);
+    let up = |x: Interval| x.hi;
+    let s = up(Interval::point(s2).sqrt());
+    let transfer = up((Interval::point(1.0) - Interval::point(mu.clamp(0.0, 1.0))).sqrt());
+    let e1 = up(Interval::point(s2) / (Interval::point(4.0) * Interval::point(lambda_min_p)));
+    let e2 = up(Interval::point(s) * Interval::point(transfer));
+    let k1 = root_squared_lower(e1, e2, d);
+    let p_inverse = p_exact.inverse_diagonal_upper().ok_or("P is not positive definite")?;
+    let k2 = (0..n)
+        .map(|i| (Interval::point(r_b[i]).powi(2) / Interval::point(p_inverse[i])).lo)
+        .fold(f64::INFINITY, f64::min);
+    let c1 = k1.min(k2);
     Ok(Theorem {
         r_b: r_b.to_vec(),
         eta,
         lambda_min_p,
-        lambda_max_p: p_norm,
-        min_lambda_q,
+        lambda_max_p,
+        min_lambda_q: q,
+        mu,
         epsilon,
         d,
+        s,
+        transfer,
         e1,
         e2,
         k1,
         k2,
-        c1,
+        c1: if c1.is_nan() { 0.0 } else { c1 },
     })
+}
+
+/// Q = P − AᵀPA over the interval vertex `a` (row-major n × n), enclosing Q(A) for every A
+/// it holds.
+fn decrease_matrix(p: &DMatrix<f64>, a: &[Interval], n: usize) -> SymmetricIntervals {
+    let pa = |l: usize, k: usize| (0..n).fold(Interval::ZERO, |acc, m| acc + a[m * n + k].scale(p[(l, m)]));
+    let pa: Vec<Interval> = (0..n * n).map(|x| pa(x / n, x % n)).collect();
+    SymmetricIntervals::from_fn(n, |j, k| {
+        let apa = (0..n).fold(Interval::ZERO, |acc, l| acc + a[l * n + j] * pa[l * n + k]);
+        Interval::point(p[(j, k)]) - apa
+    })
+}
+
+/// A lower bound, proved, on the largest μ with Q − μP ⪰ 0 for every Q inside `q`: from the
+/// floating-point smallest eigenvalue of L⁻¹QL⁻ᵀ (P = LLᵀ) down to where Q − μP is proved
+/// positive definite. `None` where none is found.
+fn contraction_lower(q: &SymmetricIntervals, p: &SymmetricIntervals, p_mid: &DMatrix<f64>) -> Option<f64> {
+    let l = p_mid.clone().cholesky()?.l();
+    let l_inv = l.clone().try_inverse()?;
+    let estimate = (&l_inv * q.mid() * l_inv.transpose()).symmetric_eigenvalues().min();
+    let scale = estimate.abs().max(1e-300);
+    let mut step = 1e-12 * scale;
+    for _ in 0..80 {
+        let mu = estimate - step;
+        if q.minus_scaled(mu, p).is_positive_definite() {
+            return Some(mu);
+        }
+        step *= 2.0;
+    }
+    None
+}
+
+/// The square of the positive root r of e1·r² + e2·r = d, rounded down: the rationalised
+/// r = 2d / (e2 + √(e2² + 4·e1·d)), which needs no special case for e1 = 0, evaluated in
+/// intervals (its lower end is at most the root); ∞ where e1 = e2 = 0 (no remainder).
+fn root_squared_lower(e1: f64, e2: f64, d: f64) -> f64 {
+    if e1 == 0.0 && e2 == 0.0 {
+        return f64::INFINITY;
+    }
+    let [e1, e2, d] = [e1, e2, d].map(Interval::point);
+    let root = (Interval::point(2.0) * d) / (e2 + (e2.powi(2) + Interval::point(4.0) * e1 * d).sqrt());
+    if root.may_be_undefined() || !(root.lo > 0.0) {
+        return 0.0;
+    }
+    Interval::point(root.lo).powi(2).lo
 }
 
 /// The LMI for the problem's linearisation polytope.

@@ -2,6 +2,7 @@
 
 pub mod ellipsoid;
 pub mod lmi;
+pub mod verified;
 
 use crate::num::{Dual, Scalar, DUAL_MAX};
 use crate::problem::expr::{Expr, Tape};

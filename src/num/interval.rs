@@ -484,7 +484,8 @@ impl Scalar for Interval {
             return Interval::ENTIRE;
         }
         let r = Interval::libm_bounds(libm::sqrt(self.lo), libm::sqrt(self.hi));
-        Interval { lo: r.lo.max(0.0), hi: r.hi }
+        // √0 = 0 exactly: no widening at 0.
+        Interval { lo: r.lo.max(0.0), hi: if self.hi == 0.0 { 0.0 } else { r.hi } }
     }
 
     fn tanh(self) -> Self {

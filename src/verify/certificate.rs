@@ -101,6 +101,27 @@ pub struct CheckReport {
     pub assumptions: Vec<String>,
 }
 
+/// Which scenario of `problem` the certificate's problem is: "robust" (the full W) or
+/// "nominal" (W reduced to its centre), with constants and closed loop resolved as loading
+/// resolves them; else an error that names what differs.
+pub fn scenario_of(cert: &Certificate, problem: &crate::problem::Problem) -> Result<&'static str, String> {
+    let robust = ProblemView::of(problem);
+    let nominal = ProblemView::of(&problem.nominal());
+    for (scenario, view) in [("robust", &robust), ("nominal", &nominal)] {
+        if cert.problem.differences(view).is_empty() {
+            return Ok(scenario);
+        }
+    }
+    let (against, scenario) = match cert.problem.w_box.iter().all(|[lo, hi]| lo == hi) && !problem.w_is_point() {
+        true => (&nominal, "Scenario 1 (W at its centre)"),
+        false => (&robust, "the full W"),
+    };
+    Err(format!(
+        "the certificate is not about this problem: {} differ from the file's under {scenario}",
+        cert.problem.differences(against).join(", ")
+    ))
+}
+
 /// Re-verify a certificate from its contents alone.
 pub fn check(cert: &Certificate) -> Result<CheckReport, String> {
     let start = Instant::now();
@@ -159,6 +180,11 @@ fn check_chain(cert: &Certificate, claim: &Claim, chain: &mut Chain, report: &mu
                 return Err("the theorem's box B is not inside X_v".into());
             }
             let map = view.map_exprs()?;
+            // The theorem's expansion f = D_x f(0, w)x + h and the convergence to the origin
+            // rest on f(0, w) = 0 for every w: proved again here, as loading proves it.
+            if let Some(why) = crate::problem::equilibrium_failure(&map, n, &view.w_box) {
+                return Err(format!("E_c1 rests on the origin being an equilibrium, but {why}"));
+            }
             let data = MapData { map: &map, n, w_box: &view.w_box };
             let p = nalgebra::DMatrix::from_fn(n, n, |i, j| p[i][j]);
             let th = theorem(&data, &data.linearisation()?, &p, r_b)?;

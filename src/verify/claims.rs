@@ -34,6 +34,49 @@ impl ProblemView {
         }
     }
 
+    /// The problem in words, one line per part: what a certificate is about (`zubov check`
+    /// prints it, so that two certificates of different problems never read the same).
+    pub fn describe(&self) -> Vec<String> {
+        let interval = |[lo, hi]: &[f64; 2]| format!("[{lo}, {hi}]");
+        let boxed = |names: &[String], b: &[[f64; 2]]| -> String {
+            let parts: Vec<String> = names.iter().zip(b).map(|(v, b)| format!("{v} in {}", interval(b))).collect();
+            parts.join(", ")
+        };
+        let mut lines = vec![format!("problem `{}`: states {}", self.name, self.states.join(", "))];
+        lines.push(match self.disturbances.is_empty() {
+            true => "W: no disturbance".to_string(),
+            false => format!("W: {}", boxed(&self.disturbances, &self.w_box)),
+        });
+        lines.extend(self.states.iter().zip(&self.map).map(|(x, f)| format!("{x}+ = {f}")));
+        lines.push(match self.safe.is_empty() {
+            true => "X: all of R^n (no safe set)".to_string(),
+            false => format!("X: {}", self.safe.iter().map(|g| format!("{g} < 1")).collect::<Vec<_>>().join(", ")),
+        });
+        lines.push(format!("X_v: {}", boxed(&self.states, &self.verify)));
+        lines
+    }
+
+    /// The parts in which `other` states a different problem (the name aside), as phrases;
+    /// empty where the two are the same problem.
+    pub fn differences(&self, other: &ProblemView) -> Vec<String> {
+        let mut parts = Vec::new();
+        let mut differ = |same: bool, what: String| {
+            if !same {
+                parts.push(what);
+            }
+        };
+        differ(self.states == other.states, "the states".into());
+        differ(self.disturbances == other.disturbances, "the disturbances".into());
+        differ(self.w_box == other.w_box, "W".into());
+        differ(self.map.len() == other.map.len(), "the number of map components".into());
+        for (i, (a, b)) in self.map.iter().zip(&other.map).enumerate() {
+            differ(a == b, format!("map component {}", i + 1));
+        }
+        differ(self.safe == other.safe, "the safe set".into());
+        differ(self.verify == other.verify, "X_v".into());
+        parts
+    }
+
     /// The map as expressions over [x, w].
     pub fn map_exprs(&self) -> Result<Vec<crate::problem::expr::Expr>, String> {
         let names = self.variables();
