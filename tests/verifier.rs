@@ -324,6 +324,88 @@ fn outside(a: &Atom, e: Interval) -> bool {
     below || above
 }
 
+/// V = x1, one linear layer: the network of the soundness review's counterexamples.
+fn identity_network() -> Mlp {
+    Mlp { activation: "tanh".into(), layers: vec![Layer { weight: vec![vec![1.0, 0.0]], bias: vec![0.0] }] }
+}
+
+/// A problem on [−1, 1]² with this map and no disturbance.
+fn unit_box_problem(map: [&str; 2]) -> ProblemView {
+    let text = format!(
+        "name = \"adversarial\"\n[system]\nstate = [\"x1\", \"x2\"]\nmap = [\"{}\", \"{}\"]\n\
+         [domain]\nlearn = [[-1, 1], [-1, 1]]\n",
+        map[0], map[1]
+    );
+    ProblemView::of(&Problem::from_str(&text, "adversarial.toml").unwrap())
+}
+
+/// A point where the condition's premise holds and a conclusion fails: by f64 (NaN, an
+/// undefined value, fails every bound), unless interval arithmetic at the point shows that
+/// conclusion to hold there (so f64 rounding near a bound raises no false alarm).
+fn fails_at(cond: &Condition, point: &[f64]) -> bool {
+    let (atoms, np) = (cond.atoms(), cond.n_premise());
+    let values = cond.values_at(point);
+    let enclosures = enclosures_at(cond, point);
+    let premise = (0..np).all(|j| cond.atom_holds(j, values[j]));
+    premise
+        && cond.some_conclusion_fails(|i| {
+            !cond.atom_holds(np + i, values[np + i]) && !within(&atoms[np + i], enclosures[np + i])
+        })
+}
+
+/// The soundness review's shapes: jumps that a slope of 0 collapsed, a power whose
+/// curvature wrapped in 32 bits, values undefined at a point (ln 0, 0^(−1/2)) and the
+/// simplifications that dropped them (0·ln x). No false claim among them is proved (each
+/// fails at its witness point), every claim that is proved fails at none of 200 000 points
+/// (Halton, uniform, and a fine grid around the jumps), and true claims of the same shapes
+/// are still proved.
+#[test]
+fn adversarial_claims_are_proved_only_where_true() {
+    let linear = unit_box_problem(["0.5*x1", "0.5*x2"]);
+    let jump_in_map = unit_box_problem(["0.5*x1 + 0.6*step(x1 - 0.3) - 0.6*step(x1 - 0.300000001)", "0.5*x2"]);
+    let inclusion = |into: &str, bound: f64| Claim::Inclusion { level: 100.0, into: into.into(), bound, strict: true };
+    // (problem, claim, a point where it fails if false)
+    let cases: Vec<(&ProblemView, Claim, Option<[f64; 2]>)> = vec![
+        (&linear, inclusion("step(x1 - 0.3) - step(x1 - 0.300000001)", 0.5), Some([0.3000000005, 0.0])),
+        (&linear, inclusion("sign(x1 - 0.3)*sign(0.300000001 - x1)", 0.5), Some([0.3000000005, 0.0])),
+        (&linear, inclusion("x1^50000", 0.99), Some([1.0, 0.0])),
+        (&linear, inclusion("x1^46342 + x2^46343", 0.99), Some([1.0, 0.0])),
+        (&linear, inclusion("log(x1 + 1)", 100.0), Some([-1.0, 0.0])),
+        (&linear, inclusion("0*log(x1)", 1.0), Some([-0.5, 0.0])),
+        (&linear, inclusion("-abs(x1)^(-0.5)", 1.0), Some([0.0, 0.0])),
+        (&linear, inclusion("log(x1)^0", 2.0), Some([-0.5, 0.0])),
+        (
+            &jump_in_map,
+            Claim::Decrease { function: Function::V, lo: 0.2, hi: 0.9, epsilon: 0.0 },
+            Some([0.3000000005, 0.0]),
+        ),
+        // True ones of the same shapes.
+        (&linear, inclusion("step(x1 - 2) + sign(x2 + 3)", 1.5), None),
+        (&linear, inclusion("x1^50000 + x2^46342", 2.5), None),
+        (&linear, inclusion("0*sin(x1) + log(x1 + 3)", 1.5), None),
+        (&jump_in_map, Claim::Decrease { function: Function::V, lo: 0.4, hi: 0.9, epsilon: 0.0 }, None),
+    ];
+    let subject = Subject::network(&identity_network());
+    for (view, claim, witness) in cases {
+        let v = verify_claim(view, &subject, &claim, Enclosure::SecondOrder, &quick_limits()).unwrap();
+        let (cond, outcome) = v.outcomes.last().unwrap();
+        let what = format!("{claim:?}: {}", outcome.verdict());
+        match witness {
+            Some(p) => {
+                assert!(fails_at(cond, &p), "{what}: the witness {p:?} does not refute it");
+                assert!(!matches!(outcome, Outcome::Proved { .. }), "{what}: a false claim proved");
+            }
+            None => assert!(matches!(outcome, Outcome::Proved { .. }), "{what}: a true claim not proved"),
+        }
+        if let Outcome::Proved { .. } = outcome {
+            let mut points = halton_points(&cond.spec.domain, 100_000);
+            points.extend(uniform_points(&cond.spec.domain, 99_000, 7));
+            points.extend((0..1000).map(|k| vec![0.3 + 1e-12 * k as f64, 0.0]));
+            assert!(!points.iter().any(|p| fails_at(cond, p)), "{what}: proved but refuted by sampling");
+        }
+    }
+}
+
 fn peer() -> (ProblemView, Mlp) {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer");
     let problem = Problem::from_file_for_conditions(&Path::new(dir).join("problem.toml")).unwrap();

@@ -149,8 +149,14 @@ impl Scalar for f64 {
     fn max(self, other: Self) -> Self {
         nan_max(self, other)
     }
+    /// NaN where undefined: x^0 of an undefined x (f64 gives 1), and 0 to a negative power
+    /// (f64 gives ±∞), as `Interval::powi` says.
     fn powi(self, n: i32) -> Self {
-        f64::powi(self, n)
+        if self.is_nan() || (n < 0 && self == 0.0) {
+            f64::NAN
+        } else {
+            f64::powi(self, n)
+        }
     }
     /// NaN where undefined: below 0, and at 0 for a negative exponent (f64 gives +∞).
     fn powf(self, p: f64) -> Self {

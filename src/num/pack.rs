@@ -171,6 +171,10 @@ impl<const N: usize> Scalar for Pack<N> {
     /// Binary exponentiation on whole packs (vectorises; f64::powi would not).
     #[inline]
     fn powi(self, n: i32) -> Self {
+        if n <= 0 {
+            // Where x^n may be undefined (NaN^0, 0^−k): lane by lane, as f64 says.
+            return self.map(|x| <f64 as Scalar>::powi(x, n));
+        }
         let (mut result, mut base, mut k) = (Pack::splat(1.0), self, n.unsigned_abs());
         while k > 0 {
             if k & 1 == 1 {
@@ -181,11 +185,7 @@ impl<const N: usize> Scalar for Pack<N> {
                 base = base * base;
             }
         }
-        if n < 0 {
-            Pack::splat(1.0) / result
-        } else {
-            result
-        }
+        result
     }
     fn powf(self, p: f64) -> Self {
         self.map(|a| <f64 as Scalar>::powf(a, p))
