@@ -8,7 +8,7 @@ use zubov::lyapunov::initial_nu;
 use zubov::num::Pack;
 use zubov::problem::expr::Tape;
 use zubov::problem::Problem;
-use zubov::sim::{padded, uniform_points, value_data, Kernel, Signals, LANES};
+use zubov::sim::{uniform_points, value_data, Kernel, Signals, LANES};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -25,7 +25,7 @@ fn main() {
     let alpha = problem.alpha_expr(&nu);
     let kernel = Kernel::new(&problem, Some(&alpha));
     let v = &problem.value;
-    let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
+    let signals = Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed, LANES);
     let points = uniform_points(&problem.learn, problem.train.data_points, problem.train.seed);
 
     let mut times = Vec::new();
@@ -56,7 +56,7 @@ fn rigid_rod() {
     let nu = initial_nu(&problem).expect("nu");
     let kernel = Kernel::new(&problem, Some(&problem.alpha_expr(&nu)));
     let v = &problem.value;
-    let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
+    let signals = Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed, LANES);
     let points = uniform_points(&problem.learn, problem.train.data_points, problem.train.seed);
     let t = Instant::now();
     let w = value_data(&kernel, &signals, v.horizon, &points, &|| {});

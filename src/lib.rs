@@ -13,4 +13,5 @@ pub mod problem;
 pub mod progress;
 pub mod report;
 pub mod sim;
+pub mod system;
 pub mod verify;

@@ -40,52 +40,48 @@ struct Cli {
 enum Command {
     /// The whole pipeline: E_c1 → E_c2 → value data → nominal and robust training → levels →
     /// verification → report, for Scenario 1 and 2; with no file, the embedded two-machine
-    /// example.
+    /// example. Exit status: 0 done, 2 bad input.
     Run {
+        /// The problem file (TOML); none: the embedded two-machine example.
         problem: Option<PathBuf>,
-        /// Output folder (default: out/<name>/).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Reduced sizes for a fast smoke run.
-        #[arg(long)]
-        quick: bool,
+        #[command(flatten)]
+        output: Output,
     },
     /// Value data W̃_Ns (value_data.csv), a heat map (2-D) and the empirical DOA fraction.
+    /// Exit status: 0 done, 2 bad input.
     Simulate {
+        /// The problem file (TOML).
         problem: PathBuf,
-        #[arg(long)]
-        out: Option<PathBuf>,
-        #[arg(long)]
-        quick: bool,
+        #[command(flatten)]
+        output: Output,
     },
     /// Physics-informed training of the value function: network_<mode>.json (ω̃ on the
     /// embedding), omega_<mode>.json (ω_nn on the states, for `verify`), the loss curve
     /// (CSV, PNG), train_<mode>.json and, for 2-D problems, levels_<mode>.png.
+    /// Exit status: 0 done, 2 bad input.
     Train {
+        /// The problem file (TOML).
         problem: PathBuf,
         /// robust (the seed's method, full W) or nominal (W at its centre, one trajectory).
         #[arg(long, default_value = "robust")]
         mode: pipeline::train::Mode,
-        #[arg(long)]
-        out: Option<PathBuf>,
-        #[arg(long)]
-        quick: bool,
+        #[command(flatten)]
+        output: Output,
     },
     /// The initial ellipsoid E_c1 and the enlarged E_c2, Scenario 1 and 2, with certificates.
+    /// Exit status: 0 done, 2 bad input.
     Ellipsoid {
+        /// The problem file (TOML).
         problem: PathBuf,
-        #[arg(long)]
-        out: Option<PathBuf>,
-        #[arg(long)]
-        quick: bool,
+        #[command(flatten)]
+        output: Output,
     },
     /// The seed's four examples end to end: Table I beside the seed's and Figs. 1–4, written
-    /// to out/paper/ (or --out).
+    /// to out/paper/ (or --out), each example in a folder of its own.
+    /// Exit status: 0 done, 2 bad input.
     Paper {
-        #[arg(long)]
-        out: Option<PathBuf>,
-        #[arg(long)]
-        quick: bool,
+        #[command(flatten)]
+        output: Output,
     },
     /// Verify a network trained anywhere against the seed's condition shapes.
     /// Exit status: 0 proved, 1 refuted, 3 unknown, 2 bad input.
@@ -101,13 +97,31 @@ enum Command {
         #[arg(long, value_name = "PROBLEM")]
         problem: Option<PathBuf>,
     },
-    /// Write each condition of a certificate as an SMT-LIB2 query for dReal (unsat = holds).
+    /// Write each condition of a certificate as an SMT-LIB2 query for dReal (unsat = holds):
+    /// CERT.<k>.<condition>.smt2 for its k-th condition. Exit status: 0 done, 2 bad input.
     ExportSmt2 {
+        /// The certificate (JSON).
         certificate: PathBuf,
         /// Folder for the .smt2 files (default: beside the certificate).
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// Where a pipeline command writes, and at what sizes.
+#[derive(clap::Args)]
+struct Output {
+    /// Output folder (default: out/<name>/, for `paper` out/paper/).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Reduced sizes for a fast smoke run (a tenth of the points and trajectories, shorter
+    /// training and time limits).
+    #[arg(long)]
+    quick: bool,
+    /// Write into a folder that holds another problem's results (its certificates among
+    /// them), replacing what it holds.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args)]
@@ -146,15 +160,21 @@ struct VerifyArgs {
     /// "EXPR < C" or "EXPR <= C", EXPR over the states.
     #[arg(long, value_name = "\"EXPR < C\"")]
     into: Option<String>,
-    /// Where to write the certificate when proved (default: certificate.json).
+    /// Where to write the certificate when proved (default: certificate.json); an existing
+    /// file is an error unless --force.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Replace the --out file if it exists.
+    #[arg(long)]
+    force: bool,
     /// natural, mean-value, both or second-order.
     #[arg(long, default_value = "second-order")]
     enclosure: Enclosure,
-    /// Boxes judged before giving up with "unknown".
-    #[arg(long, default_value_t = 4_000_000)]
-    max_boxes: usize,
+    /// Boxes judged before giving up with "unknown" (default 4000000, or what the free
+    /// memory holds where that is fewer; a limit given that the memory cannot hold is an
+    /// error).
+    #[arg(long)]
+    max_boxes: Option<usize>,
     /// Seconds per condition.
     #[arg(long, default_value_t = 600.0)]
     time_limit: f64,
@@ -179,12 +199,12 @@ impl From<String> for Failure {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => run(None, None, false),
-        Some(Command::Run { problem, out, quick }) => run(problem.as_deref(), out, quick),
-        Some(Command::Simulate { problem, out, quick }) => simulate(&problem, out, quick),
-        Some(Command::Ellipsoid { problem, out, quick }) => ellipsoid(&problem, out, quick),
-        Some(Command::Train { problem, mode, out, quick }) => train(&problem, mode, out, quick),
-        Some(Command::Paper { out, quick }) => paper(out, quick),
+        None => run(None, &Output { out: None, quick: false, force: false }),
+        Some(Command::Run { problem, output }) => run(problem.as_deref(), &output),
+        Some(Command::Simulate { problem, output }) => simulate(&problem, &output),
+        Some(Command::Ellipsoid { problem, output }) => ellipsoid(&problem, &output),
+        Some(Command::Train { problem, mode, output }) => train(&problem, mode, &output),
+        Some(Command::Paper { output }) => paper(&output),
         Some(Command::Verify(args)) => verify(&args),
         Some(Command::Check { certificate, problem }) => check_file(&certificate, problem.as_deref()),
         Some(Command::ExportSmt2 { certificate, out }) => export_smt2(&certificate, out),
@@ -207,23 +227,32 @@ fn load(path: Option<&Path>, quick: bool) -> Result<Problem, String> {
     Ok(if quick { p.quick() } else { p })
 }
 
-fn out_dir(out: Option<PathBuf>, problem: &Problem) -> PathBuf {
-    out.unwrap_or_else(|| Path::new("out").join(&problem.name))
+/// The folder a command on `problem` writes into: `--out` or out/<name>/, unless it holds
+/// another problem's results and `--force` is not given.
+fn out_dir(output: &Output, problem: &Problem) -> Result<PathBuf, String> {
+    let dir = output.out.clone().unwrap_or_else(|| Path::new("out").join(&problem.name));
+    if !output.force {
+        pipeline::claim_folder(&dir, &problem.name)?;
+    }
+    Ok(dir)
 }
 
-fn run(path: Option<&Path>, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
-    let problem = load(path, quick)?;
-    eprintln!("zubov run: {} — {}", problem.name, problem.description);
-    let dir = out_dir(out, &problem);
-    let output = pipeline::run(&problem, &dir, quick)?;
+fn run(path: Option<&Path>, args: &Output) -> Result<(), Failure> {
+    let problem = load(path, args.quick)?;
+    match problem.description.as_str() {
+        "" => eprintln!("zubov run: {}", problem.name),
+        description => eprintln!("zubov run: {} — {description}", problem.name),
+    }
+    let dir = out_dir(args, &problem)?;
+    let output = pipeline::run(&problem, &dir, args.quick)?;
     print_run(&output);
     say!("report: {}, {}", dir.join("report.json").display(), dir.join("report.md").display());
     Ok(())
 }
 
-fn paper(out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
-    let dir = out.unwrap_or_else(|| Path::new("out").join("paper"));
-    let outputs = pipeline::paper::paper(&dir, quick)?;
+fn paper(args: &Output) -> Result<(), Failure> {
+    let dir = args.out.clone().unwrap_or_else(|| Path::new("out").join("paper"));
+    let outputs = pipeline::paper::paper(&dir, args.quick, args.force)?;
     for o in &outputs {
         say!("\n{}", o.report["problem"].as_str().unwrap_or(""));
         print_run(o);
@@ -312,18 +341,18 @@ fn print_run(o: &pipeline::RunOutput) {
     );
 }
 
-fn simulate(path: &Path, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
-    let problem = load(Some(path), quick)?;
-    let dir = out_dir(out, &problem);
-    let summary = pipeline::simulate(&problem, &dir, quick)?;
+fn simulate(path: &Path, args: &Output) -> Result<(), Failure> {
+    let problem = load(Some(path), args.quick)?;
+    let dir = out_dir(args, &problem)?;
+    let summary = pipeline::simulate(&problem, &dir, args.quick)?;
     print_summary(&summary, &dir);
     Ok(())
 }
 
-fn train(path: &Path, mode: pipeline::train::Mode, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
-    let problem = load(Some(path), quick)?;
-    let dir = out_dir(out, &problem);
-    let t = pipeline::train_alone(&problem, mode, &dir, quick)?;
+fn train(path: &Path, mode: pipeline::train::Mode, args: &Output) -> Result<(), Failure> {
+    let problem = load(Some(path), args.quick)?;
+    let dir = out_dir(args, &problem)?;
+    let t = pipeline::train_alone(&problem, mode, &dir, args.quick)?;
     let s = &t.summary;
     say!(
         "{} ({}): {} embedding, L = {}, hidden {:?}",
@@ -382,10 +411,10 @@ fn train(path: &Path, mode: pipeline::train::Mode, out: Option<PathBuf>, quick: 
     Ok(())
 }
 
-fn ellipsoid(path: &Path, out: Option<PathBuf>, quick: bool) -> Result<(), Failure> {
-    let problem = load(Some(path), quick)?;
-    let dir = out_dir(out, &problem);
-    let results = pipeline::ellipsoid_stage(&problem, &dir, quick)?;
+fn ellipsoid(path: &Path, args: &Output) -> Result<(), Failure> {
+    let problem = load(Some(path), args.quick)?;
+    let dir = out_dir(args, &problem)?;
+    let results = pipeline::ellipsoid_stage(&problem, &dir, args.quick)?;
     print_ellipsoids(&results);
     say!("\nwritten to {} (e_c1_*.json, e_c2_*.json, ellipsoid.json)", dir.display());
     Ok(())
@@ -541,6 +570,13 @@ fn split_inequality(text: &str) -> Result<(String, f64, bool), String> {
 }
 
 fn verify(args: &VerifyArgs) -> Result<(), Failure> {
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("certificate.json"));
+    if out.exists() && !args.force {
+        return Err(Failure::Input(format!(
+            "{} exists: give --force to replace it, or --out another file",
+            out.display()
+        )));
+    }
     let problem = Problem::from_file_for_conditions(&args.problem).map_err(|e| e.to_string())?;
     if let Some(w) = &problem.equilibrium_warning {
         eprintln!("note: {w} (the conditions checked here do not rely on it)");
@@ -567,8 +603,18 @@ fn verify(args: &VerifyArgs) -> Result<(), Failure> {
         None => None,
     };
     let subject = Subject { network: Some(network), nu, nu_weight: args.nu_weight };
+    if let (Some(boxes), Some(free)) = (args.max_boxes, zubov::system::available_memory()) {
+        let bytes = boxes.saturating_mul(zubov::verify::search::bytes_per_box(view.domain().len()));
+        if bytes > free {
+            return Err(Failure::Input(format!(
+                "--max-boxes {boxes} needs about {} of memory for the search tree, more than the {} available",
+                zubov::system::describe_bytes(bytes),
+                zubov::system::describe_bytes(free)
+            )));
+        }
+    }
     let limits = Limits {
-        max_boxes: args.max_boxes,
+        max_boxes: args.max_boxes.unwrap_or(Limits::default().max_boxes),
         time: Duration::from_secs_f64(args.time_limit.max(0.0)),
         samples: args.samples,
         ..Limits::default()
@@ -582,7 +628,7 @@ fn verify(args: &VerifyArgs) -> Result<(), Failure> {
         print_verified(&v);
         v
     };
-    finish(verified, args.out.clone().unwrap_or_else(|| PathBuf::from("certificate.json")))
+    finish(verified, out)
 }
 
 /// `--decrease LO:max` (with or without --outside): the sampled candidate, then bisection to
@@ -726,8 +772,10 @@ fn export_smt2(path: &Path, out: Option<PathBuf>) -> Result<(), Failure> {
     let dir = out.unwrap_or_else(|| path.parent().map(Path::to_path_buf).unwrap_or_default());
     std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("certificate");
-    for (name, text) in smt2::export(&cert)? {
-        let file = dir.join(format!("{stem}.{name}.smt2"));
+    // Numbered: a certificate may hold two conditions of one name (E_c2's decrease and the
+    // network's), and each gets a file of its own.
+    for (k, (name, text)) in smt2::export(&cert)?.into_iter().enumerate() {
+        let file = dir.join(format!("{stem}.{}.{name}.smt2", k + 1));
         std::fs::write(&file, text).map_err(|e| format!("cannot write {}: {e}", file.display()))?;
         say!("{}", file.display());
     }

@@ -110,7 +110,7 @@ fn verify_exit_codes_say_proved_refuted_unknown_and_bad_input() {
 
     let smt = zubov().args(["export-smt2"]).arg(&cert).arg("--out").arg(&dir).output().unwrap();
     assert_eq!(smt.status.code(), Some(0));
-    assert!(dir.join("inclusion.inclusion.smt2").exists());
+    assert!(dir.join("inclusion.1.inclusion.smt2").exists());
 
     let refuted = peer_args(&["--decrease", "0.126953125:0.478515625", "--out", dir.join("x.json").to_str().unwrap()]);
     assert_eq!(refuted.status.code(), Some(1));
@@ -144,7 +144,8 @@ fn verify_outside_e_c2_reads_nu_from_a_certificate() {
     std::fs::write(&nu_file, nu.to_string()).unwrap();
     let (nu_path, out) = (nu_file.to_str().unwrap(), dir.join("outside.json"));
     let outside = |band: &[&str]| {
-        let c2 = ["--outside", "0.8591392713297208", "--nu", nu_path, "--out", out.to_str().unwrap()];
+        // One --out file for every claim: each replaces the last.
+        let c2 = ["--outside", "0.8591392713297208", "--nu", nu_path, "--out", out.to_str().unwrap(), "--force"];
         peer_args(&[band, &c2].concat())
     };
     let ok = outside(&["--decrease", "0.4765625"]);
@@ -214,5 +215,91 @@ fn check_says_what_problem_a_certificate_is_about() {
     let against_text = String::from_utf8_lossy(&against.stdout);
     assert_eq!(against.status.code(), Some(1), "{against_text}");
     assert!(against_text.contains("NOT valid") && against_text.contains("the safe set"), "{against_text}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Sizes that cannot fit in memory are refused before any stage starts: exit 2, the file
+/// and line of the key, the bytes needed against the bytes available. (A horizon of 10^12
+/// aborted on an allocation; a network of 10^8 × 10^8 climbed past 9 GB.)
+#[test]
+fn sizes_that_cannot_fit_are_refused_with_their_line() {
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/two_machine.toml")).unwrap();
+    let line_of = |text: &str, key: &str| 1 + text.lines().position(|l| l.starts_with(key)).unwrap();
+    for (from, to, command, what) in [
+        ("horizon = 500", "horizon = 1000000000000", "simulate", "[value] horizon = 1000000000000"),
+        ("trajectories = 1000", "trajectories = 100000000000", "run", "[value] trajectories = 100000000000"),
+    ] {
+        assert!(base.contains(from), "{from}");
+        let text = base.replacen(from, to, 1);
+        let (dir, file) = problem_file("oversize", "oversize.toml", &text);
+        let out = zubov().arg(command).arg(&file).arg("--out").arg(dir.join("out")).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        let at = format!("oversize.toml:{}: ", line_of(&text, to));
+        assert!(err.contains(&at) && err.contains(what) && err.contains("available"), "{at} {what} in {err}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+    let hidden = base.lines().find(|l| l.starts_with("hidden =")).unwrap();
+    let text = base.replacen(hidden, "hidden = [100000000, 100000000]", 1);
+    let (dir, file) = problem_file("oversize-net", "net.toml", &text);
+    let out = zubov().arg("train").arg(&file).arg("--out").arg(dir.join("out")).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains(&format!("net.toml:{}: the training needs", line_of(&text, "hidden ="))), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+    let boxes = peer_args(&["--decrease", "0.1:0.2", "--max-boxes", "100000000000000"]);
+    let err = String::from_utf8_lossy(&boxes.stderr);
+    assert_eq!(boxes.status.code(), Some(2), "{err}");
+    assert!(err.contains("--max-boxes 100000000000000 needs about"), "{err}");
+}
+
+/// No command replaces what it should not: `verify --out` an existing file is an error
+/// unless `--force`; a pipeline command into a folder that holds another problem's results
+/// (certificates among them) is an error unless `--force`; `export-smt2` writes every
+/// condition to a file of its own, two of one name included (E_c2's decrease and the
+/// network's were both `decrease.smt2`, the second over the first).
+#[test]
+fn no_command_replaces_what_it_should_not() {
+    let dir = temp_folder("replace");
+    let examples = concat!(env!("CARGO_MANIFEST_DIR"), "/examples");
+    let folder = dir.join("results");
+    let ellipsoid = |name: &str, force: bool| {
+        let mut cmd = zubov();
+        cmd.arg("ellipsoid").arg(format!("{examples}/{name}.toml")).arg("--quick").arg("--out").arg(&folder);
+        if force {
+            cmd.arg("--force");
+        }
+        cmd.output().unwrap()
+    };
+    assert_eq!(ellipsoid("two_machine", false).status.code(), Some(0));
+    assert_eq!(ellipsoid("two_machine", false).status.code(), Some(0), "a rerun replaces its own results");
+    let other = ellipsoid("polynomial", false);
+    let err = String::from_utf8_lossy(&other.stderr);
+    assert_eq!(other.status.code(), Some(2), "{err}");
+    assert!(err.contains("holds the results of problem `two_machine`") && err.contains("--force"), "{err}");
+    let cert = folder.join("e_c2_robust.json");
+    assert!(std::fs::read_to_string(&cert).unwrap().contains("\"two_machine\""), "nothing was replaced");
+
+    // A certificate with two conditions named `decrease`: one file each.
+    let mut twice: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&cert).unwrap()).unwrap();
+    let claims = twice["claims"].as_array_mut().unwrap();
+    claims.push(claims[1].clone());
+    let doubled = dir.join("doubled.json");
+    std::fs::write(&doubled, twice.to_string()).unwrap();
+    let smt = zubov().arg("export-smt2").arg(&doubled).arg("--out").arg(&dir).output().unwrap();
+    assert_eq!(smt.status.code(), Some(0));
+    for file in ["doubled.1.box_in_safe_set.smt2", "doubled.2.decrease.smt2", "doubled.3.decrease.smt2"] {
+        assert!(dir.join(file).exists(), "{file}");
+    }
+    assert_eq!(ellipsoid("polynomial", true).status.code(), Some(0), "--force writes over them");
+
+    let out = dir.join("inclusion.json");
+    let into = "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2 < 0.8591392713297208";
+    let args = ["--inclusion", "0.126953125", "--into", into, "--out", out.to_str().unwrap()];
+    assert_eq!(peer_args(&args).status.code(), Some(0));
+    let again = peer_args(&args);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("exists: give --force"));
+    assert_eq!(peer_args(&[&args[..], &["--force"]].concat()).status.code(), Some(0));
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -7,8 +7,9 @@ use std::path::Path;
 use zubov::lyapunov::ellipsoid::{theorem, MapData};
 use zubov::lyapunov::lmi;
 use zubov::pipeline::ellipsoids;
+use zubov::problem::SignalKind;
 use zubov::problem::{Initial, Problem};
-use zubov::sim::{doa_at, halton_points, padded, DoaCriterion, Kernel, Signals};
+use zubov::sim::{doa_at, halton_points, DoaCriterion, Kernel, Signals, LANES};
 use zubov::verify::certificate::check;
 use zubov::verify::claims::Claim;
 use zubov::verify::{Limits, Nu};
@@ -106,7 +107,7 @@ fn trajectories_from_the_certified_ellipsoids_stay_safe_and_converge() {
         (v.transpose() * &pm * &v)[(0, 0)]
     };
     let kernel = Kernel::new(&problem, None);
-    let signals = padded(Signals::mixed(&problem.w_box, 16, 3000, 5));
+    let signals = Signals::generate(SignalKind::Mixed, &problem.w_box, 16, 3000, 5, LANES);
     for level in [e.c1, e.c2] {
         let inside: Vec<Vec<f64>> =
             halton_points(&problem.verify, 20_000).into_iter().filter(|x| nu(x) <= level).take(150).collect();

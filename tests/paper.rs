@@ -5,7 +5,7 @@ use zubov::pipeline::paper::paper;
 #[test]
 fn paper_quick_writes_table_one_and_the_four_figures() {
     let out = std::env::temp_dir().join(format!("zubov-paper-{}", std::process::id()));
-    let outputs = paper(&out, true).unwrap();
+    let outputs = paper(&out, true, false).unwrap();
     let names = ["two_machine", "polynomial", "rigid_rod", "rational"];
     let reported: Vec<&str> = outputs.iter().map(|o| o.report["problem"].as_str().unwrap()).collect();
     assert_eq!(reported, names);

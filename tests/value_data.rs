@@ -3,7 +3,8 @@
 
 use zubov::lyapunov::initial_nu;
 use zubov::problem::Problem;
-use zubov::sim::{doa_at, padded, uniform_points, value_at, value_data, DoaCriterion, Kernel, Signals, ValueSpread};
+use zubov::problem::SignalKind;
+use zubov::sim::{doa_at, uniform_points, value_at, value_data, DoaCriterion, Kernel, Signals, ValueSpread, LANES};
 
 fn problem(text: &str) -> Problem {
     Problem::from_str(text, "test.toml").unwrap_or_else(|e| panic!("{e}"))
@@ -13,7 +14,7 @@ fn kernel_and_signals(p: &Problem) -> (Kernel, Signals) {
     let nu = initial_nu(p).unwrap();
     let kernel = Kernel::new(p, Some(&p.alpha_expr(&nu)));
     let v = &p.value;
-    (kernel, padded(Signals::generate(v.signals, &p.w_box, v.trajectories, v.horizon, v.seed)))
+    (kernel, Signals::generate(v.signals, &p.w_box, v.trajectories, v.horizon, v.seed, LANES))
 }
 
 const SCALAR_LINEAR: &str = r#"name = "linear"
@@ -279,7 +280,7 @@ c1 = 1
 "#;
     let p = problem(text);
     let kernel = Kernel::new(&p, None);
-    let signals = padded(Signals::mixed(&p.w_box, 4, 400, 1));
+    let signals = Signals::generate(SignalKind::Mixed, &p.w_box, 4, 400, 1, LANES);
     let criterion = DoaCriterion { horizon: 400, verify: &p.verify, ball: 1e-3 };
     let corner = doa_at(&kernel, &signals, criterion, &[1.05, 1.05]);
     assert!(corner.in_x && !corner.in_x_and_xv, "{corner:?}");

@@ -3,6 +3,7 @@
 //! `zubov run` and `zubov paper`.
 
 mod ellipsoid;
+pub mod memory;
 pub mod neural;
 pub mod paper;
 mod plot;
@@ -13,11 +14,11 @@ pub use ellipsoid::{ellipsoids, Ellipsoids};
 use crate::lyapunov::initial_nu;
 use crate::nn::Mlp;
 use crate::problem::expr::Expr;
-use crate::problem::Problem;
+use crate::problem::{Problem, SignalKind};
 use crate::progress;
 use crate::report;
 use crate::sim::{
-    self, empirical_doa, halton_points, padded, uniform_points, value_data, Fraction, Kernel, Signals, ValueSpread,
+    self, empirical_doa, halton_points, uniform_points, value_data, Fraction, Kernel, Signals, ValueSpread,
 };
 use crate::verify::certificate::{check, Certificate};
 use std::path::Path;
@@ -116,6 +117,38 @@ fn scenarios(problem: &Problem) -> [(&'static str, Problem); 2] {
     [("nominal", problem.nominal()), ("robust", problem.clone())]
 }
 
+/// Whether `problem`'s results may be written into `out`: not where it holds another
+/// problem's (a report, a summary or a certificate naming another problem), which they
+/// would replace. A run of the same problem replaces its own results.
+pub fn claim_folder(out: &Path, problem: &str) -> Result<(), String> {
+    match results_in(out) {
+        Some((other, file)) if other != problem => Err(format!(
+            "{} holds the results of problem `{other}` ({}): give --force to write `{problem}`'s over them, or \
+             --out another folder",
+            out.display(),
+            file.display()
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// The problem whose results the folder holds, with the file that names it: the first JSON
+/// file of it (in name order) whose `problem` is a name, or a certificate's problem.
+fn results_in(out: &Path) -> Option<(String, std::path::PathBuf)> {
+    let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(out)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    files.sort();
+    files.into_iter().find_map(|file| {
+        let value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).ok()?).ok()?;
+        let problem = &value["problem"];
+        let name = problem.as_str().or_else(|| problem["name"].as_str())?;
+        Some((name.to_string(), file))
+    })
+}
+
 /// Create the output folder.
 fn create_out(out: &Path) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))
@@ -148,6 +181,7 @@ fn heat_map_side(quick: bool) -> usize {
 /// `zubov simulate`: value data at N_d points of X_learn, a heat map for 2-D problems, and
 /// the empirical DOA fraction of X_v. Writes into `out`.
 pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSummary, String> {
+    memory::check(problem)?;
     let nu = initial_nu(problem)?;
     let (problem, scaling) = centre_alpha(problem, || Ok(nu.clone()))?;
     Ok(simulate_with_nu(&problem, &nu, scaling, out, quick)?.0)
@@ -269,8 +303,11 @@ pub fn value_data_for(problem: &Problem, nu: &Expr, points: Vec<Vec<f64>>, label
     check_alpha_positive(problem, &alpha, &points)?;
     let kernel = Kernel::new(problem, Some(&alpha));
     let v = &problem.value;
-    let signals = padded(Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed));
-    let values = with_bar(points.len(), label, |tick| value_data(&kernel, &signals, v.horizon, &points, tick));
+    // The signals are drawn inside the stage, so that its progress shows while they are.
+    let values = with_bar(points.len(), label, |tick| {
+        let signals = Signals::generate(v.signals, &problem.w_box, v.trajectories, v.horizon, v.seed, sim::LANES);
+        value_data(&kernel, &signals, v.horizon, &points, tick)
+    });
     Ok(ValueData { points, values, seconds: t.elapsed().as_secs_f64() })
 }
 
@@ -326,7 +363,14 @@ pub fn empirical_doa_of(problem: &Problem, label: &str) -> EmpiricalDoa {
 fn empirical_doa_at(problem: &Problem, points: &[Vec<f64>], tick: &(dyn Fn() + Sync)) -> Vec<sim::DoaOutcome> {
     let d = &problem.doa;
     let kernel = Kernel::new(problem, None);
-    let signals = padded(Signals::mixed(&problem.w_box, d.signals, d.horizon, problem.value.seed ^ 0xd0a));
+    let signals = Signals::generate(
+        SignalKind::Mixed,
+        &problem.w_box,
+        d.signals,
+        d.horizon,
+        problem.value.seed ^ 0xd0a,
+        sim::LANES,
+    );
     let criterion = sim::DoaCriterion { horizon: d.horizon, verify: &problem.verify, ball: d.ball };
     empirical_doa(&kernel, &signals, criterion, points, tick)
 }
@@ -468,6 +512,7 @@ pub struct RunOutput {
 /// counterexamples `run` would meet, against this mode's E_c2, which is computed for that
 /// (and not written).
 pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool) -> Result<train::Trained, String> {
+    memory::check(problem)?;
     // α's scale from the robust ν, as `simulate` and `run` choose it, for either mode.
     let (problem, _) = centre_alpha(problem, || train::Mode::Robust.nu(problem))?;
     let problem = &problem;
@@ -537,6 +582,7 @@ fn train_scored(
 /// nominal and the robust network, their levels and verification under both scenarios;
 /// writes the certificates, `report.json`, `report.md` and the ROA plots into `out`.
 pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, String> {
+    memory::check(problem)?;
     let start = Instant::now();
     let mut ellipsoids = ellipsoid_stage(problem, out, quick)?;
     let nu_of = |e: &Ellipsoids| e.nu.expr(&problem.states);

@@ -33,7 +33,7 @@ const SEED_TABLE: [(&str, Option<SeedRow>, SeedRow); 4] = [
 
 /// Run every example into `out/<name>/`; write `table1.md`, `table1.json` and the figures
 /// `fig<k>_<name>_<scenario>.png` into `out`.
-pub fn paper(out: &Path, quick: bool) -> Result<Vec<RunOutput>, String> {
+pub fn paper(out: &Path, quick: bool, force: bool) -> Result<Vec<RunOutput>, String> {
     let start = Instant::now();
     let mut outputs = Vec::new();
     for (k, (file, text)) in SEED_EXAMPLES.iter().enumerate() {
@@ -41,6 +41,9 @@ pub fn paper(out: &Path, quick: bool) -> Result<Vec<RunOutput>, String> {
         let problem = if quick { problem.quick() } else { problem };
         eprintln!("zubov paper: {} ({}/{})", problem.name, k + 1, SEED_EXAMPLES.len());
         let dir = out.join(&problem.name);
+        if !force {
+            super::claim_folder(&dir, &problem.name)?;
+        }
         let o = run(&problem, &dir, quick)?;
         for scenario in ["nominal", "robust"] {
             let from = dir.join(format!("roa_{scenario}.png"));

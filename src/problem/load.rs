@@ -5,7 +5,7 @@ use super::control::{self, Control, ControlGain};
 use super::expr::{parse, parse_literal, Expr};
 use super::spec::*;
 use super::{
-    DoaSettings, Embedding, GammaMode, Initial, Lemma, LevelSettings, Problem, Refine, Restarts, SignalKind,
+    DoaSettings, Embedding, GammaMode, Initial, Lemma, LevelSettings, Problem, Refine, Restarts, SignalKind, SizeLines,
     TrainSettings, ValueSettings,
 };
 use crate::num::Interval;
@@ -229,6 +229,7 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
     let train = train_settings(ctx, &spec)?;
     let doa = doa_settings(ctx, &spec, &value, &verify)?;
     let levels = level_settings(ctx, &spec)?;
+    let size_lines = size_lines(ctx, &spec);
 
     Ok(Problem {
         name: spec.name.get_ref().clone(),
@@ -251,7 +252,35 @@ fn build(ctx: &Ctx, spec: FileSpec, require_equilibrium: bool) -> Result<Problem
         control,
         constants,
         equilibrium_warning,
+        size_lines,
     })
+}
+
+/// Where the file sets each size that the memory a run needs depends on (`SizeLines`).
+fn size_lines(ctx: &Ctx, spec: &FileSpec) -> SizeLines {
+    let mut lines = SizeLines::new(ctx.file);
+    let mut set = |key: &'static str, span: Option<Range<usize>>| {
+        if let Some(span) = span {
+            lines.set(key, ctx.line(span.start));
+        }
+    };
+    let value = spec.value.as_ref().map(|v| v.get_ref());
+    set("[value] horizon", value.and_then(|v| v.horizon.as_ref()).map(Spanned::span));
+    set("[value] trajectories", value.and_then(|v| v.trajectories.as_ref()).map(Spanned::span));
+    let train = spec.train.as_ref().map(|t| t.get_ref());
+    set("[train] hidden", train.and_then(|t| t.hidden.as_ref()).map(Spanned::span));
+    set("[train] data_points", train.and_then(|t| t.data_points.as_ref()).map(Spanned::span));
+    set("[train] collocation_points", train.and_then(|t| t.collocation_points.as_ref()).map(Spanned::span));
+    set("[train] lbfgs_memory", train.and_then(|t| t.lbfgs_memory.as_ref()).map(Spanned::span));
+    set("[train] restarts", train.and_then(|t| t.restarts.as_ref()).map(Spanned::span));
+    set("[train] refine", train.and_then(|t| t.refine.as_ref()).map(Spanned::span));
+    let doa = spec.doa.as_ref().map(|d| d.get_ref());
+    set("[doa] points", doa.and_then(|d| d.points.as_ref()).map(Spanned::span));
+    set("[doa] horizon", doa.and_then(|d| d.horizon.as_ref()).map(Spanned::span));
+    set("[doa] signals", doa.and_then(|d| d.signals.as_ref()).map(Spanned::span));
+    let levels = spec.levels.as_ref().map(|l| l.get_ref());
+    set("[levels] max_boxes", levels.and_then(|l| l.max_boxes.as_ref()).map(Spanned::span));
+    lines
 }
 
 fn is_identifier(s: &str) -> bool {
@@ -670,7 +699,8 @@ fn level_settings(ctx: &Ctx, spec: &FileSpec) -> Result<LevelSettings> {
 
 fn doa_settings(ctx: &Ctx, spec: &FileSpec, value: &ValueSettings, verify: &[[f64; 2]]) -> Result<DoaSettings> {
     let scale = verify.iter().map(|[lo, hi]| lo.abs().max(hi.abs())).fold(0.0, f64::max);
-    let default = DoaSettings { points: 20_000, horizon: 4 * value.horizon, ball: 1e-3 * scale, signals: 32 };
+    let default =
+        DoaSettings { points: 20_000, horizon: value.horizon.saturating_mul(4), ball: 1e-3 * scale, signals: 32 };
     let Some(d) = &spec.doa else {
         return Ok(default);
     };

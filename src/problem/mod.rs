@@ -259,6 +259,39 @@ pub struct Problem {
     pub constants: Vec<(String, Expr)>,
     /// Set only when loaded for conditions alone and f(0, W) ≠ 0.
     pub equilibrium_warning: Option<String>,
+    /// Where the file sets the sizes that memory depends on (`pipeline::memory`).
+    pub size_lines: SizeLines,
+}
+
+/// Where a problem file sets each size that the memory of a run depends on, by key
+/// (`[value] trajectories`): an error about a size points at its line.
+#[derive(Clone, Debug, Default)]
+pub struct SizeLines {
+    file: String,
+    lines: Vec<(&'static str, usize)>,
+}
+
+impl SizeLines {
+    pub fn new(file: &str) -> SizeLines {
+        SizeLines { file: file.to_string(), lines: Vec::new() }
+    }
+
+    pub fn set(&mut self, key: &'static str, line: usize) {
+        self.lines.push((key, line));
+    }
+
+    /// `file:line` where the file sets `key`, or the file alone where it leaves the default.
+    pub fn at(&self, key: &str) -> String {
+        match self.lines.iter().find(|(k, _)| *k == key) {
+            Some((_, line)) => format!("{}:{line}", self.file),
+            None => self.file.clone(),
+        }
+    }
+
+    /// Whether the file sets `key`.
+    pub fn sets(&self, key: &str) -> bool {
+        self.lines.iter().any(|(k, _)| *k == key)
+    }
 }
 
 /// A face `x[axis] = at` of X_v on which g_`g` ≥ 1 (`Problem::faces_outside_safe_set`).

@@ -9,7 +9,7 @@ mod sampling;
 mod signals;
 pub mod spread;
 
-pub use sampling::{halton_points, uniform_points};
+pub use sampling::{halton_point, halton_points, uniform_points};
 pub use signals::Signals;
 pub use spread::ValueSpread;
 
@@ -102,12 +102,6 @@ impl Lanes {
         a.copy_from_slice(s);
         Pack(a)
     }
-}
-
-/// Pad a signal table to a multiple of `LANES` by repeating signal 0 (a repeated trajectory
-/// changes no maximum).
-pub fn padded(signals: Signals) -> Signals {
-    signals.pad_to_multiple(LANES)
 }
 
 /// W̃_Ns(x0) = 1 − exp(−Σ_{k=0}^{Ns} Ψ_k), Ψ_k = max_j γ(x_j(k)) · max_j α(x_j(k)) over the

@@ -25,10 +25,13 @@ fn radical_inverse(mut i: u64, b: u64) -> f64 {
 
 /// The first `count` Halton points (skipping index 0, the corner) scaled to the box.
 pub fn halton_points(bx: &[[f64; 2]], count: usize) -> Vec<Vec<f64>> {
+    (1..=count).map(|i| halton_point(bx, i)).collect()
+}
+
+/// The Halton point of index `i` scaled to the box (`halton_points` from index 1).
+pub fn halton_point(bx: &[[f64; 2]], i: usize) -> Vec<f64> {
     assert!(bx.len() <= PRIMES.len(), "Halton points up to {} dimensions", PRIMES.len());
-    (1..=count as u64)
-        .map(|i| bx.iter().zip(PRIMES).map(|([lo, hi], p)| lo + (hi - lo) * radical_inverse(i, p)).collect())
-        .collect()
+    bx.iter().zip(PRIMES).map(|([lo, hi], p)| lo + (hi - lo) * radical_inverse(i as u64, p)).collect()
 }
 
 #[cfg(test)]

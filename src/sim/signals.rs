@@ -10,6 +10,9 @@ const BANG_BANG_SWITCH: f64 = 0.1;
 
 /// `count` signals of `horizon` steps over the box `w_box`, laid out step-major so that the
 /// lanes of one step are contiguous: `value(k, c, j)` is component `c` of signal `j` at `k`.
+/// The table is padded with copies of signal 0 to a multiple of the lanes the simulation
+/// runs together (a repeated trajectory changes no maximum), and written once, in place:
+/// its memory is `bytes(…)` and no more.
 #[derive(Clone, Debug)]
 pub struct Signals {
     pub count: usize,
@@ -18,72 +21,52 @@ pub struct Signals {
     data: Vec<f64>,
 }
 
+/// Component `c` of signal `j` at step `k`, drawn signal by signal (j, then k, then c in
+/// order), so that a kind's random stream is the same however the table is laid out.
+type Generator<'a> = Box<dyn FnMut(usize, usize, usize) -> f64 + 'a>;
+
 impl Signals {
-    fn from_fn(count: usize, horizon: usize, m: usize, mut f: impl FnMut(usize, usize, usize) -> f64) -> Self {
+    /// The bytes of the table of `count` signals of `horizon` steps and `m` components,
+    /// padded to a multiple of `lanes` (saturating: a size that cannot be held reads as
+    /// `usize::MAX`).
+    pub fn bytes(count: usize, horizon: usize, m: usize, lanes: usize) -> usize {
+        let padded = count.div_ceil(lanes.max(1)).saturating_mul(lanes.max(1));
+        horizon.max(1).saturating_mul(m).saturating_mul(padded).saturating_mul(std::mem::size_of::<f64>())
+    }
+
+    /// The table of `count` signals from `next`, padded to a multiple of `lanes`.
+    fn from_generator(count: usize, horizon: usize, m: usize, lanes: usize, mut next: Generator) -> Self {
         let horizon = horizon.max(1);
-        let mut data = vec![0.0; horizon * m * count];
-        // Signal-major generation keeps each signal's random stream in one piece.
+        let padded = count.div_ceil(lanes.max(1)) * lanes.max(1);
+        let mut data = vec![0.0; horizon * m * padded];
         for j in 0..count {
             for k in 0..horizon {
                 for c in 0..m {
-                    data[(k * m + c) * count + j] = f(j, k, c);
+                    data[(k * m + c) * padded + j] = next(j, k, c);
                 }
             }
         }
-        Signals { count, horizon, m, data }
+        for row in data.chunks_mut(padded.max(1)) {
+            let first = row[0];
+            row[count..].fill(first);
+        }
+        Signals { count: padded, horizon, m, data }
     }
 
-    /// Signals of one kind (seed §VI-A uses `Uniform`).
-    pub fn generate(kind: SignalKind, w_box: &[[f64; 2]], count: usize, horizon: usize, seed: u64) -> Self {
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-        let m = w_box.len();
-        match kind {
-            SignalKind::Mixed => Signals::mixed(w_box, count, horizon, seed),
-            SignalKind::Uniform => Signals::from_fn(count, horizon, m, |_, _, c| uniform(&mut rng, w_box[c])),
-            SignalKind::Vertex => Signals::from_fn(count, horizon, m, |j, _, c| vertex(w_box, j, c)),
-            SignalKind::BangBang => {
-                let mut level = vec![false; m];
-                Signals::from_fn(count, horizon, m, |_, k, c| {
-                    let switch = if k == 0 { rng.gen_bool(0.5) } else { rng.gen_bool(BANG_BANG_SWITCH) };
-                    level[c] ^= switch;
-                    if level[c] {
-                        w_box[c][1]
-                    } else {
-                        w_box[c][0]
-                    }
-                })
-            }
-        }
-    }
-
-    /// The empirical-DOA mix: every vertex held constant (up to a quarter of the signals),
-    /// then half of the rest i.i.d. uniform and half random bang-bang.
-    pub fn mixed(w_box: &[[f64; 2]], count: usize, horizon: usize, seed: u64) -> Self {
-        let m = w_box.len();
-        let vertices = (1usize << m.min(20)).min((count / 4).max(1));
-        let uniform = (count - vertices) / 2;
-        let parts = [
-            Signals::generate(SignalKind::Vertex, w_box, vertices, horizon, seed),
-            Signals::generate(SignalKind::Uniform, w_box, uniform, horizon, seed ^ 0x9e37_79b9),
-            Signals::generate(SignalKind::BangBang, w_box, count - vertices - uniform, horizon, seed ^ 0x7f4a_7c15),
-        ];
-        let mut offsets = Vec::new();
-        for (p, part) in parts.iter().enumerate() {
-            offsets.extend((0..part.count).map(|j| (p, j)));
-        }
-        Signals::from_fn(count, horizon, m, |j, k, c| {
-            let (p, jj) = offsets[j];
-            parts[p].value(k, c, jj)
-        })
-    }
-
-    /// The same signals plus copies of signal 0 up to a multiple of `lanes`.
-    pub fn pad_to_multiple(self, lanes: usize) -> Signals {
-        let count = self.count.div_ceil(lanes) * lanes;
-        if count == self.count {
-            return self;
-        }
-        Signals::from_fn(count, self.horizon, self.m, |j, k, c| self.value(k, c, if j < self.count { j } else { 0 }))
+    /// Signals of one kind (seed §VI-A uses `Uniform`), padded to a multiple of `lanes`.
+    pub fn generate(
+        kind: SignalKind,
+        w_box: &[[f64; 2]],
+        count: usize,
+        horizon: usize,
+        seed: u64,
+        lanes: usize,
+    ) -> Self {
+        let next = match kind {
+            SignalKind::Mixed => mixed(w_box, count, seed),
+            _ => generator(kind, w_box, seed),
+        };
+        Signals::from_generator(count, horizon, w_box.len(), lanes, next)
     }
 
     /// Component `c` of signal `j` at step `k` (the last step repeats past the horizon).
@@ -100,6 +83,46 @@ impl Signals {
         let start = (k * self.m + c) * self.count;
         &self.data[start..start + self.count]
     }
+}
+
+/// The generator of one plain kind (not `Mixed`), its random stream from `seed`.
+fn generator(kind: SignalKind, w_box: &[[f64; 2]], seed: u64) -> Generator<'_> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    match kind {
+        SignalKind::Uniform => Box::new(move |_, _, c| uniform(&mut rng, w_box[c])),
+        SignalKind::Vertex => Box::new(move |j, _, c| vertex(w_box, j, c)),
+        SignalKind::BangBang => {
+            let mut level = vec![false; w_box.len()];
+            Box::new(move |_, k, c| {
+                let switch = if k == 0 { rng.gen_bool(0.5) } else { rng.gen_bool(BANG_BANG_SWITCH) };
+                level[c] ^= switch;
+                if level[c] {
+                    w_box[c][1]
+                } else {
+                    w_box[c][0]
+                }
+            })
+        }
+        SignalKind::Mixed => unreachable!("a mixed table is made of the plain kinds"),
+    }
+}
+
+/// The empirical-DOA mix: every vertex held constant (up to a quarter of the signals),
+/// then half of the rest i.i.d. uniform and half random bang-bang, each part numbered from
+/// 0 with its own random stream.
+fn mixed(w_box: &[[f64; 2]], count: usize, seed: u64) -> Generator<'_> {
+    let m = w_box.len();
+    let vertices = (1usize << m.min(20)).min((count / 4).max(1));
+    let uniform = (count - vertices.min(count)) / 2;
+    let mut parts = [
+        (0, generator(SignalKind::Vertex, w_box, seed)),
+        (vertices, generator(SignalKind::Uniform, w_box, seed ^ 0x9e37_79b9)),
+        (vertices + uniform, generator(SignalKind::BangBang, w_box, seed ^ 0x7f4a_7c15)),
+    ];
+    Box::new(move |j, k, c| {
+        let (start, next) = parts.iter_mut().rev().find(|(start, _)| j >= *start).expect("part 0 starts at 0");
+        next(j - *start, k, c)
+    })
 }
 
 fn uniform(rng: &mut Xoshiro256PlusPlus, [lo, hi]: [f64; 2]) -> f64 {
@@ -123,7 +146,7 @@ mod tests {
     fn signals_stay_in_the_box_and_vertices_are_extreme() {
         let w = [[0.25, 0.75], [-1.0, 2.0]];
         for kind in [SignalKind::Uniform, SignalKind::Vertex, SignalKind::BangBang] {
-            let s = Signals::generate(kind, &w, 9, 50, 3);
+            let s = Signals::generate(kind, &w, 9, 50, 3, 1);
             for k in 0..50 {
                 for (c, [lo, hi]) in w.iter().enumerate() {
                     for j in 0..9 {
@@ -136,8 +159,25 @@ mod tests {
                 }
             }
         }
-        let s = Signals::mixed(&w, 16, 10, 1);
+        let s = Signals::generate(SignalKind::Mixed, &w, 16, 10, 1, 1);
         let corners: Vec<(f64, f64)> = (0..4).map(|j| (s.value(0, 0, j), s.value(0, 1, j))).collect();
         assert_eq!(corners, vec![(0.25, -1.0), (0.75, -1.0), (0.25, 2.0), (0.75, 2.0)]);
+    }
+
+    /// Padding to the lanes repeats signal 0 and keeps the others; the table holds exactly
+    /// `bytes` bytes, an estimate that saturates instead of wrapping.
+    #[test]
+    fn padding_repeats_signal_zero_and_the_size_is_known() {
+        let w = [[0.25, 0.75]];
+        let plain = Signals::generate(SignalKind::Mixed, &w, 13, 20, 5, 1);
+        let padded = Signals::generate(SignalKind::Mixed, &w, 13, 20, 5, 8);
+        assert_eq!((plain.count, padded.count), (13, 16));
+        for k in 0..20 {
+            for j in 0..16 {
+                assert_eq!(padded.value(k, 0, j), plain.value(k, 0, if j < 13 { j } else { 0 }));
+            }
+        }
+        assert_eq!(padded.data.len() * 8, Signals::bytes(13, 20, 1, 8));
+        assert_eq!(Signals::bytes(1_000_000, 1_000_000_000_000, 3, 8), usize::MAX);
     }
 }

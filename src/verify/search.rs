@@ -5,7 +5,7 @@
 use super::enclose::{Bounds, BoxStatus, Closure, Enclosure, Evaluator, Relies};
 use super::Condition;
 use crate::num::Interval;
-use crate::sim::halton_points;
+use crate::sim::halton_point;
 use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -286,6 +286,26 @@ fn starting_tree(cond: &Condition, prior: Option<&Prior>) -> (Vec<Node>, Leaves)
     (nodes, frontier)
 }
 
+/// The bytes a search holds per box it judges in `dim` variables, for refusing box limits
+/// that cannot fit: its node in the tree, its share of the widest frontier (the box and the
+/// bounds of its ancestors) and of the judgements, and its letters in the proof (measured
+/// on the rigid rod, four variables: about 0.45 kB a box, all of the process).
+pub fn bytes_per_box(dim: usize) -> usize {
+    256 + 64 * dim
+}
+
+/// Why a search stopped at `max_boxes`: the limit it was given, or the memory, which held
+/// fewer boxes than that.
+fn box_limit_reason(max_boxes: usize, limit: usize) -> String {
+    if max_boxes < limit {
+        format!(
+            "box limit {max_boxes} reached: the free memory holds no more boxes than that (the limit set is {limit})"
+        )
+    } else {
+        format!("box limit {limit} reached")
+    }
+}
+
 /// How many ancestors' bounds a leaf is tried with (`Evaluator::judge_sharing`): one
 /// hexadecimal digit of bits per leaf in the certificate. On the 2-D decrease benchmark,
 /// sharing over up to four ancestors leaves the checker 388 second-order evaluations for
@@ -416,6 +436,10 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         spinner.finish_and_clear();
         finish(stats)
     };
+    // No more boxes than the memory free at the start holds: a search that would need more
+    // ends in unknown instead of bringing the machine down.
+    let memory_boxes = crate::system::available_memory().map_or(usize::MAX, |bytes| bytes / bytes_per_box(cond.dim()));
+    let max_boxes = limits.max_boxes.min(memory_boxes);
     let timed_out = || start.elapsed() > limits.time || limits.past_deadline();
     let why_timed_out = || match start.elapsed() > limits.time {
         true => format!("time limit {:.0} s reached", limits.time.as_secs_f64()),
@@ -430,8 +454,8 @@ fn search_with<const N: usize>(cond: &Condition, mode: Enclosure, limits: &Limit
         if depth > limits.max_depth {
             return unknown(format!("depth limit {} reached", limits.max_depth), &frontier, stats);
         }
-        if stats.boxes + frontier.len() > limits.max_boxes {
-            return unknown(format!("box limit {} reached", limits.max_boxes), &frontier, stats);
+        if stats.boxes + frontier.len() > max_boxes {
+            return unknown(box_limit_reason(max_boxes, limits.max_boxes), &frontier, stats);
         }
         if timed_out() {
             return unknown(why_timed_out(), &frontier, stats);
@@ -626,15 +650,18 @@ fn sample_counterexample(cond: &Condition, samples: usize) -> Option<Vec<f64>> {
     if samples == 0 || cond.dim() > 16 {
         return None;
     }
-    let points = halton_points(&cond.spec.domain, samples);
-    let hits: Vec<Option<Vec<f64>>> = points
-        .par_chunks(256)
+    // Points drawn chunk by chunk as they are judged: memory does not grow with `samples`.
+    const CHUNK: usize = 256;
+    let domain = &cond.spec.domain;
+    (0..samples.div_ceil(CHUNK))
+        .into_par_iter()
         .map_init(
             || Evaluator::<1>::new(cond, Enclosure::Natural),
-            |ev, chunk| chunk.iter().find(|p| ev.refutes(p)).cloned(),
+            |ev, c| {
+                (c * CHUNK..samples.min((c + 1) * CHUNK)).map(|i| halton_point(domain, i + 1)).find(|p| ev.refutes(p))
+            },
         )
-        .collect();
-    hits.into_iter().flatten().next()
+        .find_map_first(|hit| hit)
 }
 
 #[cfg(test)]
