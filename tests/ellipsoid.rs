@@ -95,6 +95,34 @@ fn e_c1_lies_in_the_box_for_an_ill_conditioned_p() {
     }
 }
 
+/// `zubov check` of an E_c1 certificate whose P is made ill-conditioned and whose c1 is
+/// what a floating-point inverse of that P gave (6.363749986455599e-9 for p12 =
+/// 0.9999999872725, above the exact R²(1 − p12²) = 6.36374998644136…e-9, so that a point of
+/// E_c1 lies outside the box B) rejects it; with the rigorous c1 it accepts it.
+#[test]
+fn check_rejects_an_ill_conditioned_p_with_a_c1_beyond_the_box() {
+    let text = "name = \"half\"\n[system]\nstate = [\"x1\", \"x2\"]\nmap = [\"0.5*x1\", \"0.5*x2\"]\n\
+                [safe]\ng = [\"x1^2 + x2^2\"]\n[domain]\nlearn = [[-1, 1], [-1, 1]]\n";
+    let problem = Problem::from_str(text, "half.toml").unwrap();
+    let e = ellipsoids(&problem, "robust", &Limits::default(), 2_000).unwrap();
+    let mut forged = e.certificate_c1.clone();
+    let p12 = 0.9999999872725;
+    forged.subject.nu = Some(Nu::Quadratic { p: vec![vec![1.0, p12], vec![p12, 1.0]] });
+    let Claim::InitialEllipsoid { r_b, .. } = forged.claims[0].claim.clone() else { panic!("an E_c1 claim") };
+    let with_c1 = |c1: f64| {
+        let mut cert = forged.clone();
+        cert.claims[0].claim = Claim::InitialEllipsoid { r_b: r_b.clone(), c1 };
+        cert
+    };
+    let r = r_b[0];
+    let err = check(&with_c1(6.363749986455599e-9 * (r * r / 0.25))).unwrap_err();
+    assert!(err.contains("exceeds the theorem's c1"), "{err}");
+    let data = MapData { map: &problem.map, n: 2, w_box: &problem.w_box };
+    let p = DMatrix::from_row_slice(2, 2, &[1.0, p12, p12, 1.0]);
+    let rigorous = theorem(&data, &data.linearisation().unwrap(), &p, &r_b).unwrap().c1;
+    assert!(check(&with_c1(rigorous)).is_ok());
+}
+
 #[test]
 fn trajectories_from_the_certified_ellipsoids_stay_safe_and_converge() {
     let problem = example("two_machine");

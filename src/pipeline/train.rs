@@ -385,10 +385,10 @@ pub fn train(
     // the same as trained alone (the loss is the same for any thread count).
     let seeds: Vec<u64> = (0..count).map(|r| settings.seed.wrapping_add(r as u64)).collect();
     // Each restart's latest loss, all of them in the bar's message.
-    let losses = std::sync::Mutex::new(vec![f64::NAN; count]);
+    let losses = std::sync::Mutex::new(vec![None; count]);
     let progress = |restart: usize, loss: f64| {
         let mut losses = losses.lock().unwrap_or_else(|e| e.into_inner());
-        losses[restart] = loss;
+        losses[restart] = Some(loss);
         bar.inc(1);
         bar.set_message(loss_message(&losses));
     };
@@ -509,7 +509,7 @@ fn refine(
         let bar = progress::bar(r.iterations, &format!("refine {round}/{}", r.rounds));
         let progress = |loss: f64| {
             bar.inc(1);
-            bar.set_message(loss_message(&[loss]));
+            bar.set_message(loss_message(&[Some(loss)]));
         };
         current = fitting.fit(current.seed, fitting.continuing(&current.network), &schedule, &progress);
         bar.finish_and_clear();
@@ -586,8 +586,10 @@ fn image_points(p: &Problem, embedder: &Embedder, collocation: &[Vec<f64>]) -> V
 }
 
 /// "loss 1.234e-5", or with restarts each one's: "losses 1.234e-5, 2.500e-6" (NaN: not started).
-fn loss_message(losses: &[f64]) -> String {
-    let each: Vec<String> = losses.iter().map(|l| format!("{l:.3e}")).collect();
+/// The latest loss of each restart, `not started` for one that has none yet.
+fn loss_message(losses: &[Option<f64>]) -> String {
+    let each: Vec<String> =
+        losses.iter().map(|l| l.map_or_else(|| "not started".to_string(), |l| format!("{l:.3e}"))).collect();
     match each.len() {
         1 => format!("loss {}", each[0]),
         _ => format!("losses {}", each.join(", ")),
@@ -662,7 +664,8 @@ mod tests {
 
     #[test]
     fn the_progress_message_gives_every_restarts_loss() {
-        assert_eq!(loss_message(&[1.25e-5]), "loss 1.250e-5");
-        assert_eq!(loss_message(&[2.5e-6, f64::NAN]), "losses 2.500e-6, NaN");
+        assert_eq!(loss_message(&[Some(1.25e-5)]), "loss 1.250e-5");
+        assert_eq!(loss_message(&[Some(2.5e-6), None]), "losses 2.500e-6, not started");
+        assert_eq!(loss_message(&[Some(f64::NAN)]), "loss NaN", "a loss that is NaN says so");
     }
 }
