@@ -1,5 +1,5 @@
 //! The whole pipeline at `--quick` sizes (issue: end to end): the report has every field of
-//! DESIGN §3, every certificate it names passes `zubov check` and proves what it says, and a
+//! the README's output files, every certificate it names passes `zubov check` and proves what it says, and a
 //! tampered certificate does not.
 
 use serde_json::Value;

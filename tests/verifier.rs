@@ -1,7 +1,7 @@
 //! The verifier: known truths are proved, known falsehoods refuted with real
 //! counterexamples, nothing is proved that sampling refutes, certificates are re-checked and
 //! tampering is caught, verdicts do not depend on the thread count, and the head-to-head
-//! case of a peer's published network (`tests/peer/`, from the shared folder).
+//! case of SafeROA's published network (`tests/peer/`).
 
 use std::path::Path;
 use zubov::nn::{Layer, Mlp};

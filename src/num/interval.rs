@@ -7,7 +7,8 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// How far (in ulps) the bounds of a `libm` elementary function are widened. `libm`'s
-/// routines are documented to within 1 ulp; DESIGN §5 asks for at least 2 more.
+/// routines are documented to within 1 ulp; the soundness rules (docs/design.md) ask for
+/// at least 2 more.
 const LIBM_WIDEN_ULPS: u32 = 4;
 
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -333,7 +333,7 @@ fn check_alpha_positive(problem: &Problem, alpha: &Expr, points: &[Vec<f64>]) ->
 /// X for the face to be reported.
 pub const FACE_NEARNESS: f64 = 0.01;
 
-/// The empirical DOA (DESIGN §5) over Halton points of X_v.
+/// The empirical DOA (the README's "Empirical DOA") over Halton points of X_v.
 pub struct EmpiricalDoa {
     /// With X ∩ X_v, and with X alone.
     pub in_x_and_xv: Fraction,

@@ -1,7 +1,7 @@
 //! The training stage (`zubov train`): value data → embedded samples → Adam + L-BFGS on the
 //! loss (lossV) → the network ω̃, the state-space function ω_nn = ω̃ ∘ T({·}), and their
 //! reports. Two modes (seed §VII-A): `robust` (the seed's method, full W) and `nominal` (W
-//! reduced to its centre, one trajectory, point embedding: the framework of serry2025safe).
+//! reduced to its centre, one trajectory, point embedding: the framework of SafeROA, the seed's predecessor).
 
 use super::{create_out, grid_points, value_data_for, write_error, write_json, write_text, Simulated, ValueData};
 use crate::embed::{EmbedKind, Embedder, Xi};

@@ -1,4 +1,4 @@
-//! What the user states: the problem file (DESIGN §2) and the typed `Problem` built from it.
+//! What the user states: the problem file and the typed `Problem` built from it.
 //!
 //! Variable numbering, used by every tape built from a problem: the states are variables
 //! `0..n`, the disturbances `n..n+m`. `alpha` is over the states and `nu` (variable `n`).
@@ -68,7 +68,7 @@ pub enum Embedding {
     Auto,
 }
 
-/// How disturbance signals are drawn (DESIGN §5, seed §VI-A).
+/// How disturbance signals are drawn (seed §VI-A).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SignalKind {
     /// i.i.d. uniform on W at every step (the seed's choice).

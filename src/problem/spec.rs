@@ -1,4 +1,5 @@
-//! The problem file as written (TOML, DESIGN §2), with source spans kept for error messages.
+//! The problem file as written (TOML, the README's reference), with source spans kept for
+//! error messages.
 //! Unknown keys are rejected by serde; everything semantic is checked in `load`.
 
 use serde::de::{Deserializer, MapAccess, Visitor};

@@ -1,5 +1,5 @@
 //! Simulation: trajectories in lockstep, the value data W̃_Ns of seed §VI-A, and the
-//! empirical domain of attraction (DESIGN §5).
+//! empirical domain of attraction.
 //!
 //! All trajectories of one initial point advance together, `LANES` at a time, through the
 //! one generic tape evaluator running over `Pack<LANES>`; initial points run in parallel.
@@ -195,7 +195,7 @@ pub struct DoaCriterion<'a> {
     pub ball: f64,
 }
 
-/// Simulate every signal from `x0` (DESIGN §5).
+/// Simulate every signal from `x0`.
 pub fn doa_at(kernel: &Kernel, signals: &Signals, criterion: DoaCriterion, x0: &[f64]) -> DoaOutcome {
     let mut ls = Lockstep::new(kernel, signals);
     doa_with(&mut ls, kernel, signals, criterion, x0)

@@ -1,4 +1,4 @@
-//! The sound verifier (DESIGN §5): conditions `premise(x) ⇒ conclusion(x, w)` over boxes of
+//! The sound verifier (docs/design.md, §4): conditions `premise(x) ⇒ conclusion(x, w)` over boxes of
 //! X_v × W, proved by branch-and-bound with interval enclosures, or refuted with a point.
 //!
 //! A condition is stated as text in the expression language (plus `V(…)`, the network), so
