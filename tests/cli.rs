@@ -82,6 +82,14 @@ fn a_bad_problem_file_is_reported_with_its_line() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The peer's published inclusion, V ≤ 0.126953125 ⇒ V_P < 0.8591392713297208, as
+/// `zubov verify` arguments writing its certificate to `out` (with `extra`).
+fn peer_inclusion(out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let into = "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2 < 0.8591392713297208";
+    let out = out.to_str().unwrap();
+    peer_args(&[&["--inclusion", "0.126953125", "--into", into, "--out", out][..], extra].concat())
+}
+
 fn peer_args(extra: &[&str]) -> std::process::Output {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer");
     let mut cmd = zubov();
@@ -93,8 +101,7 @@ fn peer_args(extra: &[&str]) -> std::process::Output {
 fn verify_exit_codes_say_proved_refuted_unknown_and_bad_input() {
     let dir = temp_folder("verify");
     let cert = dir.join("inclusion.json");
-    let into = "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2 < 0.8591392713297208";
-    let proved = peer_args(&["--inclusion", "0.126953125", "--into", into, "--out", cert.to_str().unwrap()]);
+    let proved = peer_inclusion(&cert, &[]);
     assert_eq!(proved.status.code(), Some(0), "{}", String::from_utf8_lossy(&proved.stdout));
     assert!(String::from_utf8_lossy(&proved.stdout).contains("verdict   proved"));
 
@@ -193,8 +200,7 @@ fn verify_outside_e_c2_reads_nu_from_a_certificate() {
 fn check_says_what_problem_a_certificate_is_about() {
     let dir = temp_folder("check-problem");
     let cert = dir.join("inclusion.json");
-    let into = "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2 < 0.8591392713297208";
-    let proved = peer_args(&["--inclusion", "0.126953125", "--into", into, "--out", cert.to_str().unwrap()]);
+    let proved = peer_inclusion(&cert, &[]);
     assert_eq!(proved.status.code(), Some(0), "{}", String::from_utf8_lossy(&proved.stdout));
     let problem = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/peer/problem.toml");
     let checked = zubov().arg("check").arg(&cert).args(["--problem", problem]).output().unwrap();
@@ -294,12 +300,10 @@ fn no_command_replaces_what_it_should_not() {
     assert_eq!(ellipsoid("polynomial", true).status.code(), Some(0), "--force writes over them");
 
     let out = dir.join("inclusion.json");
-    let into = "21.9377*x1^2 + 21.6816*x1*x2 + 33.6321*x2^2 < 0.8591392713297208";
-    let args = ["--inclusion", "0.126953125", "--into", into, "--out", out.to_str().unwrap()];
-    assert_eq!(peer_args(&args).status.code(), Some(0));
-    let again = peer_args(&args);
+    assert_eq!(peer_inclusion(&out, &[]).status.code(), Some(0));
+    let again = peer_inclusion(&out, &[]);
     assert_eq!(again.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&again.stderr).contains("exists: give --force"));
-    assert_eq!(peer_args(&[&args[..], &["--force"]].concat()).status.code(), Some(0));
+    assert_eq!(peer_inclusion(&out, &["--force"]).status.code(), Some(0));
     std::fs::remove_dir_all(&dir).ok();
 }

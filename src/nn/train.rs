@@ -93,7 +93,7 @@ impl Scratch {
         input.fill(0.0);
         for (s, row) in rows.chunks(fin0).enumerate() {
             for (i, &v) in row.iter().enumerate() {
-                input[i * BLOCK + s] = v;
+                input[index(i, BLOCK, s)] = v;
             }
         }
         for l in 0..shape.layers() {
@@ -157,8 +157,8 @@ fn index(row: usize, stride: usize, column: usize) -> usize {
 /// The `LANES` samples of chunk `c` of a unit's row (`BLOCK` samples) in `rows`.
 #[inline(always)]
 fn chunk(rows: &[f64], unit: usize, c: usize) -> &[f64; LANES] {
-    let start = index(unit, BLOCK, c * LANES);
-    rows[start..start + LANES].try_into().expect("a whole chunk")
+    let start = index(unit, BLOCK, index(c, LANES, 0));
+    rows[start..start.wrapping_add(LANES)].try_into().expect("a whole chunk")
 }
 
 /// out[r] = init(r) + Σ_k coeff(r, k) · x[k] for `rows` output rows and `terms` input rows
@@ -198,12 +198,12 @@ fn combine_rows<const R: usize>(
     for c in (0..BLOCK / LANES).step_by(2) {
         let mut acc = [[[0.0; LANES]; 2]; R];
         for (q, a) in acc.iter_mut().enumerate() {
-            *a = [[init(r0 + q); LANES]; 2];
+            *a = [[init(r0.wrapping_add(q)); LANES]; 2];
         }
         for k in 0..terms {
-            let xs = [chunk(x, k, c), chunk(x, k, c + 1)];
+            let xs = [chunk(x, k, c), chunk(x, k, c.wrapping_add(1))];
             for (q, a) in acc.iter_mut().enumerate() {
-                let w = coeff(r0 + q, k);
+                let w = coeff(r0.wrapping_add(q), k);
                 for (h, xs) in xs.iter().enumerate() {
                     for l in 0..LANES {
                         a[h][l] = w.mul_add(xs[l], a[h][l]);

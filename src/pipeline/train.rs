@@ -378,7 +378,8 @@ pub fn train(
         1 => format!("train {}", mode.name()),
         k => format!("train {} ×{k}", mode.name()),
     };
-    let bar = progress::bar(count * (settings.adam_epochs + settings.lbfgs_iterations), &label);
+    let steps = count.saturating_mul(settings.adam_epochs.saturating_add(settings.lbfgs_iterations));
+    let bar = progress::bar(steps, &label);
     let t = Instant::now();
     // The restarts train at once: each pass is parallel, but the optimiser's own work
     // between passes is not, and another restart's passes fill that time. Each network is
