@@ -31,6 +31,19 @@ fn exact(e: &Expr, vars: &[BigFloat]) -> Option<BigFloat> {
     CC.with(|cc| exact_with(e, vars, &mut cc.borrow_mut()))
 }
 
+/// base^n for a positive base. A half-integer n as a square root times an integer power:
+/// astro-float's `pow` refines its precision until it can round, which never ends where the
+/// power is exact (4^0.5 = 2) and takes minutes where it is near a tie.
+fn real_power(base: &BigFloat, n: f64, cc: &mut Consts) -> BigFloat {
+    if (2.0 * n).fract() != 0.0 {
+        return base.pow(&big(n), P, RM, cc);
+    }
+    let k = n.floor();
+    let whole = base.powi(k.abs() as usize, P, RM);
+    let whole = if k < 0.0 { big(1.0).div(&whole, P, RM) } else { whole };
+    whole.mul(&base.sqrt(P, RM), P, RM)
+}
+
 fn is_finite(b: &BigFloat) -> bool {
     !(b.is_nan() || b.is_inf())
 }
@@ -57,7 +70,7 @@ fn exact_with(e: &Expr, vars: &[BigFloat], cc: &mut Consts) -> Option<BigFloat> 
             if n.fract() != 0.0 {
                 // A real power: defined for a positive base, and at 0 for a positive exponent.
                 return match base.cmp(&big(0.0)) {
-                    Some(1) => Some(base.pow(&big(n), P, RM, cc)).filter(is_finite),
+                    Some(1) => Some(real_power(&base, n, cc)).filter(is_finite),
                     Some(0) if n > 0.0 => Some(big(0.0)),
                     _ => None,
                 };
@@ -77,7 +90,15 @@ fn exact_with(e: &Expr, vars: &[BigFloat], cc: &mut Consts) -> Option<BigFloat> 
         Expr::Call(f, a) => {
             let x = exact_with(a, vars, cc)?;
             let positive = x.cmp(&big(0.0)) == Some(1);
+            // A huge x (a huge power of a wide interval's end) would keep astro-float's
+            // argument reduction busy for minutes at an exponent in the millions: from
+            // |x| ≥ 2^12 tanh x is ±1 at 256 bits and exp x lies beyond f64; sin, cos and
+            // tan are computed up to |x| < 2^2048, past every f64.
+            let exponent = x.exponent().unwrap_or(0);
             match f {
+                Func::Tanh if exponent > 12 => big(x.cmp(&big(0.0))? as f64),
+                Func::Exp if exponent > 12 => return None,
+                Func::Sin | Func::Cos | Func::Tan if exponent > 2048 => return None,
                 Func::Sin => x.sin(P, RM, cc),
                 Func::Cos => x.cos(P, RM, cc),
                 Func::Tan => x.tan(P, RM, cc),
@@ -92,7 +113,11 @@ fn exact_with(e: &Expr, vars: &[BigFloat], cc: &mut Consts) -> Option<BigFloat> 
             }
         }
     };
-    is_finite(&r).then_some(r)
+    // A value beyond 2^±4096 lies far outside f64 (whose enclosures can only say infinite or
+    // zero there) and would keep astro-float's transcendental functions busy for minutes in
+    // whatever reads it (a huge power of a wide interval's end): not a value to test with.
+    let within = r.exponent().is_none_or(|e| e.abs() <= 4096);
+    (is_finite(&r) && within).then_some(r)
 }
 
 fn inside(v: &BigFloat, iv: Interval) -> bool {
