@@ -41,6 +41,13 @@ fn paper_quick_writes_table_one_and_the_four_figures() {
         for scenario in ["nominal", "robust"] {
             for method in ["ellipsoid", "nominal_nn", "robust_nn"] {
                 let m = &report["scenarios"][scenario][method];
+                // Every network set was sampled for its candidates, those that found no ω1
+                // too (the rod's networks): the report carries what the sampling found.
+                if method != "ellipsoid" {
+                    let c = &m["candidates"];
+                    assert!(c["samples"].as_u64().is_some_and(|n| n > 0), "{name} {scenario} {method}: {c}");
+                    assert!(c["omega1_bar"].as_f64().is_some(), "{name} {scenario} {method}: {c}");
+                }
                 if m["certified"] == true {
                     assert!(m["check"]["leaves"].as_u64().is_some_and(|n| n > 0), "{name} {scenario} {method}: {m}");
                     assert!(out.join(name).join(m["certificate"].as_str().unwrap()).exists());

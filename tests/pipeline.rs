@@ -53,6 +53,13 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
     for scenario in ["nominal", "robust"] {
         for method in ["ellipsoid", "nominal_nn", "robust_nn"] {
             let m = &report["scenarios"][scenario][method];
+            if method == "ellipsoid" {
+                // c2 reaches the band's sampled top at most.
+                assert!(m["c2"].as_f64() <= m["c2_sampled"].as_f64(), "{scenario}: {m}");
+                assert!(m["c2_sampled_violated"].is_boolean(), "{scenario}: {m}");
+            } else {
+                assert!(m["candidates"]["samples"].as_u64().is_some_and(|n| n > 0), "{scenario}/{method}: {m}");
+            }
             let certified = m["certified"].as_bool().unwrap_or_else(|| panic!("{scenario}/{method}: {m}"));
             if !certified {
                 assert!(m["certificate"].is_null(), "{scenario}/{method}: a certificate without a set");
@@ -95,6 +102,14 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
             }
         }
     }
+    // The sizes the run used: `--quick`'s (the tests run quick), and report.md says so.
+    let sizes = &report["sizes"];
+    assert_eq!(sizes["quick"], true, "{sizes}");
+    assert_eq!(sizes["levels"]["samples"], 50_000, "{sizes}");
+    assert!(sizes["value_data"]["points"].as_u64().is_some_and(|n| n > 0), "{sizes}");
+    for key in ["trajectories", "horizon"] {
+        assert!(sizes["value_data"][key].as_u64().is_some_and(|n| n > 0), "{sizes}");
+    }
     let times = &report["timings_s"];
     for key in ["value_data", "training", "levels", "verification", "total"] {
         assert!(times[key].as_f64().is_some_and(|t| t >= 0.0), "timings_s.{key}");
@@ -124,6 +139,8 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
     svg_text_is_escaped(&std::fs::read_to_string(dir.join("roa_robust.svg")).unwrap());
     // report.md lists every set's attempts, as report.json does.
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    let said = format!("Sizes (--quick): value data at {} points × ", sizes["value_data"]["points"]);
+    assert!(md.contains(&said) && md.contains(&format!("alpha = {}", report["alpha"])), "{md}");
     let log = md.split("## Level search").nth(1).expect("a level search section");
     for scenario in ["nominal", "robust"] {
         for method in ["nominal_nn", "robust_nn"] {
@@ -211,6 +228,9 @@ fn polynomial_end_to_end_with_the_decrease_outside_e_c2() {
     for m in network_sets(&report) {
         assert_eq!(m["lemma"], "outside");
         let attempts = m["attempts"].as_array().unwrap();
+        // The cap the attempts stated is the report's, whether or not they certified.
+        let capped = attempts.iter().any(|a| a.as_str().unwrap().contains("within ν ≤"));
+        assert_eq!(m["nu_cap"].is_number(), capped, "{m}");
         assert!(attempts.iter().all(|a| !a.as_str().unwrap().contains("c2w2_inclusion")), "{attempts:?}");
         if let Some(file) = m["certificate"].as_str() {
             outside_a_larger_ellipsoid_proves_no_roa(&Certificate::load(&dir.join(file)).unwrap());

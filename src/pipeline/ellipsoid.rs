@@ -32,7 +32,11 @@ pub struct Ellipsoids {
     pub c1: f64,
     /// Largest verified c2 (c1 if no band verified).
     pub c2: f64,
+    /// The sampled top of the band above c1 (`verify::band_top`): the lowest level ν at which
+    /// a sampled point of X_v × W violates the decrease or the safety of (dVP) where
+    /// `c2_candidate_violated`, else the largest ν sampled; c2 can reach it at most.
     pub c2_candidate: f64,
+    pub c2_candidate_violated: bool,
     pub c2_attempts: Vec<crate::levels::Attempt>,
     pub volume_fraction_c1: Fraction,
     pub volume_fraction_c2: Fraction,
@@ -141,6 +145,7 @@ pub fn ellipsoids(
         c1,
         c2,
         c2_candidate: found.candidate,
+        c2_candidate_violated: found.candidate_violated,
         c2_attempts: found.attempts,
         volume_fraction_c1: Fraction::of(in_c1, points.len()),
         volume_fraction_c2,

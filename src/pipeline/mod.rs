@@ -645,7 +645,8 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
         [empirical_doa_of(&scenario_problems[0], "empirical DOA nominal").in_x_and_xv, sim.empirical_doa_fraction];
     let total_seconds = start.elapsed().as_secs_f64();
     let stages = StageSeconds { training: training_seconds, total: total_seconds };
-    let report = report_json(problem, &ellipsoids, &sim, &doa, &trainings, &roas, stages);
+    let sizes = sizes_json(problem, &settings, quick);
+    let report = report_json(problem, &ellipsoids, &sim, &doa, &trainings, &roas, stages, sizes);
     write_json(out, "report.json", &report)?;
     write_text(out, "report.md", &report_markdown(problem, &report))?;
     Ok(RunOutput { ellipsoids, simulation: sim, trainings, neural: roas, report, total_seconds })
@@ -658,6 +659,38 @@ struct StageSeconds {
     total: f64,
 }
 
+/// The sizes a run used (after `--quick`, which `Problem::quick` applied to the file's), so
+/// that a report says what its figures rest on.
+fn sizes_json(problem: &Problem, settings: &neural::NeuralSettings, quick: bool) -> serde_json::Value {
+    let (v, t, d, l) = (&problem.value, &problem.train, &problem.doa, &problem.levels);
+    serde_json::json!({
+        "quick": quick,
+        "value_data": {
+            "points": t.data_points,
+            "trajectories": v.trajectories,
+            "horizon": v.horizon,
+            "signals": format!("{:?}", v.signals).to_lowercase(),
+        },
+        "training": {
+            "hidden": t.hidden,
+            "collocation_points": t.collocation_points,
+            "adam_epochs": t.adam_epochs,
+            "lbfgs_iterations": t.lbfgs_iterations,
+            "restarts": { "nominal": t.restarts.nominal, "robust": t.restarts.robust },
+            "refine_rounds": t.refine.rounds,
+        },
+        "empirical_doa": { "points": d.points, "signals": d.signals, "horizon": d.horizon },
+        "levels": {
+            "samples": settings.samples,
+            "volume_points": settings.volume_points,
+            "condition_time_s": l.condition_time,
+            "budget_s": l.budget,
+            "max_boxes": l.max_boxes,
+        },
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
 fn report_json(
     problem: &Problem,
     ellipsoids: &[Ellipsoids],
@@ -666,6 +699,7 @@ fn report_json(
     trainings: &[train::TrainSummary],
     roas: &[neural::NeuralRoa],
     stages: StageSeconds,
+    sizes: serde_json::Value,
 ) -> serde_json::Value {
     let neural_entry = |r: &neural::NeuralRoa| {
         serde_json::json!({
@@ -694,6 +728,8 @@ fn report_json(
                 "method": e.method,
                 "c1": e.c1,
                 "c2": e.c2,
+                "c2_sampled": e.c2_candidate,
+                "c2_sampled_violated": e.c2_candidate_violated,
                 "volume_fraction": e.volume_fraction_c2,
                 "volume_fraction_c1": e.volume_fraction_c1,
                 "simulation": e.simulation,
@@ -718,6 +754,7 @@ fn report_json(
         "alpha": sim.alpha,
         "alpha_scaling": sim.alpha_scaling,
         "value_spread": sim.value_spread,
+        "sizes": sizes,
         "training": trainings,
         "timings_s": {
             // The robust network's value data are the simulate stage's, counted once.
@@ -733,6 +770,7 @@ fn report_json(
 fn report_markdown(problem: &Problem, report: &serde_json::Value) -> String {
     let mut md = format!("# {}\n\n{}\n\n", problem.name, problem.description);
     md.push_str(&sets_markdown(report));
+    md.push_str(&sizes_markdown(report));
     md.push_str(&training_markdown(report));
     md.push_str(&level_search_markdown(report));
     md.push_str("\n![Scenario 1](roa_nominal.png)\n\n![Scenario 2](roa_robust.png)\n");
@@ -765,8 +803,12 @@ fn sets_markdown(report: &serde_json::Value) -> String {
     for scenario in ["nominal", "robust"] {
         let s = &report["scenarios"][scenario];
         let e = &s["ellipsoid"];
+        let sampled = match e["c2_sampled_violated"].as_bool() {
+            Some(true) => format!("a sampled violation at {}", num(&e["c2_sampled"])),
+            _ => format!("no sampled violation up to {}", num(&e["c2_sampled"])),
+        };
         md.push_str(&format!(
-            "| {scenario} | ellipsoid | yes | c1 = {}, c2 = {} | {} | {} |\n",
+            "| {scenario} | ellipsoid | yes | c1 = {}, c2 = {} ({sampled}) | {} | {} |\n",
             num(&e["c1"]),
             num(&e["c2"]),
             frac(&e["volume_fraction"]),
@@ -794,6 +836,32 @@ fn sets_markdown(report: &serde_json::Value) -> String {
         t["total"].as_f64().unwrap_or(0.0)
     ));
     md
+}
+
+/// The sizes the run used and the α of its value data (`sizes_json`).
+fn sizes_markdown(report: &serde_json::Value) -> String {
+    let z = &report["sizes"];
+    let (v, t, d, l) = (&z["value_data"], &z["training"], &z["empirical_doa"], &z["levels"]);
+    let mode = if z["quick"].as_bool() == Some(true) { "--quick" } else { "full" };
+    format!(
+        "\nSizes ({mode}): value data at {} points × {} trajectories × {} steps ({} signals) with alpha = \"{}\"; \
+         networks {} trained on {} collocation points, {} Adam epochs then up to {} L-BFGS iterations; empirical \
+         DOA at {} points × {} signals × {} steps; level search on {} samples, volumes by {} points.\n",
+        v["points"],
+        v["trajectories"],
+        v["horizon"],
+        v["signals"].as_str().unwrap_or("?"),
+        report["alpha"].as_str().unwrap_or("?"),
+        t["hidden"],
+        t["collocation_points"],
+        t["adam_epochs"],
+        t["lbfgs_iterations"],
+        d["points"],
+        d["signals"],
+        d["horizon"],
+        l["samples"],
+        l["volume_points"],
+    )
 }
 
 /// Each network's training, and its refinement where it had one.

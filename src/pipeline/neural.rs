@@ -106,8 +106,8 @@ pub struct NeuralRoa {
     pub certified: bool,
     pub omega1: f64,
     pub omega2: Option<f64>,
-    /// Under `Lemma::Outside`, the cap of the certified set {ω_nn ≤ ω2, ν ≤ cap} ∪ E_c2, if
-    /// it has one (`Claim::DecreaseOutside`).
+    /// Under `Lemma::Outside`, the cap ν ≤ cap that the attempts stated (`Claim::DecreaseOutside`),
+    /// if they had one: where certified, the certified set is {ω_nn ≤ ω2, ν ≤ cap} ∪ E_c2.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub nu_cap: Option<f64>,
     /// λ of V = ω_nn + λ·ν (`[levels] nu_weight`), whose levels ω1 and ω2 are; none: ω_nn's.
@@ -199,36 +199,45 @@ fn omega1_bar(rows: &[Vec<f64>], c2: f64) -> Result<f64, String> {
 }
 
 /// ω̄1, ω̲1 and ω1 from samples (§VI-C.4); ω̄2 is the band search's own sampled candidate.
-/// Under `Lemma::Outside` only ω̄1 (where its band's bisection starts).
-fn candidates(cond: &Condition, rows: &[Vec<f64>], c2: f64, lemma: Lemma) -> Result<Candidates, String> {
-    let omega1_bar = omega1_bar(rows, c2)?;
+/// Under `Lemma::Outside` only ω̄1 (where its band's bisection starts). With them, why there
+/// is no ω1 where there is none: the candidates then carry the values that say so (NaN for
+/// those not reached).
+fn candidates(cond: &Condition, rows: &[Vec<f64>], c2: f64, lemma: Lemma) -> (Candidates, Option<String>) {
+    let nan = f64::NAN;
+    let mut found =
+        Candidates { omega1_bar: nan, omega1_underline: nan, omega1: nan, omega2_bar: nan, samples: rows.len() };
+    found.omega1_bar = match omega1_bar(rows, c2) {
+        Ok(bar) => bar,
+        Err(why) => return (found, Some(why)),
+    };
     if lemma == Lemma::Outside {
-        let nan = f64::NAN;
-        return Ok(Candidates { omega1_bar, omega1_underline: nan, omega1: nan, omega2_bar: nan, samples: rows.len() });
+        return (found, None);
     }
     let decrease_fails = |r: &[f64]| !cond.atom_holds(2, r[2]);
-    let under = rows.iter().filter(|r| r[0] <= omega1_bar && decrease_fails(r)).map(|r| r[0]);
-    let omega1_underline = under.fold(0.0, f64::max);
-    if !(omega1_underline < omega1_bar) {
-        return Err(no_candidate_omega1(omega1_underline, omega1_bar));
+    let under = rows.iter().filter(|r| r[0] <= found.omega1_bar && decrease_fails(r)).map(|r| r[0]);
+    found.omega1_underline = under.fold(0.0, f64::max);
+    if !(found.omega1_underline < found.omega1_bar) {
+        let why = no_candidate_omega1(found.omega1_underline, found.omega1_bar);
+        return (found, Some(why));
     }
-    let omega1 = omega1_underline + OMEGA1_DELTA * (omega1_bar - omega1_underline);
-    Ok(Candidates { omega1_bar, omega1_underline, omega1, omega2_bar: f64::NAN, samples: rows.len() })
+    found.omega1 = found.omega1_underline + OMEGA1_DELTA * (found.omega1_bar - found.omega1_underline);
+    (found, None)
 }
 
-/// The candidates of `omega` under `problem` and `e` (an error where there are none), with
-/// the view and the subject they were sampled for.
+/// The candidates of `omega` under `problem` and `e`, why there is no ω1 where there is none,
+/// and the view and the subject they were sampled for.
 struct Sampled {
     view: ProblemView,
     subject: Subject,
-    found: Result<Candidates, String>,
+    candidates: Candidates,
+    lacking: Option<String>,
 }
 
 fn sample_candidates(problem: &Problem, omega: &Mlp, e: &Ellipsoids, samples: usize) -> Result<Sampled, String> {
     let (view, subject) = conditions_of(problem, omega, e);
     let (cond, rows) = sampled_rows(&view, &subject, samples)?;
-    let found = candidates(&cond, &rows, e.c2, problem.levels.lemma);
-    Ok(Sampled { view, subject, found })
+    let (candidates, lacking) = candidates(&cond, &rows, e.c2, problem.levels.lemma);
+    Ok(Sampled { view, subject, candidates, lacking })
 }
 
 /// Why the seed's lemma has no ω1 (ω̲1 ≥ ω̄1), in words a user can act on.
@@ -274,8 +283,9 @@ pub fn counterexamples(
     // ω̄1, where its bisection does).
     let (view, subject, omega1) = match problem.levels.lemma {
         Lemma::Seed => {
-            let Sampled { view, subject, found } = sample_candidates(problem, omega, e, settings.samples)?;
-            (view, subject, found.ok().map(|c| c.omega1))
+            let Sampled { view, subject, candidates, lacking } =
+                sample_candidates(problem, omega, e, settings.samples)?;
+            (view, subject, lacking.is_none().then_some(candidates.omega1))
         }
         Lemma::Outside => {
             let (view, subject) = conditions_of(problem, omega, e);
@@ -326,19 +336,19 @@ pub fn neural_roa(
     settings: &NeuralSettings,
 ) -> Result<NeuralRoa, String> {
     let t = Instant::now();
-    let Sampled { view, subject, found } = sample_candidates(problem, omega, e, settings.samples)?;
+    let Sampled { view, subject, candidates: c, lacking } = sample_candidates(problem, omega, e, settings.samples)?;
     let levels = t.elapsed().as_secs_f64();
     let mut roa = NeuralRoa {
         scenario: e.scenario.clone(),
         method: method.to_string(),
         lemma: problem.levels.lemma,
         certified: false,
-        omega1: found.as_ref().map_or(f64::NAN, |c| c.omega1),
+        omega1: c.omega1,
         omega2: None,
         nu_cap: None,
         nu_weight: problem.levels.nu_weight,
         epsilon: DW_EPSILON,
-        candidates: found.clone().unwrap_or_default(),
+        candidates: c.clone(),
         attempts: Vec::new(),
         volume_fraction: Fraction::of(0, 1),
         sample: Vec::new(),
@@ -347,10 +357,10 @@ pub fn neural_roa(
         certificate: None,
         check: None,
     };
-    let Ok(c) = found else {
-        roa.attempts.push(found.err().unwrap_or_default());
+    if let Some(why) = lacking {
+        roa.attempts.push(why);
         return Ok(roa);
-    };
+    }
     let t = Instant::now();
     let reach = Reach::new(problem, omega, e)?;
     let limits = &settings.limits.within(settings.budget);
@@ -358,9 +368,10 @@ pub fn neural_roa(
     if roa.lemma == Lemma::Outside {
         let (attempt, omega2_bar, nu_cap) = search.certify_outside(c.omega1_bar, &mut roa.attempts)?;
         roa.candidates.omega2_bar = omega2_bar;
+        // The cap the attempts used, certified or not: a report says where they searched.
+        roa.nu_cap = nu_cap;
         if let Attempt::Certified(omega2, certificate) = attempt {
             roa.certify(omega2, *certificate);
-            roa.nu_cap = nu_cap;
         }
         roa.timings_s.verification = t.elapsed().as_secs_f64();
         return Ok(roa);
