@@ -4,7 +4,8 @@
 //!    inclusion proof, the refutation at the published c2 and the proof at c2 = 0.4765625;
 //! 2. natural vs mean-value vs the default vs the second-order enclosure on that proof;
 //! 3. the decrease condition for a 2×20 tanh network fitted to the two-machine quadratic
-//!    Lyapunov function, W = [0.25, 0.75], and for a 2×30 network on the rigid rod;
+//!    Lyapunov function, W = [0.25, 0.75], and for a stored 2×30 network on the rigid rod
+//!    (`benches/rigid_rod_network.json`, fitted the same way), the same network for every build;
 //! 4. `zubov check` on each certificate against the search that produced it;
 //! 5. the level search on the peer's band (`zubov verify --decrease LO:max`): its time and
 //!    how many searches it needed.
@@ -85,14 +86,31 @@ fn main() {
         peer();
     }
     if selected("two_machine") {
-        fitted("two_machine", &[2, 20, 20, 1], 1.0, 0.01);
+        let problem = example("two_machine");
+        let (net, source) = fitted(&problem, &[2, 20, 20, 1], 1.0);
+        band(&problem, &net, &source, 0.01);
     }
-    // The rod's certified ellipsoids are small (ν ≤ 1.5e-3 with λ_max(P) = 1): fit V = ν/3e-3
-    // on the bounding box of {ν ≤ 3e-3}, so that the network resolves them.
+    // The rod's network is stored, not fitted here: the fit is chaotic in the last bits of P,
+    // so a build that rounds one operation of the LMI's input differently fits another
+    // network, whose band may be far harder, and two builds would not verify the same thing.
+    // ROD_NETWORK is the fit below (`fitted(&problem, &[3, 30, 30, 1], 3e-3)`: the rod's
+    // ellipsoids are small, ν ≤ 1.5e-3 with λ_max(P) = 1, so V = ν/3e-3 is fitted on the
+    // bounding box of {ν ≤ 3e-3}, where the network resolves them), as one build made it.
     if selected("rigid_rod") {
-        fitted("rigid_rod", &[3, 30, 30, 1], 3e-3, 0.1);
+        let problem = example("rigid_rod");
+        let net = Mlp::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join(ROD_NETWORK)).expect("the rod's network");
+        band(&problem, &net, &format!("read from {ROD_NETWORK}"), 0.1);
     }
 }
+
+/// The layer widths of `net`, inputs first: `[3, 30, 30, 1]`.
+fn widths_of(net: &Mlp) -> String {
+    let widths: Vec<usize> = std::iter::once(net.inputs()).chain(net.layers.iter().map(|l| l.bias.len())).collect();
+    format!("{widths:?}")
+}
+
+/// The rod's [3, 30, 30, 1] network for the band benchmark (see `main`).
+const ROD_NETWORK: &str = "benches/rigid_rod_network.json";
 
 fn peer() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peer");
@@ -161,13 +179,14 @@ fn level_search(view: &ProblemView, subject: &Subject) {
     println!("{:<44} median {:.3} s, {searches} searches, top {best}", "level search from c1", median(times));
 }
 
-/// A network fitted to the example's quadratic Lyapunov function (the LMI's P) scaled by
-/// 1/`level`, on the bounding box (within X_v) of {ν ≤ level}; then the decrease condition on
-/// the largest band above `lo` and within the fit (V ≤ 1) that verifies (found once,
-/// untimed, each attempt printed), timed at 98 % of it.
-fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
+fn example(name: &str) -> Problem {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("examples/{name}.toml"));
-    let problem = Problem::from_file(&path).expect("example");
+    Problem::from_file(&path).expect("example")
+}
+
+/// A `widths` network fitted to ν/`level` (ν = xᵀPx of the problem's LMI) on the bounding
+/// box of {ν ≤ `level`} within X_v, and what it took.
+fn fitted(problem: &Problem, widths: &[usize], level: f64) -> (Mlp, String) {
     let data = MapData { map: &problem.map, n: problem.n(), w_box: &problem.w_box };
     let p = lmi::solve(&data.linearisation().expect("linearisation").vertices).expect("LMI").p;
     let nu = Tape::compile(&[quadratic_form(&p)], problem.n());
@@ -190,14 +209,17 @@ fn fitted(name: &str, widths: &[usize], level: f64, lo: f64) {
     let schedule =
         Schedule { adam_epochs: 2000, lr: 3e-3, lbfgs_iterations: 3000, memory: 1000, ..Schedule::default() };
     let mse = fit(&mut net, &xs, &ys, &schedule).data;
-    println!(
-        "\n{name}: {:?} network fitted to x'Px in {:.1} s (MSE {mse:.2e}), W = {:?}",
-        widths,
-        t.elapsed().as_secs_f64(),
-        problem.w_box
-    );
-    let view = ProblemView::of(&problem);
-    let subject = Subject::network(&net);
+    (net, format!("fitted to x'Px in {:.1} s (MSE {mse:.2e})", t.elapsed().as_secs_f64()))
+}
+
+/// The decrease condition of `net` on the largest band above `lo` and within its fit (V ≤ 1)
+/// that verifies (found once, untimed, each attempt printed), timed at 98 % of it with the
+/// first-order and the default enclosures, and its check.
+fn band(problem: &Problem, net: &Mlp, source: &str, lo: f64) {
+    let name = &problem.name;
+    println!("\n{name}: {} network {source}, W = {:?}", widths_of(net), problem.w_box);
+    let view = ProblemView::of(problem);
+    let subject = Subject::network(net);
     let limits = Limits { time: Duration::from_secs(120), ..Limits::default() };
     // The band's top at most 1: the level set ν = `level` the network was fitted inside.
     let band = Band {
