@@ -41,6 +41,10 @@ fn simulate_writes_value_data_a_heat_map_and_a_summary() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("simulate.json")).unwrap()).unwrap();
     let f = summary["empirical_doa_fraction"]["value"].as_f64().unwrap();
     assert!(f > 0.1 && f < 0.9, "{f}");
+    // The total is the stage's wall time: its parts, the LMI and α's pilot (`setup`) among them.
+    let t = &summary["timings_s"];
+    let parts: f64 = ["setup", "value_data", "heat_map", "empirical_doa"].iter().map(|k| t[k].as_f64().unwrap()).sum();
+    assert!(t["setup"].as_f64().unwrap() > 0.0 && parts <= t["total"].as_f64().unwrap(), "{t}");
     // stderr is a pipe here, not a terminal: each stage says in a plain line that it is done.
     let log = String::from_utf8_lossy(&out.stderr);
     for stage in ["value data", "heat map", "empirical DOA"] {

@@ -105,6 +105,8 @@ impl SimulateSummary {
 
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Timings {
+    /// From the stage's start to its value data: ν (for `simulate`, the LMI) and α's pilot.
+    pub setup: f64,
     pub value_data: f64,
     pub heat_map: f64,
     pub empirical_doa: f64,
@@ -182,9 +184,10 @@ fn heat_map_side(quick: bool) -> usize {
 /// the empirical DOA fraction of X_v. Writes into `out`.
 pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSummary, String> {
     memory::check(problem)?;
+    let start = Instant::now();
     let nu = initial_nu(problem)?;
     let (problem, scaling) = centre_alpha(problem, || Ok(nu.clone()))?;
-    Ok(simulate_with_nu(&problem, &nu, scaling, out, quick)?.0)
+    Ok(simulate_with_nu(&problem, &nu, scaling, out, quick, start)?.0)
 }
 
 /// How `centre_alpha` scaled α: the factor, and the pilot's size and median W̃ before it.
@@ -227,18 +230,19 @@ pub fn centre_alpha(
     Ok((scaled, Some(AlphaScaling { factor, pilot_points: count, pilot_median: spread.median })))
 }
 
-/// `simulate` with ν (named by `alpha`) already known, e.g. from the ellipsoid stage.
-/// Also returns the value data, which robust training reuses.
+/// `simulate` with ν (named by `alpha`) already known, e.g. from the ellipsoid stage, for a
+/// stage that started at `start` (its `timings_s.total` counts from there). Also returns the
+/// value data, which robust training reuses.
 fn simulate_with_nu(
     problem: &Problem,
     nu: &Expr,
     alpha_scaling: Option<AlphaScaling>,
     out: &Path,
     quick: bool,
+    start: Instant,
 ) -> Result<(SimulateSummary, Simulated), String> {
-    let start = Instant::now();
+    let mut timings = Timings { setup: start.elapsed().as_secs_f64(), ..Timings::default() };
     create_out(out)?;
-    let mut timings = Timings::default();
     let points = uniform_points(&problem.learn, problem.train.data_points, problem.train.seed);
     let data = value_data_for(problem, nu, points, "value data")?;
     timings.value_data = data.seconds;
@@ -589,9 +593,10 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
     // The robust ν of the ellipsoid stage is the ν that `alpha` names: no second LMI. α's
     // scale, where it is to be centred, is chosen once here for both networks.
     let nu = nu_of(&ellipsoids[1])?;
+    let simulate_start = Instant::now();
     let (problem, scaling) = centre_alpha(problem, || Ok(nu.clone()))?;
     let problem = &problem;
-    let (sim, values) = simulate_with_nu(problem, &nu, scaling, out, quick)?;
+    let (sim, values) = simulate_with_nu(problem, &nu, scaling, out, quick, simulate_start)?;
     // Said now, not after the training: the user may stop and mend the file.
     for warning in sim.warnings() {
         eprintln!("warning: {warning}");
