@@ -458,16 +458,25 @@ fn volume_points(quick: bool) -> usize {
     }
 }
 
+/// One scenario's E_c1 and E_c2 (`ellipsoids`), with a progress line that says how long
+/// they may take while they run: `[initial] budget` at most each (E_c1's box proofs, E_c2's
+/// bisection).
+fn ellipsoids_in_progress(problem: &Problem, scenario: &str, quick: bool) -> Result<Ellipsoids, String> {
+    let bar = progress::bar(1, &format!("E_c2 {scenario}"));
+    bar.set_message(format!("E_c1's proofs and E_c2's bisection, at most {} s each", problem.initial_budget));
+    let e = ellipsoids(problem, scenario, &crate::verify::Limits::default(), volume_points(quick));
+    bar.set_message(String::new());
+    bar.finish_and_clear();
+    e
+}
+
 /// E_c1 and E_c2 under Scenario 1 (W reduced to its centre) and Scenario 2 (full W);
 /// writes `e_c1_<scenario>.json`, `e_c2_<scenario>.json` and `ellipsoid.json` into `out`.
 pub fn ellipsoid_stage(problem: &Problem, out: &Path, quick: bool) -> Result<Vec<Ellipsoids>, String> {
     create_out(out)?;
-    let limits = crate::verify::Limits::default();
     let mut results: Vec<Ellipsoids> = Vec::new();
     for (scenario, p) in scenarios(problem) {
-        let bar = progress::bar(1, &format!("E_c2 {scenario}"));
-        let mut e = ellipsoids(&p, scenario, &limits, volume_points(quick))?;
-        bar.finish_and_clear();
+        let mut e = ellipsoids_in_progress(&p, scenario, quick)?;
         // A warning about ν on X_v holds for both scenarios: said once.
         for warning in e.warnings.iter().filter(|w| !results.iter().any(|r| r.warnings.contains(w))) {
             eprintln!("warning: {warning}");
@@ -524,9 +533,7 @@ pub fn train_alone(problem: &Problem, mode: train::Mode, out: &Path, quick: bool
         return train::train_stage(problem, mode, &mode.nu(problem)?, None, train::Guidance::default(), out, quick);
     }
     let (name, scenario) = scenarios(problem).into_iter().nth(mode.scenario()).expect("two scenarios");
-    let bar = progress::bar(1, &format!("E_c2 {name}"));
-    let e = ellipsoids(&scenario, name, &crate::verify::Limits::default(), volume_points(quick))?;
-    bar.finish_and_clear();
+    let e = ellipsoids_in_progress(&scenario, name, quick)?;
     train_scored(problem, mode, (&scenario, &e), None, &Verified::default(), out, quick)
 }
 
