@@ -657,8 +657,8 @@ pub fn run(problem: &Problem, out: &Path, quick: bool) -> Result<RunOutput, Stri
         [empirical_doa_of(&scenario_problems[0], "empirical DOA nominal").in_x_and_xv, sim.empirical_doa_fraction];
     let total_seconds = start.elapsed().as_secs_f64();
     let stages = StageSeconds { training: training_seconds, total: total_seconds };
-    let sizes = sizes_json(problem, &settings, quick);
-    let report = report_json(problem, &ellipsoids, &sim, &doa, &trainings, &roas, stages, sizes);
+    let mut report = report_json(problem, &ellipsoids, &sim, &doa, &trainings, &roas, stages);
+    report["sizes"] = sizes_json(problem, &settings, quick);
     write_json(out, "report.json", &report)?;
     write_text(out, "report.md", &report_markdown(problem, &report))?;
     Ok(RunOutput { ellipsoids, simulation: sim, trainings, neural: roas, report, total_seconds })
@@ -681,7 +681,7 @@ fn sizes_json(problem: &Problem, settings: &neural::NeuralSettings, quick: bool)
             "points": t.data_points,
             "trajectories": v.trajectories,
             "horizon": v.horizon,
-            "signals": format!("{:?}", v.signals).to_lowercase(),
+            "signals": v.signals.name(),
         },
         "training": {
             "hidden": t.hidden,
@@ -702,7 +702,6 @@ fn sizes_json(problem: &Problem, settings: &neural::NeuralSettings, quick: bool)
     })
 }
 
-#[allow(clippy::too_many_arguments)]
 fn report_json(
     problem: &Problem,
     ellipsoids: &[Ellipsoids],
@@ -711,7 +710,6 @@ fn report_json(
     trainings: &[train::TrainSummary],
     roas: &[neural::NeuralRoa],
     stages: StageSeconds,
-    sizes: serde_json::Value,
 ) -> serde_json::Value {
     let neural_entry = |r: &neural::NeuralRoa| {
         serde_json::json!({
@@ -766,7 +764,6 @@ fn report_json(
         "alpha": sim.alpha,
         "alpha_scaling": sim.alpha_scaling,
         "value_spread": sim.value_spread,
-        "sizes": sizes,
         "training": trainings,
         "timings_s": {
             // The robust network's value data are the simulate stage's, counted once.

@@ -82,6 +82,18 @@ pub enum SignalKind {
     Mixed,
 }
 
+impl SignalKind {
+    /// The word a problem file names it by (`[value] signals`).
+    pub fn name(self) -> &'static str {
+        match self {
+            SignalKind::Uniform => "uniform",
+            SignalKind::Vertex => "vertex",
+            SignalKind::BangBang => "bangbang",
+            SignalKind::Mixed => "mixed",
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub enum Initial {
     /// ν = xᵀPx from the LMI; `box_` optionally fixes the theorem's box B.
