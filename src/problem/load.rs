@@ -611,13 +611,11 @@ fn value_settings(
         }
     };
     let signals = match v.signals.as_ref().map(|t| (t.get_ref().as_str(), t.span())) {
-        Some(("uniform", _)) => SignalKind::Uniform,
-        Some(("vertex", _)) => SignalKind::Vertex,
-        Some(("bangbang", _)) => SignalKind::BangBang,
-        None | Some(("mixed", _)) => SignalKind::Mixed,
-        Some((other, span)) => {
-            return ctx.fail(span, format!("`signals` is uniform, vertex, bangbang or mixed, not \"{other}\""))
-        }
+        None => SignalKind::Mixed,
+        Some((word, span)) => match SignalKind::ALL.into_iter().find(|k| k.name() == word) {
+            Some(kind) => kind,
+            None => return ctx.fail(span, format!("`signals` is uniform, vertex, bangbang or mixed, not \"{word}\"")),
+        },
     };
     Ok(ValueSettings {
         alpha,

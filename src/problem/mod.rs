@@ -83,6 +83,8 @@ pub enum SignalKind {
 }
 
 impl SignalKind {
+    pub const ALL: [SignalKind; 4] = [SignalKind::Uniform, SignalKind::Vertex, SignalKind::BangBang, SignalKind::Mixed];
+
     /// The word a problem file names it by (`[value] signals`).
     pub fn name(self) -> &'static str {
         match self {
