@@ -1,6 +1,6 @@
-//! Training at the seed's sizes (`cargo bench --bench train`): for each of the four examples,
+//! Training at the paper's sizes (`cargo bench --bench train`): for each of the four examples,
 //! the robust network trained as its problem file says (100 Adam epochs, then L-BFGS up to
-//! the file's budget), against the seed's Table I: the time to reach the seed's total loss
+//! the file's budget), against the paper's Table I: the time to reach the paper's total loss
 //! (read off the loss curve), the final losses, the iterations and the cost per pass.
 //! One run each (a run is 30–90 s); the value data is computed first and not timed here.
 //!
@@ -16,7 +16,7 @@ use zubov::pipeline::value_data_for;
 use zubov::problem::Problem;
 use zubov::sim::uniform_points;
 
-/// (example, the seed's total loss and training time in seconds, our target time).
+/// (example, the paper's total loss and training time in seconds, our target time).
 const SEED: [(&str, f64, f64, f64); 4] = [
     ("two_machine", 4.0e-6, 218.7, 30.0),
     ("polynomial", 7.8e-5, 211.0, 30.0),
@@ -25,7 +25,7 @@ const SEED: [(&str, f64, f64, f64); 4] = [
 ];
 
 /// The median time of one loss-and-gradient pass at the rod's sizes (box embedding: 6
-/// inputs; 2×30; N_d = N_pi = 7000), on fixed pseudo-random samples: the seed's loss, and
+/// inputs; 2×30; N_d = N_pi = 7000), on fixed pseudo-random samples: the paper's loss, and
 /// with the monotonicity term (one image point per collocation point) beside it.
 fn pass() {
     let (dim, n) = (6, 7000);
@@ -67,7 +67,7 @@ fn main() {
     if only.as_deref() == Some("pass") {
         return pass();
     }
-    println!("| example | N_d/N_pi | value data (s) | time to the seed's loss (s) | target (s) | final loss | L_d | L_pi | Adam + L-BFGS | ms/pass | training (s) | seed: loss, t_t (s) |");
+    println!("| example | N_d/N_pi | value data (s) | time to the paper's loss (s) | target (s) | final loss | L_d | L_pi | Adam + L-BFGS | ms/pass | training (s) | seed: loss, t_t (s) |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (name, seed_loss, seed_time, target) in SEED {
         if only.as_deref().is_some_and(|o| o != name) {

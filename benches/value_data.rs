@@ -1,5 +1,5 @@
-//! Value data for the two-machine example at the seed's sizes (N_d = 5000, N_traj = 1000,
-//! N_s = 500; seed Table I: 278 s in MATLAB), and the tape evaluator against the same map
+//! Value data for the two-machine example at the paper's sizes (N_d = 5000, N_traj = 1000,
+//! N_s = 500; the paper's Table I: 278 s in MATLAB), and the tape evaluator against the same map
 //! written as a native Rust closure. Run: `cargo bench --bench value_data`.
 //! Prints medians of 5 runs; `ZUBOV_BENCH_RUNS` changes the count.
 
@@ -37,7 +37,7 @@ fn main() {
         eprintln!("run {r}: {:.2} s (mean W = {mean:.4})", times[r]);
     }
     println!(
-        "value data, two-machine, N_d = {}, N_traj = {}, N_s = {}, {} threads: median {:.2} s (seed: 278 s)",
+        "value data, two-machine, N_d = {}, N_traj = {}, N_s = {}, {} threads: median {:.2} s (paper: 278 s)",
         points.len(),
         v.trajectories,
         v.horizon,
@@ -49,7 +49,7 @@ fn main() {
     rigid_rod();
 }
 
-/// Rigid-rod value data at the seed's sizes (N_d = 7000, N_traj = 3000): time and peak RSS.
+/// Rigid-rod value data at the paper's sizes (N_d = 7000, N_traj = 3000): time and peak RSS.
 fn rigid_rod() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/rigid_rod.toml");
     let problem = Problem::from_file(std::path::Path::new(path)).expect("rod");

@@ -1,13 +1,13 @@
 //! The verifier's benchmarks (`cargo bench --bench verify`; medians of `ZUBOV_BENCH_RUNS`,
 //! default 5):
-//! 1. head to head with α,β-CROWN on the peer's published network (tests/peer/): the
+//! 1. head to head with α,β-CROWN on SafeROA's published network (tests/peer/): the
 //!    inclusion proof, the refutation at the published c2 and the proof at c2 = 0.4765625;
 //! 2. natural vs mean-value vs the default vs the second-order enclosure on that proof;
 //! 3. the decrease condition for a 2×20 tanh network fitted to the two-machine quadratic
 //!    Lyapunov function, W = [0.25, 0.75], and for a stored 2×30 network on the rigid rod
 //!    (`benches/rigid_rod_network.json`, fitted the same way), the same network for every build;
 //! 4. `zubov check` on each certificate against the search that produced it;
-//! 5. the level search on the peer's band (`zubov verify --decrease LO:max`): its time and
+//! 5. the level search on SafeROA's band (`zubov verify --decrease LO:max`): its time and
 //!    how many searches it needed.
 //!
 //! `ZUBOV_BENCH_ONLY=peer|two_machine|rigid_rod` runs one part; `ZUBOV_BENCH_SAVE=DIR`

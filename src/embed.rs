@@ -1,4 +1,4 @@
-//! The embedding T of seed §VI-B (Assumption embedding and its Remark): singletons `{x}` and
+//! The embedding T of paper §VI-B (Assumption embedding and its Remark): singletons `{x}` and
 //! images `F({x}) = {f(x, w) : w ∈ W}` as vectors of R^L, so that one network ω̃ can be
 //! evaluated on both and the Zubov residual formed.
 //!
@@ -8,7 +8,7 @@
 //!   over a grid of W refined locally around each extremum (see `hull_by_search`).
 //! - `zonotope` (f affine in w): F({x}) = f(x, w_c) + Σ_j [−1, 1]·(∂f/∂w_j)·r_j, so
 //!   T = [f(x, w_c); the generators], L = n + n·m; {x} has zero generators. With one
-//!   disturbance this is the seed's segment embedding [u; v].
+//!   disturbance this is the paper's segment embedding [u; v].
 //!
 //! The embedding only shapes training; nothing here is part of a proof.
 
@@ -216,7 +216,7 @@ impl Embedder {
     }
 }
 
-/// ξ({x}) = 1 − exp(−Ψ({x})) with Ψ({x}) = γ(x)·α(x) (seed eq. (Psi) on a singleton);
+/// ξ({x}) = 1 − exp(−Ψ({x})) with Ψ({x}) = γ(x)·α(x) (paper eq. (Psi) on a singleton);
 /// 1 outside X (γ = ∞) and wherever γ or α is undefined.
 #[derive(Debug)]
 pub struct Xi {

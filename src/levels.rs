@@ -1,5 +1,5 @@
-//! Levels: the largest level at which a condition verifies, by bisection (seed §VII intro),
-//! starting from a sampled candidate (seed §VI-C.4). Independent of the verifier: the caller
+//! Levels: the largest level at which a condition verifies, by bisection (paper §VII intro),
+//! starting from a sampled candidate (paper §VI-C.4). Independent of the verifier: the caller
 //! supplies the verification as a closure.
 
 /// What verifying at one level gave.
@@ -31,7 +31,7 @@ pub struct Attempt {
 /// failure, then one, two, four, … tolerances under the lowest failure so far as long as every
 /// attempt is refuted, since a counterexample says where the failures start and the largest
 /// verified level usually lies just below the lowest one found (the rod's four verifications
-/// took 5 searches where a bisection from the band's middle took 22: README, "The level
+/// took 5 searches where a bisection from the band's middle took 22: docs/method.md, "The level
 /// search"). Once a level is proved or ends unknown, the bracket is bisected.
 pub fn largest_level(
     lo: f64,

@@ -62,7 +62,7 @@ enum Command {
     Train {
         /// The problem file (TOML).
         problem: PathBuf,
-        /// robust (the seed's method, full W) or nominal (W at its centre, one trajectory).
+        /// robust (the paper's method, full W) or nominal (W at its centre, one trajectory).
         #[arg(long, default_value = "robust")]
         mode: pipeline::train::Mode,
         #[command(flatten)]
@@ -76,14 +76,14 @@ enum Command {
         #[command(flatten)]
         output: Output,
     },
-    /// The seed's four examples end to end: Table I beside the seed's and Figs. 1–4, written
+    /// The paper's four examples end to end: Table I beside the paper's and Figs. 1–4, written
     /// to out/paper/ (or --out), each example in a folder of its own.
     /// Exit status: 0 done, 2 bad input.
     Paper {
         #[command(flatten)]
         output: Output,
     },
-    /// Verify a network trained anywhere against the seed's condition shapes.
+    /// Verify a network trained anywhere against the paper's condition shapes.
     /// Exit status: 0 proved, 1 refuted, 3 unknown, 2 bad input.
     Verify(VerifyArgs),
     /// Re-verify a certificate from the file alone, and say what problem it is about.
@@ -199,7 +199,10 @@ impl From<String> for Failure {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => run(None, &Output { out: None, quick: false, force: false }),
+        None => {
+            eprintln!("zubov: no command given, so running the embedded two-machine example (`zubov --help` lists the commands)");
+            run(None, &Output { out: None, quick: false, force: false })
+        }
         Some(Command::Run { problem, output }) => run(problem.as_deref(), &output),
         Some(Command::Simulate { problem, output }) => simulate(&problem, &output),
         Some(Command::Ellipsoid { problem, output }) => ellipsoid(&problem, &output),

@@ -1,4 +1,4 @@
-//! `zubov paper --quick`: all four seed examples end to end, Table I and Figs. 1–4.
+//! `zubov paper --quick`: all four of the paper's examples end to end, Table I and Figs. 1–4.
 
 use zubov::pipeline::paper::paper;
 
@@ -12,8 +12,8 @@ fn paper_quick_writes_table_one_and_the_four_figures() {
 
     let table = std::fs::read_to_string(out.join("table1.md")).unwrap();
     for (k, name) in names.iter().enumerate() {
-        // Two network rows with the seed's figures beside ours (the rational example has no
-        // NN_nom row in the seed), one comparison row, and the figure of each scenario.
+        // Two network rows with the paper's figures beside ours (the rational example has no
+        // NN_nom row in the paper), one comparison row, and the figure of each scenario.
         for network in ["NN_nom", "NN_prop"] {
             let row = table.lines().find(|l| l.starts_with(&format!("| {name} | {network} |")));
             assert!(row.is_some(), "{name} {network} in\n{table}");
@@ -25,7 +25,7 @@ fn paper_quick_writes_table_one_and_the_four_figures() {
             assert!(table.contains(&figure), "{figure} not embedded");
         }
     }
-    // The seed has no nominal network for the rational example.
+    // The paper has no nominal network for the rational example.
     assert!(table.lines().any(|l| l.starts_with("| rational | NN_nom |") && l.ends_with("| — |")));
     assert!(table.contains("Total: "));
 

@@ -1,5 +1,5 @@
 //! The whole pipeline at `--quick` sizes (issue: end to end): the report has every field of
-//! the README's output files, every certificate it names passes `zubov check` and proves what it says, and a
+//! the output files of docs/output.md, every certificate it names passes `zubov check` and proves what it says, and a
 //! tampered certificate does not.
 
 use serde_json::Value;
@@ -124,7 +124,7 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
     assert!(stage <= times["total"].as_f64().unwrap(), "{times}");
     assert_eq!(times["value_data"].as_f64().unwrap(), per_network("value_data").iter().sum::<f64>());
     assert!(fraction_ok(&report["empirical_doa_fraction"]));
-    // The seed's examples spread their value data well (README, The scale of alpha).
+    // The paper's examples spread their value data well (docs/problem-file.md, The scale of alpha).
     let spread = &report["value_spread"];
     let median = spread["median"].as_f64().unwrap();
     assert!(spread["staying"].as_u64().unwrap() > 0 && (0.1..=0.9).contains(&median), "{spread}");
@@ -141,6 +141,16 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     let said = format!("Sizes (--quick): value data at {} points × ", sizes["value_data"]["points"]);
     assert!(md.contains(&said) && md.contains(&format!("alpha = {}", report["alpha"])), "{md}");
+    // report.md says what each certificate proves and how to re-check it.
+    let certificates = md.split("## Certificates").nth(1).expect("a certificates section");
+    assert!(certificates.contains("`zubov check FILE`"), "{certificates}");
+    for scenario in ["nominal", "robust"] {
+        let s = &report["scenarios"][scenario];
+        let files = [&s["ellipsoid"], &s["nominal_nn"], &s["robust_nn"]].map(|m| m["certificate"].as_str());
+        for file in files.into_iter().flatten() {
+            assert!(certificates.contains(&format!("| {file} | {scenario} | ")), "{file} in {certificates}");
+        }
+    }
     let log = md.split("## Level search").nth(1).expect("a level search section");
     for scenario in ["nominal", "robust"] {
         for method in ["nominal_nn", "robust_nn"] {
@@ -186,7 +196,7 @@ fn tampered_fails(cert: &Certificate, omega1: f64, omega2: f64, dir: &Path) {
 fn two_machine_end_to_end() {
     let (report, dir) = run_example("two_machine");
     let neural = assert_report_and_certificates(&report, &dir);
-    // Scenario 1: the nominal network certifies (seed §VII: its home ground).
+    // Scenario 1: the nominal network certifies (paper §VII: its home ground).
     assert_eq!(report["scenarios"]["nominal"]["nominal_nn"]["certified"], true);
     assert!(neural >= 1);
     // The file's two robust restarts (kept at --quick) are both reported, and the kept one

@@ -1,4 +1,4 @@
-//! Training (seed §VI-B): the Zubov residual vanishes on the exact value function of
+//! Training (paper §VI-B): the Zubov residual vanishes on the exact value function of
 //! closed-form cases, training recovers that function, and `zubov train` writes its files.
 
 use std::process::Command;

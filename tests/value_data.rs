@@ -88,7 +88,7 @@ fn the_line_the_warning_suggests_silences_it() {
     assert_eq!(warnings.len(), 1, "{warnings:?}");
     assert!(crowded.value_spread.median > 0.95, "{:?}", crowded.value_spread);
     let start = warnings[0].find("alpha = \"").expect("a line to paste");
-    let line = &warnings[0][start..warnings[0].find(" (README").unwrap()];
+    let line = &warnings[0][start..warnings[0].find(" (docs/").unwrap()];
     assert_eq!(line, format!("alpha = \"{}*(0.1*nu)\"", crowded.value_spread.rounded_factor()));
     let centred = simulate(&default.replace("alpha = \"0.1*nu\"", line));
     assert!(centred.warnings().is_empty(), "{:?}", centred.warnings());

@@ -1,4 +1,4 @@
-//! The initial ellipsoidal ROA of the seed's Appendix theorem: the polytope of linearisations,
+//! The initial ellipsoidal ROA of the paper's Appendix theorem: the polytope of linearisations,
 //! the LMI's P, and c1 = min(k1, k2) from rigorous bounds.
 //!
 //! Every number a proof rests on is an outward-rounded bound, not a floating-point estimate:
@@ -237,7 +237,7 @@ pub struct Theorem {
     pub c1: f64,
 }
 
-/// c1 of the seed's Appendix theorem for P, the box B = [−r_b, r_b] and the linearisation
+/// c1 of the paper's Appendix theorem for P, the box B = [−r_b, r_b] and the linearisation
 /// polytope, from proved bounds. B ⊂ X ∩ X_v and f(0, w) = 0 are the caller's to prove.
 ///
 /// The theorem's inequalities, with ν = xᵀPx, A = D_x f(0, w) in the polytope and
@@ -245,7 +245,7 @@ pub struct Theorem {
 /// ν(f) − ν = xᵀ(AᵀPA − P)x + 2xᵀAᵀPh + hᵀPh, where
 /// - xᵀ(AᵀPA − P)x ≤ −q‖x‖² (convex in A, so its largest value is at a vertex);
 /// - hᵀPh ≤ |h|ᵀ|P||h| ≤ s²‖x‖⁴/4 ≤ s²‖x‖²ν/(4λ_min(P)) = e1‖x‖²ν, with s² = ηᵀ|P|η, which is
-///   at most the seed's ‖|P^½|η‖² (|P^½|ᵀ|P^½| ≥ |P| entrywise);
+///   at most the paper's ‖|P^½|η‖² (|P^½|ᵀ|P^½| ≥ |P| entrywise);
 /// - 2xᵀAᵀPh ≤ 2‖P^½Ax‖‖P^½h‖ ≤ t·s·√ν‖x‖² = e2√ν‖x‖², since
 ///   ‖P^½Ax‖² = ν − xᵀQ(A)x ≤ (1 − μ)ν (concave in A: smallest at a vertex); t equals the
 ///   seed's max_i ‖P^½A_iP^-½‖.

@@ -1,4 +1,4 @@
-//! The common quadratic Lyapunov LMI of the seed's Appendix: find P ≻ 0 with
+//! The common quadratic Lyapunov LMI of the paper's Appendix: find P ≻ 0 with
 //! Q_i = P − A_iᵀ P A_i ≻ 0 at every vertex A_i, maximising the decrease margin
 //! t = min(min_i λ_min(Q_i), λ_min(P)) subject to P ⪯ I. With λ_max(P) ≤ 1 the margin
 //! bounds the guaranteed contraction ν(Ax) ≤ (1 − t) ν(x) of every vertex linearisation, so

@@ -1,4 +1,4 @@
-//! Physics-informed training of ω̃ (seed §VI-B, eq. (lossV)): the loss
+//! Physics-informed training of ω̃ (paper §VI-B, eq. (lossV)): the loss
 //! `λ_d·L_d + λ_pi·L_pi` on fixed samples, its exact gradient by batched backpropagation, and
 //! Adam followed by L-BFGS.
 //!
@@ -282,7 +282,7 @@ fn sum(a: &[f64]) -> f64 {
     acc.iter().sum()
 }
 
-/// The Zubov residual of seed §VI-B: ω̃(T{x}) − ω̃(T F{x}) − ξ(x)·(1 − ω̃(T F{x})); zero for
+/// The Zubov residual of paper §VI-B: ω̃(T{x}) − ω̃(T F{x}) − ξ(x)·(1 − ω̃(T F{x})); zero for
 /// the exact W by eq. (ZubovEqn1).
 pub fn zubov_residual(at_x: f64, at_image: f64, xi: f64) -> f64 {
     at_x - at_image - xi * (1.0 - at_image)
@@ -334,7 +334,7 @@ impl Normalisation {
     /// that state is.
     ///
     /// Why: the value functions are defined on compact sets under the Hausdorff distance
-    /// (seed §II, §V), in which a radius is a length in its state's units. Scaled to [−1, 1] by its
+    /// (paper §II, §V), in which a radius is a length in its state's units. Scaled to [−1, 1] by its
     /// own range (radii ≤ 7.5e-4 on the rational example) it made the network about 10³
     /// times as sensitive to a box's radius as to its centre, so that the Zubov residual at
     /// the thin images F({x}) could be met through the radius instead of through the change
@@ -409,7 +409,7 @@ impl Normalisation {
     }
 }
 
-/// λ_d, λ_pi and λ_m (the monotonicity term's; 0 gives the seed's loss).
+/// λ_d, λ_pi and λ_m (the monotonicity term's; 0 gives the paper's loss).
 #[derive(Clone, Copy, Debug)]
 pub struct Weights {
     pub data: f64,
@@ -1065,7 +1065,7 @@ mod tests {
     }
 
     /// Points that are their images (as under Scenario 1) cost nothing: the loss and gradient
-    /// are those of the seed's loss, bit for bit.
+    /// are those of the paper's loss, bit for bit.
     #[test]
     fn points_equal_to_their_images_leave_the_seed_loss() {
         let mut f = Fixture::new(&[3, 6, 4, 1], 9, 90);

@@ -1,4 +1,4 @@
-//! Stage 2–3: the initial ellipsoid E_c1 (the seed's Appendix theorem, or the user's ν and
+//! Stage 2–3: the initial ellipsoid E_c1 (the paper's Appendix theorem, or the user's ν and
 //! c1) and its enlargement E_c2 by verifying (dVP) with bisection on c2 (§VI-C.2, §VI-C.4).
 
 use crate::lyapunov::ellipsoid::{theorem, Linearisation, MapData, Theorem};
@@ -263,7 +263,7 @@ fn no_positive_c1(at_best: Result<Theorem, String>) -> String {
         ),
     };
     format!(
-        "the quadratic initial ellipsoid has no positive c1 at any box scale (seed Appendix): {why}; give \
+        "the quadratic initial ellipsoid has no positive c1 at any box scale (the paper's Appendix): {why}; give \
          `[initial] method = \"given\"` with nu and c1 instead"
     )
 }

@@ -192,7 +192,7 @@ mod tests {
         Problem::from_str(&text, "m.toml").unwrap()
     }
 
-    /// The seed's sizes fit in a gigabyte; a horizon, a trajectory count or a network that
+    /// The paper's sizes fit in a gigabyte; a horizon, a trajectory count or a network that
     /// cannot is refused at its line, with the key, the bytes and the bytes available.
     #[test]
     fn sizes_that_cannot_fit_are_refused_at_their_line() {

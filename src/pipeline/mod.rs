@@ -63,7 +63,7 @@ impl SimulateSummary {
             format!(
                 "the empirical DOA comes within {} % of the face {face} of the verification box, which lies \
                  outside the safe set X: no certified set contains a point of it, so sets stop short of it \
-                 (README, \"The verification box\"); take [domain] verify a little inside",
+                 (docs/problem-file.md, \"The verification box\"); take [domain] verify a little inside",
                 100.0 * FACE_NEARNESS
             )
         });
@@ -97,7 +97,7 @@ impl SimulateSummary {
         }
         Some(format!(
             "{said}, which caps the certified sets. Multiplying alpha by {factor} would move the median to about \
-             0.5 (W becomes 1 - (1 - W)^{factor}): alpha = \"{factor}*({})\" (README, \"The scale of alpha\")",
+             0.5 (W becomes 1 - (1 - W)^{factor}): alpha = \"{factor}*({})\" (docs/problem-file.md, \"The scale of alpha\")",
             self.alpha
         ))
     }
@@ -113,7 +113,7 @@ pub struct Timings {
     pub total: f64,
 }
 
-/// The two scenarios of seed §VII-A: Scenario 1 (`nominal`, W reduced to its centre) and
+/// The two scenarios of paper §VII-A: Scenario 1 (`nominal`, W reduced to its centre) and
 /// Scenario 2 (`robust`, the full W).
 fn scenarios(problem: &Problem) -> [(&'static str, Problem); 2] {
     [("nominal", problem.nominal()), ("robust", problem.clone())]
@@ -325,7 +325,7 @@ fn check_alpha_positive(problem: &Problem, alpha: &Expr, points: &[Vec<f64>]) ->
         None => Ok(()),
         Some((x, a)) => Err(format!(
             "{}: [value] alpha = \"{}\" is {a:.4e} at x = ({}): alpha must be positive away from the origin \
-             (seed §V), e.g. a positive multiple of nu",
+             (paper §V), e.g. a positive multiple of nu",
             problem.value.alpha_at,
             problem.value.alpha_text,
             x.iter().map(|c| format!("{c:.4}")).collect::<Vec<_>>().join(", ")
@@ -337,7 +337,7 @@ fn check_alpha_positive(problem: &Problem, alpha: &Expr, points: &[Vec<f64>]) ->
 /// X for the face to be reported.
 pub const FACE_NEARNESS: f64 = 0.01;
 
-/// The empirical DOA (the README's "Empirical DOA") over Halton points of X_v.
+/// The empirical DOA (docs/method.md, "Empirical DOA") over Halton points of X_v.
 pub struct EmpiricalDoa {
     /// With X ∩ X_v, and with X alone.
     pub in_x_and_xv: Fraction,
@@ -781,9 +781,52 @@ fn report_markdown(problem: &Problem, report: &serde_json::Value) -> String {
     md.push_str(&sets_markdown(report));
     md.push_str(&sizes_markdown(report));
     md.push_str(&training_markdown(report));
+    md.push_str(&certificates_markdown(report));
     md.push_str(&level_search_markdown(report));
     md.push_str("\n![Scenario 1](roa_nominal.png)\n\n![Scenario 2](roa_robust.png)\n");
     md
+}
+
+/// What each certificate of the run proves, and how to re-check it.
+fn certificates_markdown(report: &serde_json::Value) -> String {
+    let mut md = String::from(
+        "\n## Certificates\n\nEach certificate proves that its set is a safe robust region of attraction within \
+         X ∩ X_v: from every point of it, every trajectory under every disturbance sequence in W (Scenario 1: W's \
+         centre) stays in X ∩ X_v and converges to the origin. Re-check one from the file alone with `zubov check \
+         FILE`; `zubov check FILE --problem PROBLEM.toml` also fails unless it is about that file's problem.\n\n\
+         | certificate | scenario | set proved |\n|---|---|---|\n",
+    );
+    for scenario in ["nominal", "robust"] {
+        let s = &report["scenarios"][scenario];
+        let e = &s["ellipsoid"];
+        let c2 = number_text(&e["c2"]);
+        if let Some(file) = e["certificate"].as_str() {
+            md.push_str(&format!("| {file} | {scenario} | E_c2 = {{x ∈ X_v : ν(x) ≤ {c2}}}, through E_c1 |\n"));
+        }
+        for method in ["nominal_nn", "robust_nn"] {
+            let m = &s[method];
+            if let (Some(file), Some(true)) = (m["certificate"].as_str(), m["certified"].as_bool()) {
+                md.push_str(&format!("| {file} | {scenario} | {} |\n", network_set_text(m, &c2)));
+            }
+        }
+    }
+    md
+}
+
+/// The set a network's certificate proves, e.g. "{x ∈ X_v : ω_nn(x) ≤ 0.93}" or, by the
+/// decrease outside E_c2 within a cap, "{x ∈ X_v : V(x) ≤ 1.03, ν(x) ≤ 0.05} ∪ E_c2 (V = ω_nn + 3·ν)".
+fn network_set_text(m: &serde_json::Value, c2: &str) -> String {
+    let function = if m["nu_weight"].is_number() { "V" } else { "ω_nn" };
+    let cap = m["nu_cap"].as_f64().map_or(String::new(), |cap| format!(", ν(x) ≤ {cap:.4e}"));
+    let mut set = format!("{{x ∈ X_v : {function}(x) ≤ {}", number_text(&m["omega2"]));
+    match m["lemma"].as_str() {
+        Some("outside") => set.push_str(&format!("{cap}}} ∪ E_c2 (ν ≤ {c2})")),
+        _ => set.push('}'),
+    }
+    if let Some(weight) = m["nu_weight"].as_f64() {
+        set.push_str(&format!(", V = ω_nn + {weight}·ν"));
+    }
+    set
 }
 
 /// A volume fraction as `0.1234 ± 0.0005`.

@@ -1,4 +1,4 @@
-//! Certified neural ROAs (seed §VI-C.3–4): candidate levels ω1 < ω2 for ω_nn from dense
+//! Certified neural ROAs (paper §VI-C.3–4): candidate levels ω1 < ω2 for ω_nn from dense
 //! sampling of X_v × W, then the verifier on (c2w2_inclusion) and (dW), with bisection to the
 //! largest verified ω2. A certified W_ω2 = {x ∈ X_v : ω_nn(x) ≤ ω2} gets one certificate
 //! holding the whole chain E_c1 → E_c2 → W_ω2, so that `zubov check` proves all of it.
@@ -28,7 +28,7 @@ pub const DW_EPSILON: f64 = 1e-7;
 /// than the CLI's 1e-3 costs little volume and halves the attempts.
 const BAND_TOLERANCE: f64 = 1e-2;
 
-/// How far above ω̲1 the candidate ω1 sits, as a fraction of ω̄1 − ω̲1 (the seed's δ).
+/// How far above ω̲1 the candidate ω1 sits, as a fraction of ω̄1 − ω̲1 (the paper's δ).
 const OMEGA1_DELTA: f64 = 0.05;
 
 /// Halton points of X_v on which a band's largest possible set {ω_nn ≤ ω̄2} is measured
@@ -240,7 +240,7 @@ fn sample_candidates(problem: &Problem, omega: &Mlp, e: &Ellipsoids, samples: us
     Ok(Sampled { view, subject, candidates, lacking })
 }
 
-/// Why the seed's lemma has no ω1 (ω̲1 ≥ ω̄1), in words a user can act on.
+/// Why the paper's lemma has no ω1 (ω̲1 ≥ ω̄1), in words a user can act on.
 fn no_candidate_omega1(omega1_underline: f64, omega1_bar: f64) -> String {
     let why = if omega1_bar <= 0.0 {
         format!("ω_nn dips to ω̄1 = {omega1_bar:e} outside E_c2, not above 0")
@@ -252,7 +252,7 @@ fn no_candidate_omega1(omega1_underline: f64, omega1_bar: f64) -> String {
     };
     format!(
         "no candidate ω1: {why}, so no sublevel set of ω_nn both lies in E_c2 and starts a band on which ω_nn \
-         decreases; `[levels] lemma = \"outside\"` needs no ω1 (README, \"The decrease outside E_c2\")"
+         decreases; `[levels] lemma = \"outside\"` needs no ω1 (docs/method.md, \"The decrease outside E_c2\")"
     )
 }
 
@@ -266,7 +266,7 @@ fn conditions_of(problem: &Problem, omega: &Mlp, e: &Ellipsoids) -> (ProblemView
 /// Counterexamples for the refinement of `omega` (`[train] refine`): the `keep` lowest-level
 /// states among `settings.refine_samples` uniform points of X_v × W (drawn afresh for each
 /// `round`) where the (dW) band that the level search will verify fails — outside E_c2 under
-/// `Lemma::Outside`, from the candidate ω1 under the seed's lemma, and outside E_c2 where
+/// `Lemma::Outside`, from the candidate ω1 under the paper's lemma, and outside E_c2 where
 /// there is no candidate ω1 yet (that search could not start) — with the sampled fraction of
 /// X_v below the lowest one's level.
 pub fn counterexamples(
@@ -277,7 +277,7 @@ pub fn counterexamples(
     keep: usize,
     round: usize,
 ) -> Result<Counterexamples, String> {
-    // Only the seed's lemma needs the candidate ω1 (and so its samples). Outside E_c2 the
+    // Only the paper's lemma needs the candidate ω1 (and so its samples). Outside E_c2 the
     // claim bounds ω_nn only from above: a point below the sampled ω̄1 that fails refutes
     // every level, so the scan starts at −∞ (the level search's own sampled top starts at
     // ω̄1, where its bisection does).
@@ -431,7 +431,7 @@ pub fn measure_volume(
 
 /// A state's coordinates in a level's set (`in_level_set`): V as the conditions define it
 /// (`conditions_of`: ω_nn, plus λ·ν with `[levels] nu_weight` = λ), and ν where `lemma` adds
-/// E_c2 = {ν ≤ c2} to the set (and a cap on ν may bound it), +∞ under the seed's lemma,
+/// E_c2 = {ν ≤ c2} to the set (and a cap on ν may bound it), +∞ under the paper's lemma,
 /// whose sets do not depend on ν. ν's tape is compiled once, and evaluated at most once a
 /// state.
 pub struct LevelCoordinates<'a> {
@@ -485,7 +485,7 @@ impl Reach {
         let points = halton_points(&problem.verify, REACH_POINTS);
         let at = LevelCoordinates::new(problem, omega, e, problem.levels.lemma)?;
         let points: Vec<(f64, f64)> = points.par_iter().map(|x| at.at(x)).collect();
-        // Under the seed's lemma E_c2's measured fraction; where E_c2 is part of the set, its
+        // Under the paper's lemma E_c2's measured fraction; where E_c2 is part of the set, its
         // fraction of these points, so that any level that adds a point counts.
         let e_c2 = match problem.levels.lemma {
             Lemma::Seed => e.volume_fraction_c2.value,
@@ -650,7 +650,7 @@ mod tests {
         assert_eq!([0.2, 0.4].map(|l| outside.below(l, Some(2.5))), [0.5, 0.75]);
     }
 
-    /// The seed's lemma without an ω1 says which way it failed, and what needs none.
+    /// The paper's lemma without an ω1 says which way it failed, and what needs none.
     #[test]
     fn no_candidate_omega1_says_why() {
         let dip = no_candidate_omega1(0.0, -0.75);

@@ -1,4 +1,4 @@
-//! `zubov paper`: the seed's four examples end to end, Table I with our figures beside the
+//! `zubov paper`: the paper's four examples end to end, Table I with our figures beside the
 //! seed's, and Figs. 1–4 (the ROA plots of each example under both scenarios).
 
 use super::train::Mode;
@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-/// The seed's Table I, per example: (NN_nom, NN_prop) rows as printed — loss, t_ev, t_t,
+/// The paper's Table I, per example: (NN_nom, NN_prop) rows as printed — loss, t_ev, t_t,
 /// t_e (unperturbed/perturbed), t_v (GPU; NA = verification failed). The rational example
 /// has no NN_nom row.
 type SeedRow = [&'static str; 5];
@@ -60,9 +60,12 @@ pub fn paper(out: &Path, quick: bool, force: bool) -> Result<Vec<RunOutput>, Str
 }
 
 fn table_markdown(outputs: &[RunOutput], total: f64) -> String {
-    let mut md = String::from("# Table I — ours beside the seed's\n\n");
-    md.push_str("Ours: 2 cores, certified by zubov's interval branch-and-bound on the CPU. Seed: MATLAB on a laptop, α,β-CROWN on an H100. t_e and t_v are unperturbed/perturbed (Scenario 1/2); volumes are fractions of X_v.\n\n");
-    md.push_str("| example | network | N_s | N_d/N_pi | N_traj | loss | t_ev (s) | t_t (s) | t_e (s) | t_v (s) | certified S1/S2 | volume S1/S2 | seed: loss, t_ev, t_t, t_e, t_v |\n");
+    let mut md = String::from("# Table I — ours beside the paper's\n\n");
+    md.push_str(&format!(
+        "Ours: {} threads, certified by zubov's interval branch-and-bound on the CPU. Paper: MATLAB on a laptop, α,β-CROWN on an H100. t_e and t_v are unperturbed/perturbed (Scenario 1/2); volumes are fractions of X_v.\n\n",
+        rayon::current_num_threads()
+    ));
+    md.push_str("| example | network | N_s | N_d/N_pi | N_traj | loss | t_ev (s) | t_t (s) | t_e (s) | t_v (s) | certified S1/S2 | volume S1/S2 | paper: loss, t_ev, t_t, t_e, t_v |\n");
     md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for o in outputs {
         for mode in [Mode::Nominal, Mode::Robust] {
@@ -98,7 +101,7 @@ fn volume_text(set: &serde_json::Value) -> String {
     certified_volume(set).map_or("—".into(), |v| format!("{v:.3}"))
 }
 
-/// Table I's row of one example's network: our sizes and times beside the seed's.
+/// Table I's row of one example's network: our sizes and times beside the paper's.
 fn table_row(o: &RunOutput, mode: Mode) -> String {
     let r = &o.report;
     let name = r["problem"].as_str().unwrap_or("");

@@ -1,7 +1,7 @@
 //! The training stage (`zubov train`): value data → embedded samples → Adam + L-BFGS on the
 //! loss (lossV) → the network ω̃, the state-space function ω_nn = ω̃ ∘ T({·}), and their
-//! reports. Two modes (seed §VII-A): `robust` (the seed's method, full W) and `nominal` (W
-//! reduced to its centre, one trajectory, point embedding: the framework of SafeROA, the seed's predecessor).
+//! reports. Two modes (paper §VII-A): `robust` (the paper's method, full W) and `nominal` (W
+//! reduced to its centre, one trajectory, point embedding: the framework of SafeROA, the paper's predecessor).
 
 use super::{create_out, grid_points, value_data_for, write_error, write_json, write_text, Simulated, ValueData};
 use crate::embed::{EmbedKind, Embedder, Xi};
@@ -586,7 +586,7 @@ fn image_points(p: &Problem, embedder: &Embedder, collocation: &[Vec<f64>]) -> V
     points.concat()
 }
 
-/// "loss 1.234e-5", or with restarts each one's: "losses 1.234e-5, 2.500e-6" (NaN: not started).
+/// "loss 1.234e-5", or with restarts each one's: "losses 1.234e-5, not started".
 /// The latest loss of each restart, `not started` for one that has none yet.
 fn loss_message(losses: &[Option<f64>]) -> String {
     let each: Vec<String> =

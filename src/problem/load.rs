@@ -596,7 +596,7 @@ fn value_settings(
         return ctx.fail(
             alpha_spec.span(),
             format!(
-                "alpha(0) = {:.6} is not 0: alpha must vanish at the origin (seed §V), e.g. 0.1*nu",
+                "alpha(0) = {:.6} is not 0: alpha must vanish at the origin (paper §V), e.g. 0.1*nu",
                 at_origin.mid()
             ),
         );
@@ -624,7 +624,7 @@ fn value_settings(
             Some(_) => format!("{}:{}", ctx.file, ctx.line(alpha_spec.span().start)),
             None => ctx.file.to_string(),
         },
-        // The scale of a given α is the user's; the default's is centred (README, The scale of alpha).
+        // The scale of a given α is the user's; the default's is centred (docs/problem-file.md, The scale of alpha).
         scale_alpha: v.scale_alpha.as_ref().map_or(v.alpha.is_none(), |s| *s.get_ref()),
         horizon: positive(ctx, &v.horizon, 500, "horizon")?,
         trajectories: positive(ctx, &v.trajectories, 1000, "trajectories")?,

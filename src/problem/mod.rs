@@ -68,10 +68,10 @@ pub enum Embedding {
     Auto,
 }
 
-/// How disturbance signals are drawn (seed §VI-A).
+/// How disturbance signals are drawn (paper §VI-A).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SignalKind {
-    /// i.i.d. uniform on W at every step (the seed's choice).
+    /// i.i.d. uniform on W at every step (the paper's choice).
     Uniform,
     /// Constant at a vertex of W (cycling through the vertices).
     Vertex,
@@ -130,7 +130,7 @@ pub struct TrainSettings {
     pub collocation_points: usize,
     pub data_weight: f64,
     pub physics_weight: f64,
-    /// λ_m of the monotonicity term (robust training; 0, the default, is the seed's loss).
+    /// λ_m of the monotonicity term (robust training; 0, the default, is the paper's loss).
     pub monotone_weight: f64,
     pub seed: u64,
     /// Networks trained from the initialisations `seed`, `seed + 1`, …; the one whose
@@ -149,7 +149,7 @@ pub struct TrainSettings {
 /// Counterexample-guided refinement of the trained networks (`[train] refine`): `rounds`
 /// times, the `points` lowest-level points where the level search's sampled conditions fail
 /// join the value data and the collocation points, and L-BFGS continues for `iterations`.
-/// `rounds = 0` (the default) is the seed's training.
+/// `rounds = 0` (the default) is the paper's training.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Refine {
     pub rounds: usize,
@@ -222,7 +222,7 @@ pub struct LevelSettings {
     pub max_boxes: usize,
     pub lemma: Lemma,
     /// λ of V = ω_nn + λ·ν, whose sublevel sets are certified in place of ω_nn's (None: ω_nn
-    /// alone, the seed's). The initial ν adds its own decrease to the network's where ν
+    /// alone, the paper's). The initial ν adds its own decrease to the network's where ν
     /// decreases, which widens the margins that the verifier must resolve.
     pub nu_weight: Option<f64>,
 }
@@ -231,7 +231,7 @@ pub struct LevelSettings {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Lemma {
-    /// The seed's §VI-C.3: (c2w2_inclusion) and (dW) on ω1 ≤ ω_nn ≤ ω2; W_ω2 is certified.
+    /// The paper's §VI-C.3: (c2w2_inclusion) and (dW) on ω1 ≤ ω_nn ≤ ω2; W_ω2 is certified.
     Seed,
     /// (dW) on ω_nn ≤ ω2 outside E_c2 alone (`Claim::DecreaseOutside`); W_ω2 ∪ E_c2 is
     /// certified.
@@ -327,7 +327,7 @@ impl std::fmt::Display for Face {
 /// The two-machine example, embedded so that `zubov` runs with no file.
 pub const TWO_MACHINE: &str = include_str!("../../examples/two_machine.toml");
 
-/// The seed's four examples (§VII-B..E), embedded for `zubov paper`: (file name, text).
+/// The paper's four examples (§VII-B..E), embedded for `zubov paper`: (file name, text).
 pub const SEED_EXAMPLES: [(&str, &str); 4] = [
     ("examples/two_machine.toml", TWO_MACHINE),
     ("examples/polynomial.toml", include_str!("../../examples/polynomial.toml")),
@@ -411,7 +411,7 @@ impl Problem {
     /// The faces of X_v on which some g_i is at least 1 everywhere, so that the whole face
     /// lies outside X (up to 1e-9, for a face on X's boundary whose bound rounds below 1). A
     /// certified set never contains a point of such a face, so one that the DOA approaches
-    /// caps every set that grows towards it (README, "The verification box").
+    /// caps every set that grows towards it (docs/problem-file.md, "The verification box").
     pub fn faces_outside_safe_set(&self) -> Vec<Face> {
         use crate::num::Interval;
         let whole: Vec<Interval> = self.verify.iter().map(|&[lo, hi]| Interval::new(lo, hi)).collect();

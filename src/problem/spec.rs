@@ -1,4 +1,4 @@
-//! The problem file as written (TOML, the README's reference), with source spans kept for
+//! The problem file as written (TOML, docs/problem-file.md), with source spans kept for
 //! error messages.
 //! Unknown keys are rejected by serde; everything semantic is checked in `load`.
 

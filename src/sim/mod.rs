@@ -1,4 +1,4 @@
-//! Simulation: trajectories in lockstep, the value data W̃_Ns of seed §VI-A, and the
+//! Simulation: trajectories in lockstep, the value data W̃_Ns of paper §VI-A, and the
 //! empirical domain of attraction.
 //!
 //! All trajectories of one initial point advance together, `LANES` at a time, through the
@@ -105,9 +105,9 @@ impl Lanes {
 }
 
 /// W̃_Ns(x0) = 1 − exp(−Σ_{k=0}^{Ns} Ψ_k), Ψ_k = max_j γ(x_j(k)) · max_j α(x_j(k)) over the
-/// trajectories of `signals` (seed §VI-A); 1 as soon as a trajectory leaves X.
+/// trajectories of `signals` (paper §VI-A); 1 as soon as a trajectory leaves X.
 ///
-/// Early exit (the bound documented in the README): at step k, if Ψ_k ≤ Ψ_{k−1} and
+/// Early exit (the bound documented in docs/method.md): at step k, if Ψ_k ≤ Ψ_{k−1} and
 /// (Ns − k)·Ψ_k ≤ `TAIL_TOLERANCE`, stop. If Ψ stays non-increasing, the remaining terms sum
 /// to at most (Ns − k)·Ψ_k and change W̃ by at most e^(−V_k)·(Ns − k)·Ψ_k ≤ that. Ψ is
 /// non-increasing once all trajectories are inside a sublevel set of ν on which ν decreases

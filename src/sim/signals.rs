@@ -1,5 +1,5 @@
 //! Disturbance signals π^(j): k ↦ w. One table is drawn per run from the seed and shared by
-//! every initial point (seed §VI-A), so results do not depend on how points are scheduled.
+//! every initial point (paper §VI-A), so results do not depend on how points are scheduled.
 
 use crate::problem::SignalKind;
 use rand::{Rng, SeedableRng};
@@ -53,7 +53,7 @@ impl Signals {
         Signals { count: padded, horizon, m, data }
     }
 
-    /// Signals of one kind (seed §VI-A uses `Uniform`), padded to a multiple of `lanes`.
+    /// Signals of one kind (paper §VI-A uses `Uniform`), padded to a multiple of `lanes`.
     pub fn generate(
         kind: SignalKind,
         w_box: &[[f64; 2]],

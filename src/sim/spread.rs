@@ -1,7 +1,7 @@
 //! How the value data spread where the trajectories stay in X, and the scale of α that
 //! would centre them.
 //!
-//! W̃ = 1 − exp(−Σ_k γ_k α_k) (seed §VI-A), so multiplying α by s maps each value to
+//! W̃ = 1 − exp(−Σ_k γ_k α_k) (paper §VI-A), so multiplying α by s maps each value to
 //! 1 − (1 − W̃)^s and keeps their order. Where W̃ < 1 sits mostly near 1, the network cannot
 //! tell the DOA from its outside (W̃ = 1) and every level set near the DOA's edge is blurred;
 //! where it sits mostly near 0, the values inside the DOA lie below the network's error and

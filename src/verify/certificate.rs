@@ -1,4 +1,4 @@
-//! Certificates (`zubov-certificate/1`, documented in the README) and the independent
+//! Certificates (`zubov-certificate/1`, documented in docs/output.md) and the independent
 //! checker. The checker trusts nothing it can recompute: it rebuilds every condition from
 //! the claims and the problem, replays each split tree from its domain, re-judges every leaf
 //! with interval arithmetic, recomputes the initial ellipsoid's c1 from the theorem, and
@@ -216,7 +216,7 @@ fn check_chain(cert: &Certificate, claim: &Claim, chain: &mut Chain, report: &mu
         {
             report.established.push(claim.describe());
             report.established.push(format!(
-                "W = {{x in X_v : V(x) <= {hi}}} is a safe robust ROA within X ∩ X_v (seed §VI-C.3, from E_c2)"
+                "W = {{x in X_v : V(x) <= {hi}}} is a safe robust ROA within X ∩ X_v (paper §VI-C.3, from E_c2)"
             ));
         }
         // Outside E_c2, V drops by ε a step and stays in X ∩ X_v; V is bounded on the box X_v,

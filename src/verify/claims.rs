@@ -140,7 +140,7 @@ impl Function {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Claim {
-    /// The seed's (dW) and (dVP) shape: for x ∈ X_v, w ∈ W with lo ≤ F(x) ≤ hi (F = V or ν):
+    /// The paper's (dW) and (dVP) shape: for x ∈ X_v, w ∈ W with lo ≤ F(x) ≤ hi (F = V or ν):
     /// F(f(x, w)) − F(x) ≤ −ε (< 0 when ε = 0), g_i(x) < 1, and f(x, w) in the open box X_v.
     Decrease {
         #[serde(default)]
@@ -152,16 +152,16 @@ pub enum Claim {
     /// For x ∈ X_v, w ∈ W with V(x) ≤ level: `into` < bound (≤ when not strict); `into` may
     /// name the states and the disturbances.
     Inclusion { level: f64, into: String, bound: f64, strict: bool },
-    /// The seed's Appendix theorem: E_c1 = {xᵀPx ≤ c1} (P in the subject's `nu`) is a safe
+    /// The paper's Appendix theorem: E_c1 = {xᵀPx ≤ c1} (P in the subject's `nu`) is a safe
     /// robust ROA within the box B = [−r_b, r_b] ⊂ X ∩ X_v. The condition proves B ⊂ X; the
     /// checker recomputes the theorem's c1 from P, r_b and the map.
     InitialEllipsoid { r_b: Vec<f64>, c1: f64 },
     /// E_c1 = {ν ≤ c1} for the user's ν: an assumption, never a proved fact.
     InitialGiven { c1: f64 },
-    /// The seed's (c2w2_inclusion): for x ∈ X_v, w ∈ W with V(x) ≤ ω1: ν(x) ≤ c2 and
+    /// The paper's (c2w2_inclusion): for x ∈ X_v, w ∈ W with V(x) ≤ ω1: ν(x) ≤ c2 and
     /// V(f(x, w)) ≤ ω2.
     LevelInclusion { omega1: f64, c2: f64, omega2: f64 },
-    /// (dW) outside E_c2, in place of the seed's (c2w2_inclusion) and (dW): for x ∈ X_v,
+    /// (dW) outside E_c2, in place of the paper's (c2w2_inclusion) and (dW): for x ∈ X_v,
     /// w ∈ W with V(x) ≤ hi and ν(x) ≥ c2: V(f(x, w)) − V(x) ≤ −ε or ν(f(x, w)) < c2 (a step
     /// into E_c2), g_i(x) < 1 and f(x, w) in the open box X_v. With E_c2 a safe robust ROA,
     /// {V ≤ hi} ∪ E_c2 is one (`check_chain`). With a `cap`, only where ν(x) ≤ cap too, and
@@ -188,7 +188,7 @@ impl Claim {
                 format!("V(x) <= {level}  =>  {into} {} {bound}", if *strict { "<" } else { "<=" })
             }
             Claim::InitialEllipsoid { c1, .. } => {
-                format!("E_c1 = {{x : nu(x) <= {c1}}} is a safe robust ROA (seed Appendix theorem)")
+                format!("E_c1 = {{x : nu(x) <= {c1}}} is a safe robust ROA (paper's Appendix theorem)")
             }
             Claim::InitialGiven { c1 } => format!("E_c1 = {{x : nu(x) <= {c1}}} is a safe robust ROA (assumed)"),
             Claim::LevelInclusion { omega1, c2, omega2 } => {

@@ -345,7 +345,7 @@ pub struct SampledTop {
     pub violated: bool,
 }
 
-/// Sampled candidate for the top of a decrease band (seed §VI-C.4, the c̄2 / ω̄2 estimate):
+/// Sampled candidate for the top of a decrease band (paper §VI-C.4, the c̄2 / ω̄2 estimate):
 /// the smallest level F(x) ≥ `band.lo` among Halton points of X_v × W where the band's
 /// premise holds and a conclusion fails, lowered by a local search around that point
 /// (`lowest_violation_near`); or the largest level seen if none fails.
