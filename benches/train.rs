@@ -17,7 +17,7 @@ use zubov::problem::Problem;
 use zubov::sim::uniform_points;
 
 /// (example, the paper's total loss and training time in seconds, our target time).
-const SEED: [(&str, f64, f64, f64); 4] = [
+const PAPER: [(&str, f64, f64, f64); 4] = [
     ("two_machine", 4.0e-6, 218.7, 30.0),
     ("polynomial", 7.8e-5, 211.0, 30.0),
     ("rigid_rod", 1.0e-4, 622.2, 90.0),
@@ -67,9 +67,9 @@ fn main() {
     if only.as_deref() == Some("pass") {
         return pass();
     }
-    println!("| example | N_d/N_pi | value data (s) | time to the paper's loss (s) | target (s) | final loss | L_d | L_pi | Adam + L-BFGS | ms/pass | training (s) | seed: loss, t_t (s) |");
+    println!("| example | N_d/N_pi | value data (s) | time to the paper's loss (s) | target (s) | final loss | L_d | L_pi | Adam + L-BFGS | ms/pass | training (s) | paper: loss, t_t (s) |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for (name, seed_loss, seed_time, target) in SEED {
+    for (name, paper_loss, paper_time, target) in PAPER {
         if only.as_deref().is_some_and(|o| o != name) {
             continue;
         }
@@ -83,10 +83,10 @@ fn main() {
             .expect("value data");
         let data_seconds = data.seconds;
         let t = train(&problem, Mode::Robust, &nu, Some(data), Guidance::default()).expect("training");
-        let reached = t.curve.iter().find(|c| c.loss.total <= seed_loss).map(|c| c.seconds);
+        let reached = t.curve.iter().find(|c| c.loss.total <= paper_loss).map(|c| c.seconds);
         let m = &t.summary;
         println!(
-            "| {name} | {}/{} | {data_seconds:.1} | {} | {target:.0} | {:.2e} | {:.2e} | {:.2e} | {} + {} | {:.2} | {:.1} | {seed_loss:.1e}, {seed_time} |",
+            "| {name} | {}/{} | {data_seconds:.1} | {} | {target:.0} | {:.2e} | {:.2e} | {:.2e} | {} + {} | {:.2} | {:.1} | {paper_loss:.1e}, {paper_time} |",
             m.data_points,
             m.collocation_points,
             reached.map_or("not reached".to_string(), |r| format!("{r:.1}")),

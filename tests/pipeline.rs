@@ -59,6 +59,7 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
                 assert!(m["c2_sampled_violated"].is_boolean(), "{scenario}: {m}");
             } else {
                 assert!(m["candidates"]["samples"].as_u64().is_some_and(|n| n > 0), "{scenario}/{method}: {m}");
+                assert_eq!(m["set"].is_string(), m["certified"] == true, "{scenario}/{method}: {m}");
             }
             let certified = m["certified"].as_bool().unwrap_or_else(|| panic!("{scenario}/{method}: {m}"));
             if !certified {

@@ -711,11 +711,12 @@ fn report_json(
     roas: &[neural::NeuralRoa],
     stages: StageSeconds,
 ) -> serde_json::Value {
-    let neural_entry = |r: &neural::NeuralRoa| {
+    let neural_entry = |r: &neural::NeuralRoa, c2: f64| {
         serde_json::json!({
             "certified": r.certified,
             "lemma": r.lemma,
             "levels": r.levels_text(),
+            "set": r.set_text(c2),
             "omega1": r.omega1,
             "omega2": r.omega2,
             "nu_cap": r.nu_cap,
@@ -746,8 +747,8 @@ fn report_json(
                 "certificate": format!("e_c2_{}.json", e.scenario),
                 "check": e.check_c2,
             },
-            "nominal_nn": neural_entry(&roas[2 * k]),
-            "robust_nn": neural_entry(&roas[2 * k + 1]),
+            "nominal_nn": neural_entry(&roas[2 * k], e.c2),
+            "robust_nn": neural_entry(&roas[2 * k + 1], e.c2),
             "empirical_doa_fraction": doa[k],
         })
     };
@@ -805,28 +806,12 @@ fn certificates_markdown(report: &serde_json::Value) -> String {
         }
         for method in ["nominal_nn", "robust_nn"] {
             let m = &s[method];
-            if let (Some(file), Some(true)) = (m["certificate"].as_str(), m["certified"].as_bool()) {
-                md.push_str(&format!("| {file} | {scenario} | {} |\n", network_set_text(m, &c2)));
+            if let (Some(file), Some(set)) = (m["certificate"].as_str(), m["set"].as_str()) {
+                md.push_str(&format!("| {file} | {scenario} | {set} |\n"));
             }
         }
     }
     md
-}
-
-/// The set a network's certificate proves, e.g. "{x ∈ X_v : ω_nn(x) ≤ 0.93}" or, by the
-/// decrease outside E_c2 within a cap, "{x ∈ X_v : V(x) ≤ 1.03, ν(x) ≤ 0.05} ∪ E_c2 (V = ω_nn + 3·ν)".
-fn network_set_text(m: &serde_json::Value, c2: &str) -> String {
-    let function = if m["nu_weight"].is_number() { "V" } else { "ω_nn" };
-    let cap = m["nu_cap"].as_f64().map_or(String::new(), |cap| format!(", ν(x) ≤ {cap:.4e}"));
-    let mut set = format!("{{x ∈ X_v : {function}(x) ≤ {}", number_text(&m["omega2"]));
-    match m["lemma"].as_str() {
-        Some("outside") => set.push_str(&format!("{cap}}} ∪ E_c2 (ν ≤ {c2})")),
-        _ => set.push('}'),
-    }
-    if let Some(weight) = m["nu_weight"].as_f64() {
-        set.push_str(&format!(", V = ω_nn + {weight}·ν"));
-    }
-    set
 }
 
 /// A volume fraction as `0.1234 ± 0.0005`.

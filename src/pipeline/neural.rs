@@ -144,6 +144,26 @@ impl NeuralRoa {
         omega2.is_some_and(|omega2| in_level_set((omega, nu), omega2, self.nu_cap, (c2, with_e_c2)))
     }
 
+    /// The certified set in words, the set `contains` tests: "{x ∈ X_v : ω_nn(x) ≤ 0.93}" or,
+    /// by the decrease outside E_c2 within a cap, "{x ∈ X_v : V(x) ≤ 1.03, ν(x) ≤ 0.05} ∪
+    /// E_c2 (ν ≤ c2), V = ω_nn + 3·ν"; None where nothing is certified.
+    pub fn set_text(&self, c2: f64) -> Option<String> {
+        let omega2 = self.omega2.filter(|_| self.certified)?;
+        let function = if self.nu_weight.is_some() { "V" } else { "ω_nn" };
+        let mut set = format!("{{x ∈ X_v : {function}(x) ≤ {omega2:.4e}");
+        if let Some(cap) = self.nu_cap.filter(|_| self.lemma == Lemma::Outside) {
+            set.push_str(&format!(", ν(x) ≤ {cap:.4e}"));
+        }
+        set.push('}');
+        if self.lemma == Lemma::Outside {
+            set.push_str(&format!(" ∪ E_c2 (ν ≤ {c2:.4e})"));
+        }
+        if let Some(lambda) = self.nu_weight {
+            set.push_str(&format!(", V = ω_nn + {lambda}·ν"));
+        }
+        Some(set)
+    }
+
     /// The levels in words: "ω1 = …, ω2 = …" (or "ω2 = … ∪ E_c2" under `Lemma::Outside`)
     /// where certified; else the candidate ω1, or that there is none.
     pub fn levels_text(&self) -> String {
