@@ -287,9 +287,9 @@ fn the_simulation_check_refutes_a_set_larger_than_the_doa() {
 
 /// A problem of one state (x⁺ = x − 0.2 (w x − x³), stable for |x| < √w): the pipeline runs,
 /// every certificate it names checks, and the ROA plot is a panel whose sets are intervals,
-/// drawn as bands: every row of the panel is the same.
+/// each bounded by two vertical lines.
 #[test]
-fn a_one_state_problem_runs_end_to_end_with_a_banded_plot() {
+fn a_one_state_problem_runs_end_to_end_with_intervals_in_its_plot() {
     let text = "name = \"one\"\n[system]\nstate = [\"x\"]\ndisturbance = { w = [0.4, 0.6] }\n\
                 map = [\"x - 0.2*(w*x - x^3)\"]\n[safe]\ng = [\"x^2/4\"]\n[domain]\n\
                 learn = [[-1.8, 1.8]]\nverify = [[-1.8, 1.8]]\n[value]\nalpha = \"0.1*nu\"\n";
@@ -304,19 +304,31 @@ fn a_one_state_problem_runs_end_to_end_with_a_banded_plot() {
         }
     }
     assert_eq!(report["scenarios"]["robust"]["ellipsoid"]["certified"], true);
-    let decoder = png::Decoder::new(std::fs::File::open(dir.join("roa_robust.png")).unwrap());
-    let mut reader = decoder.read_info().unwrap();
-    let mut pixels = vec![0; reader.output_buffer_size()];
-    let frame = reader.next_frame(&mut pixels).unwrap();
-    let (width, channels) = (frame.width as usize, frame.line_size / frame.width as usize);
-    const PANEL_COLUMNS: usize = 12 + 400;
-    assert!(width >= PANEL_COLUMNS, "a {width}-pixel-wide plot");
-    // Rows 12 + 10 and 12 + 390 of the panel are the same pixels, and E_c1's boundary
-    // (orange) is in them: two columns, one at each end of its interval.
-    let row = |r: usize| &pixels[r * frame.line_size..][..PANEL_COLUMNS * channels];
-    assert_eq!(row(22), row(402), "the bands are not vertical");
-    let orange = row(22).chunks(channels).filter(|p| p[..3] == [240, 150, 20]).count();
-    assert!(orange >= 2, "E_c1's interval is not drawn ({orange} orange pixels)");
+    // In the vector plot, E_c1's boundary (orange) is vertical lines: one at each end of
+    // its interval, from the bottom of the panel to its top.
+    let svg = std::fs::read_to_string(dir.join("roa_robust.svg")).unwrap();
+    let lines: Vec<Vec<(i64, i64)>> = svg
+        .split("<polyline")
+        .filter(|element| element.contains("stroke=\"#F09614\""))
+        .map(|element| {
+            let points = element.split("points=\"").nth(1).unwrap().split('"').next().unwrap();
+            points
+                .split_whitespace()
+                .map(|p| p.split_once(',').unwrap())
+                .map(|(x, y)| (x.parse().unwrap(), y.parse().unwrap()))
+                .collect()
+        })
+        .collect();
+    // (The legend's swatch is an orange line of two points.)
+    let (swatches, lines): (Vec<_>, Vec<_>) = lines.into_iter().partition(|line| line.len() == 2);
+    assert_eq!(swatches.len(), 1, "E_c1 is not in the legend once: {swatches:?}");
+    assert_eq!(lines.len(), 2, "E_c1's interval has two ends: {lines:?}");
+    for line in &lines {
+        assert!(line.iter().all(|p| p.0 == line[0].0), "not vertical: {line:?}");
+        let (top, bottom) = (line.iter().map(|p| p.1).min().unwrap(), line.iter().map(|p| p.1).max().unwrap());
+        assert!(bottom - top > 300, "{line:?} does not span the panel");
+    }
+    assert!(svg.contains("E_c1 = {ν ≤ c1}"), "E_c1 is not in the legend");
     std::fs::remove_dir_all(&dir).ok();
 }
 

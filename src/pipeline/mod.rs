@@ -253,8 +253,7 @@ fn simulate_with_nu(
         let t = Instant::now();
         let side = heat_map_side(quick);
         let grid = value_data_for(problem, nu, grid_points(&problem.learn, side), "heat map")?;
-        report::write_heat_map(&out.join("value.png"), problem, &problem.learn, side, &grid.values)
-            .map_err(write_error(out))?;
+        report::write_heat_map(&out.join("value"), problem, side, &grid.values)?;
         timings.heat_map = t.elapsed().as_secs_f64();
         Some(grid)
     } else {

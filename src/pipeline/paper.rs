@@ -32,7 +32,7 @@ const SEED_TABLE: [(&str, Option<SeedRow>, SeedRow); 4] = [
 ];
 
 /// Run every example into `out/<name>/`; write `table1.md`, `table1.json` and the figures
-/// `fig<k>_<name>_<scenario>.png` into `out`.
+/// `fig<k>_<name>_<scenario>.png` and `.svg` into `out`.
 pub fn paper(out: &Path, quick: bool, force: bool) -> Result<Vec<RunOutput>, String> {
     let start = Instant::now();
     let mut outputs = Vec::new();
@@ -45,9 +45,9 @@ pub fn paper(out: &Path, quick: bool, force: bool) -> Result<Vec<RunOutput>, Str
             super::claim_folder(&dir, &problem.name)?;
         }
         let o = run(&problem, &dir, quick)?;
-        for scenario in ["nominal", "robust"] {
-            let from = dir.join(format!("roa_{scenario}.png"));
-            let to = out.join(format!("fig{}_{}_{scenario}.png", k + 1, problem.name));
+        for (scenario, format) in ["nominal", "robust"].into_iter().flat_map(|s| [(s, "png"), (s, "svg")]) {
+            let from = dir.join(format!("roa_{scenario}.{format}"));
+            let to = out.join(format!("fig{}_{}_{scenario}.{format}", k + 1, problem.name));
             std::fs::copy(&from, &to).map_err(|e| format!("cannot copy {}: {e}", from.display()))?;
         }
         outputs.push(o);

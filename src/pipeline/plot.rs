@@ -1,24 +1,21 @@
 //! `roa_<scenario>.png` and `.svg`: the certified sets of one scenario over X_v, on the
-//! empirical DOA as a shaded background. 2-D problems get one panel; larger ones a panel per
-//! pair of axes (i, j), a slice through 0 in the other coordinates; 1-D ones one panel whose
-//! vertical axis shows nothing (each set an interval, drawn as a band).
+//! empirical DOA as a shaded background, with X's complement greyed. 2-D problems get one
+//! panel; larger ones a panel per pair of axes (i, j), a slice through 0 in the other
+//! coordinates (its caption names them); 1-D ones one panel whose vertical axis shows
+//! nothing (each set an interval, its boundary two vertical lines).
 
-use super::neural::NeuralRoa;
+use super::neural::{LevelCoordinates, NeuralRoa};
 use super::Ellipsoids;
 use crate::nn::Mlp;
 use crate::problem::expr::Tape;
 use crate::problem::Problem;
-use crate::report::raster::{Raster, Rgb};
+use crate::report::figure::{Curve, Figure, Fill, Grid, LegendEntry, Panel, Swatch};
+use crate::report::{figure, safe_layers, safe_legend};
+use plotters::style::{Color, RGBColor};
 use rayon::prelude::*;
 use std::path::Path;
 
-const PX: usize = 400;
-const GAP: usize = 12;
-/// Below the panels: a line of axis text (the font at scale 1), then the legend in rows of
-/// `LEGEND_ROW` pixels and columns of `LEGEND_COLUMN` (labels at scale 2).
-const AXIS_LINE: usize = 14;
-const LEGEND_ROW: usize = 18;
-const LEGEND_COLUMN: usize = 206;
+const DOA_FILL: RGBColor = RGBColor(190, 230, 190);
 
 /// What one scenario's plot shows.
 pub struct RoaSets<'a> {
@@ -31,86 +28,92 @@ pub struct RoaSets<'a> {
     pub networks: &'a [&'a Mlp; 2],
 }
 
-/// (label, colour) of each boundary, in legend order. A network's entry is its certified
-/// set: W_ω2, or W_ω2 ∪ E_c2 under the lemma outside E_c2 (the SVG's text says which).
-const ENTRIES: [(&str, Rgb); 6] = [
-    ("empirical DOA", [200, 235, 200]),
-    ("safe set X", [220, 30, 30]),
-    ("E_c1", [240, 150, 20]),
-    ("E_c2", [0, 0, 0]),
-    ("nominal NN set", [30, 90, 220]),
-    ("robust NN set", [200, 0, 200]),
-];
+/// Nodes per side: of the grid the empirical DOA is simulated on, and of the grid each set's
+/// boundary is traced on (between its nodes by bisection of the set's own test).
+fn sides(quick: bool) -> (usize, usize) {
+    if quick {
+        (40, 80)
+    } else {
+        (100, 150)
+    }
+}
+
+/// A membership test on states.
+type Membership<'a> = Box<dyn Fn(&[f64]) -> bool + Sync + 'a>;
+
+/// A set to draw: its legend line, colour and membership test.
+struct Set<'a> {
+    label: String,
+    colour: RGBColor,
+    contains: Membership<'a>,
+}
 
 pub fn write_roa_plots(out: &Path, sets: &RoaSets, quick: bool) -> Result<(), String> {
     let p = sets.problem;
-    let pairs = panel_axes(p.n());
-    let width = pairs.len() * (PX + GAP) + GAP;
-    let columns = ((width - GAP) / LEGEND_COLUMN).max(1);
-    let legend_top = GAP + PX + AXIS_LINE;
-    let height = legend_top + ENTRIES.len().div_ceil(columns) * LEGEND_ROW + GAP;
-    let mut img = Raster::new(width, height, [255, 255, 255]);
-    for (k, &axes) in pairs.iter().enumerate() {
-        let x0 = GAP + k * (PX + GAP);
-        draw_panel(&mut img, x0, GAP, sets, axes, quick)?;
-        img.text(x0, GAP + PX + 4, &axis_note(p, axes), [60, 60, 60], 1);
+    let drawn = sets_to_draw(sets)?;
+    let (panels, shown): (Vec<Panel>, Vec<Vec<bool>>) =
+        panel_axes(p.n()).into_iter().map(|axes| panel(sets, &drawn, axes, quick)).unzip();
+    let mut legend = vec![LegendEntry {
+        label: "empirical DOA (simulation, not proof)".into(),
+        colour: DOA_FILL.into(),
+        swatch: Swatch::Fill,
+    }];
+    if panels.iter().any(|panel| panel.fills.len() > 1) {
+        legend.extend(safe_legend());
     }
-    for (k, (label, colour)) in ENTRIES.iter().enumerate() {
-        let (x0, y0) = (GAP + (k % columns) * LEGEND_COLUMN, legend_top + (k / columns) * LEGEND_ROW);
-        for y in y0 + 1..y0 + 13 {
-            (x0..x0 + 20).for_each(|x| img.set(x, y, *colour));
+    // A set's entry where some panel shows it.
+    for (k, set) in drawn.iter().enumerate() {
+        if shown.iter().any(|panel| panel[k]) {
+            legend.push(LegendEntry { label: set.label.clone(), colour: set.colour.into(), swatch: Swatch::Line });
         }
-        img.text(x0 + 26, y0, label, [0, 0, 0], 2);
     }
-    let name = format!("roa_{}", sets.ellipsoid.scenario);
-    let png = out.join(format!("{name}.png"));
-    img.save_png(&png).map_err(super::write_error(out))?;
-    let bytes = std::fs::read(&png).map_err(super::write_error(out))?;
-    super::write_text(out, &format!("{name}.svg"), &svg(sets, img.width, img.height, &bytes))
+    let scenario = &sets.ellipsoid.scenario;
+    let meaning = if scenario == "robust" { "every w in W" } else { "w at the centre of W" };
+    let title = format!("{}: certified sets over X_v, scenario {scenario} ({meaning})", p.name);
+    let figure = Figure { title, panels, legend, colour_bar: None };
+    figure::save(&figure, &out.join(format!("roa_{scenario}")))
 }
 
-/// The raster embedded (its axis lines and legend included), and below it each legend
-/// entry again in text with what it stands for: the levels and volumes.
-fn svg(sets: &RoaSets, w: usize, h: usize, png: &[u8]) -> String {
-    let legend_h = 20 * ENTRIES.len() + 10;
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{}\" font-family=\"sans-serif\" font-size=\"13\">\n",
-        h + legend_h
-    );
-    s.push_str(&format!(
-        "<image x=\"0\" y=\"0\" width=\"{w}\" height=\"{h}\" href=\"data:image/png;base64,{}\"/>\n",
-        crate::report::base64(png)
-    ));
-    let (e, n) = (sets.ellipsoid, sets.neural);
-    let level = |r: &NeuralRoa| match r.omega2 {
-        Some(_) if r.certified => format!("{}, {:.4} of X_v", r.levels_text(), r.volume_fraction.value),
-        _ => "not certified".into(),
+/// E_c1, E_c2 and each certified network's set, in legend order.
+fn sets_to_draw<'a>(sets: &'a RoaSets) -> Result<Vec<Set<'a>>, String> {
+    let (p, e) = (sets.problem, sets.ellipsoid);
+    let nu = std::sync::Arc::new(Tape::compile(&[e.nu.expr(&p.states)?], p.n()));
+    let ellipsoid = |level: f64| {
+        let nu = nu.clone();
+        Box::new(move |x: &[f64]| nu.eval_one::<f64>(x) <= level) as Membership
     };
-    let notes = [
-        "simulation, not proof".to_string(),
-        "g(x) < 1".into(),
-        format!("c1 = {:.4e}", e.c1),
-        format!("c2 = {:.4e}, {:.4} of X_v", e.c2, e.volume_fraction_c2.value),
-        level(&n[0]),
-        level(&n[1]),
+    let percent = |f: f64| format!("{:.1} % of X_v", 100.0 * f);
+    let mut out = vec![
+        Set {
+            label: format!("E_c1 = {{ν ≤ c1}}, c1 = {:.4e}", e.c1),
+            colour: RGBColor(240, 150, 20),
+            contains: ellipsoid(e.c1),
+        },
+        Set {
+            label: format!("E_c2 = {{ν ≤ c2}}, c2 = {:.4e}, {}", e.c2, percent(e.volume_fraction_c2.value)),
+            colour: RGBColor(0, 0, 0),
+            contains: ellipsoid(e.c2),
+        },
     ];
-    for (k, ((label, [r, g, b]), note)) in ENTRIES.iter().zip(&notes).enumerate() {
-        let y = h + 10 + 20 * k;
-        s.push_str(&format!("<rect x=\"{GAP}\" y=\"{y}\" width=\"28\" height=\"12\" fill=\"rgb({r},{g},{b})\"/>\n"));
-        let text = xml_text(&format!("{label}: {note}"));
-        s.push_str(&format!("<text x=\"{}\" y=\"{}\">{text}</text>\n", GAP + 36, y + 11));
+    let colours = [RGBColor(30, 90, 220), RGBColor(200, 0, 200)];
+    for (k, (name, roa)) in ["nominal", "robust"].iter().zip(sets.neural).enumerate() {
+        if !roa.certified {
+            continue;
+        }
+        let coordinates = LevelCoordinates::new(p, sets.networks[k], e, roa.lemma)?;
+        let c2 = e.c2;
+        let label = format!("{name} network's set: {}, {}", roa.levels_text(), percent(roa.volume_fraction.value));
+        let contains = Box::new(move |x: &[f64]| {
+            let (value, nu) = coordinates.at(x);
+            roa.contains(value, nu, c2)
+        });
+        out.push(Set { label, colour: colours[k], contains });
     }
-    s.push_str("</svg>\n");
-    s
-}
-
-/// `text` with the characters XML reserves escaped ("g(x) < 1" would end the SVG's text).
-fn xml_text(text: &str) -> String {
-    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    Ok(out)
 }
 
 /// The axes (right, up) of each panel: every pair i < j, or (0, 0) for one state, where the
-/// vertical axis repeats the horizontal one's slice.
+/// vertical axis shows nothing.
 fn panel_axes(n: usize) -> Vec<(usize, usize)> {
     match n {
         1 => vec![(0, 0)],
@@ -118,92 +121,53 @@ fn panel_axes(n: usize) -> Vec<(usize, usize)> {
     }
 }
 
-/// What a panel's axes show, e.g. "x1 in [-3.000, 3.000] (right), x2 in [-3.000, 3.000] (up)".
-fn axis_note(p: &Problem, (i, j): (usize, usize)) -> String {
-    let range = |k: usize| format!("{} in [{:.3}, {:.3}]", p.states[k], p.verify[k][0], p.verify[k][1]);
-    match i == j {
-        true => format!("{} (right)", range(i)),
-        false => format!("{} (right), {} (up)", range(i), range(j)),
-    }
+/// The state at point (u, v) of the panel on `axes`, 0 in the other coordinates.
+fn state_at(n: usize, (i, j): (usize, usize), (u, v): (f64, f64)) -> Vec<f64> {
+    let mut x = vec![0.0; n];
+    // (Set last: where both axes are the one state, v means nothing.)
+    x[j] = v;
+    x[i] = u;
+    x
 }
 
-/// One panel at (x0, y0): axes (i, j) of X_v, the other coordinates 0.
-fn draw_panel(
-    img: &mut Raster,
-    x0: usize,
-    y0: usize,
-    sets: &RoaSets,
-    axes: (usize, usize),
-    quick: bool,
-) -> Result<(), String> {
-    let p = sets.problem;
-    let (n, xv) = (p.n(), p.verify.clone());
-    let point = |u: f64, v: f64| {
-        let mut x = vec![0.0; n];
-        x[axes.1] = xv[axes.1][0] + (xv[axes.1][1] - xv[axes.1][0]) * v;
-        // (Set last: where both axes are the one state, the panel's rows repeat each other.)
-        x[axes.0] = xv[axes.0][0] + (xv[axes.0][1] - xv[axes.0][0]) * u;
-        x
+/// One panel: axes (i, j) of X_v, the other coordinates 0; the empirical DOA and X's
+/// complement filled, then the boundary of each of `drawn`; and whether the panel shows each
+/// of `drawn` (some of it lies in the slice).
+fn panel(sets: &RoaSets, drawn: &[Set], axes: (usize, usize), quick: bool) -> (Panel, Vec<bool>) {
+    let (p, (i, j)) = (sets.problem, axes);
+    let one_state = i == j;
+    let bx = [p.verify[i], if one_state { [0.0, 1.0] } else { p.verify[j] }];
+    let embed = |point: (f64, f64)| state_at(p.n(), axes, point);
+    let (doa_side, side) = sides(quick);
+    let doa_grid = Grid::square(bx[0], bx[1], doa_side);
+    let doa_points: Vec<Vec<f64>> = doa_grid.nodes().into_iter().map(embed).collect();
+    let doa = super::empirical_doa_at(sets.scenario, &doa_points, &|| {}).iter().map(|o| o.in_x_and_xv).collect();
+    let mut fills = vec![Fill { grid: doa_grid, inside: doa, colour: DOA_FILL.mix(1.0) }];
+    let (mut curves, mut shown) = (Vec::new(), Vec::new());
+    let safe = safe_layers(p, bx, side, &embed);
+    let grid = Grid::square(bx[0], bx[1], side);
+    let nodes = grid.nodes();
+    for set in drawn {
+        let test = |point: (f64, f64)| (set.contains)(&embed(point));
+        let flags: Vec<bool> = nodes.par_iter().map(|&point| test(point)).collect();
+        let lines = grid.boundary(&flags, test);
+        shown.push(!lines.is_empty() || flags.contains(&true));
+        curves.push(Curve { lines, colour: set.colour, width: 2 });
+    }
+    if let Some((fill, boundary)) = safe {
+        fills.push(fill);
+        curves.push(boundary);
+    }
+    let others: Vec<String> =
+        (0..p.n()).filter(|&k| k != i && k != j).map(|k| format!("{} = 0", p.states[k])).collect();
+    let panel = Panel {
+        caption: (!others.is_empty()).then(|| format!("slice {}", others.join(", "))),
+        labels: [p.states[i].clone(), if one_state { String::new() } else { p.states[j].clone() }],
+        x: bx[0],
+        y: bx[1],
+        heat: None,
+        fills,
+        curves,
     };
-    // Background: the empirical DOA on a coarse grid of the slice.
-    let side = if quick { 40 } else { 100 };
-    let grid: Vec<Vec<f64>> = (0..side * side)
-        .map(|k| point(((k % side) as f64 + 0.5) / side as f64, ((k / side) as f64 + 0.5) / side as f64))
-        .collect();
-    let doa: Vec<bool> = super::empirical_doa_at(sets.scenario, &grid, &|| {}).iter().map(|o| o.in_x_and_xv).collect();
-
-    let nu = Tape::compile(&[sets.ellipsoid.nu.expr(&p.states)?], p.n());
-    let safe = (!p.safe.is_empty()).then(|| Tape::compile(&p.safe, p.n()));
-    let e = sets.ellipsoid;
-    let (c1, c2) = (e.c1, e.c2);
-    let coordinates =
-        [0, 1].map(|k| super::neural::LevelCoordinates::new(p, sets.networks[k], e, sets.neural[k].lemma));
-    let coordinates = coordinates.into_iter().collect::<Result<Vec<_>, String>>()?;
-    // Per pixel: [unsafe, E_c1, E_c2, W nominal, W robust].
-    let masks: Vec<[bool; 5]> = (0..PX * PX)
-        .into_par_iter()
-        .map(|k| {
-            let (px, py) = (k % PX, PX - 1 - k / PX);
-            let x = point((px as f64 + 0.5) / PX as f64, (py as f64 + 0.5) / PX as f64);
-            let v: f64 = nu.eval_one(&x);
-            let unsafe_ = safe.as_ref().is_some_and(|g| !g.eval_vec::<f64>(&x).iter().all(|&g| g < 1.0));
-            // (`contains` is false where nothing is certified: no network evaluation there.)
-            let r = &sets.neural;
-            let inside = |k: usize| {
-                r[k].certified && {
-                    let (value, nu) = coordinates[k].with_nu(&x, v);
-                    r[k].contains(value, nu, c2)
-                }
-            };
-            [unsafe_, v <= c1, v <= c2, inside(0), inside(1)]
-        })
-        .collect();
-    for (k, mask) in masks.iter().enumerate() {
-        let (px, py) = (k % PX, k / PX);
-        let (gx, gy) = (px * side / PX, (PX - 1 - py) * side / PX);
-        if doa[gy * side + gx] {
-            img.set(x0 + px, y0 + py, ENTRIES[0].1);
-        }
-        if mask[0] {
-            img.blend(x0 + px, y0 + py, [128, 128, 128], 0.5);
-        }
-    }
-    for (m, entry) in (0..5).zip(1..) {
-        for k in 0..PX * PX {
-            let (px, py) = (k % PX, k / PX);
-            let here = masks[k][m];
-            let edge = (px + 1 < PX && masks[k + 1][m] != here) || (py + 1 < PX && masks[k + PX][m] != here);
-            if edge {
-                for (dx, dy) in [(0, 0), (1, 0), (0, 1)] {
-                    img.set(x0 + px + dx, y0 + py + dy, ENTRIES[entry].1);
-                }
-            }
-        }
-    }
-    for t in 0..PX {
-        for (a, b) in [(t, 0), (t, PX - 1), (0, t), (PX - 1, t)] {
-            img.set(x0 + a, y0 + b, [90, 90, 90]);
-        }
-    }
-    Ok(())
+    (panel, shown)
 }

@@ -645,7 +645,8 @@ pub fn train_stage(
     write_json(out, &format!("train_{m}.json"), &trained.summary)?;
     let io = write_error(out);
     report::write_loss_csv(&out.join(format!("loss_{m}.csv")), &trained.curve).map_err(&io)?;
-    report::write_loss_plot(&out.join(format!("loss_{m}.png")), &trained.curve).map_err(&io)?;
+    let title = format!("{}: training loss of the {m} network", problem.name);
+    report::write_loss_plot(&out.join(format!("loss_{m}")), &title, &trained.curve)?;
     if problem.n() == 2 {
         let p = mode.problem(problem);
         let side = super::heat_map_side(quick);
@@ -654,7 +655,7 @@ pub fn train_stage(
             None => value_data_for(&p, nu, grid_points(&p.learn, side), &format!("level sets {m}"))?,
         };
         let net: Vec<f64> = truth.points.iter().map(|x| trained.omega.forward(x)).collect();
-        report::write_level_sets(&out.join(format!("levels_{m}.png")), &p, side, &truth.values, &net).map_err(&io)?;
+        report::write_level_sets(&out.join(format!("levels_{m}")), &p, m, side, &truth.values, &net)?;
     }
     Ok(trained)
 }

@@ -1,12 +1,14 @@
-//! Output files: CSV, JSON, PNG.
+//! Output files: CSV, and figures as PNG and SVG.
 
-pub mod font;
-pub mod raster;
+pub mod contour;
+pub mod figure;
 
 use crate::nn::train::CurvePoint;
 use crate::problem::expr::Tape;
 use crate::problem::Problem;
-use raster::{viridis, Raster, Rgb};
+use figure::{Curve, Drawing, Drawn, Figure, Fill, Grid, Heat, LegendEntry, Panel, Swatch, SANS};
+use plotters::coord::Shift;
+use plotters::prelude::*;
 use std::io::Write;
 use std::path::Path;
 
@@ -21,116 +23,109 @@ pub fn write_value_csv(path: &Path, problem: &Problem, points: &[Vec<f64>], valu
     f.flush()
 }
 
-/// Heat-map panel size in pixels, and the colour bar's width.
-const PX: usize = 512;
-const BAR: usize = 24;
-/// Room right of the colour bar for its labels.
-const BAR_LABELS: usize = 22;
+/// The boundary of the safe set X (red) and its complement (greyed), for figures over a box.
+pub const SAFE_BOUNDARY: RGBColor = RGBColor(220, 30, 30);
+pub const UNSAFE_FILL: RGBColor = RGBColor(128, 128, 128);
+/// Nodes per side of the grid on which X's boundary is traced (between nodes, by bisection).
+const SAFE_GRID: usize = 120;
+const FILL_REFINEMENT: usize = 3;
 
-/// A 2-D heat map of values on a `side × side` grid over `bx` (row 0 at the bottom), with
-/// the unsafe region greyed and the boundary of the safe set drawn in red. A colour bar
-/// (0 at the bottom, 1 at the top, labelled) runs down the right edge.
-pub fn write_heat_map(
-    path: &Path,
-    problem: &Problem,
-    bx: &[[f64; 2]],
-    side: usize,
-    grid_values: &[f64],
-) -> std::io::Result<()> {
-    let mut img = Raster::new(PX + BAR + 8 + BAR_LABELS, PX, [255, 255, 255]);
-    draw_panel(&mut img, 0, problem, bx, side, grid_values, &[]);
-    draw_colour_bar(&mut img, PX + 8);
-    img.save_png(path)
+/// The safe set X = {g(x) < 1} as a test on states; None where the problem sets no g.
+pub fn safe_set(problem: &Problem) -> Option<impl Fn(&[f64]) -> bool + Sync> {
+    let g = (!problem.safe.is_empty()).then(|| Tape::compile(&problem.safe, problem.n()))?;
+    Some(move |x: &[f64]| g.eval_vec::<f64>(x).iter().all(|&v| v < 1.0))
 }
 
-/// W̃_Ns (left) beside ω_nn (right) on the same grid of X_learn, each with the level sets
-/// 0.1, 0.2, …, 0.9 drawn in white, and the colour bar at the right.
-pub fn write_level_sets(
-    path: &Path,
+/// X's complement greyed and its boundary, over the 2-D box `bx` of a 2-D problem; none
+/// where the problem has no safe set or the box lies inside it. `embed` maps a point of the
+/// box to the state (the other coordinates of a slice).
+pub fn safe_layers(
     problem: &Problem,
+    bx: [[f64; 2]; 2],
+    side: usize,
+    embed: &(dyn Fn((f64, f64)) -> Vec<f64> + Sync),
+) -> Option<(Fill, Curve)> {
+    let safe = safe_set(problem)?;
+    let outside = |p: (f64, f64)| !safe(&embed(p));
+    let flags_on = |grid: &Grid| grid.nodes().into_iter().map(outside).collect::<Vec<bool>>();
+    let grid = Grid::square(bx[0], bx[1], side);
+    let flags = flags_on(&grid);
+    if !flags.contains(&true) {
+        return None;
+    }
+    let curve = Curve { lines: grid.boundary(&flags, outside), colour: SAFE_BOUNDARY, width: 2 };
+    // The fill on a grid FILL_REFINEMENT times finer, so that its cells' steps stay under
+    // the boundary's line.
+    let fine = Grid::square(bx[0], bx[1], FILL_REFINEMENT * side);
+    Some((Fill { inside: flags_on(&fine), grid: fine, colour: UNSAFE_FILL.mix(0.45) }, curve))
+}
+
+/// The legend's entries for `safe_layers`.
+pub fn safe_legend() -> [LegendEntry; 2] {
+    [
+        LegendEntry { label: "outside the safe set X".into(), colour: UNSAFE_FILL.mix(0.45), swatch: Swatch::Fill },
+        LegendEntry { label: "boundary of X (g(x) = 1)".into(), colour: SAFE_BOUNDARY.into(), swatch: Swatch::Line },
+    ]
+}
+
+/// Values in [0, 1] on a `side × side` grid of cell centres over X_learn (row 0 at the
+/// bottom, as `grid_points` lays them), drawn as a heat map with X's complement greyed and
+/// its boundary; with white contours at `levels`.
+fn heat_panel(problem: &Problem, caption: Option<String>, side: usize, values: &[f64], levels: &[f64]) -> Panel {
+    let bx = [problem.learn[0], problem.learn[1]];
+    let grid = Grid::square(bx[0], bx[1], side);
+    let mut curves: Vec<Curve> =
+        levels.iter().map(|&l| Curve { lines: grid.level_curves(values, l), colour: WHITE, width: 1 }).collect();
+    let mut fills = Vec::new();
+    if let Some((fill, boundary)) = safe_layers(problem, bx, SAFE_GRID, &|(x, y)| vec![x, y]) {
+        fills.push(fill);
+        curves.push(boundary);
+    }
+    Panel {
+        caption,
+        labels: [problem.states[0].clone(), problem.states[1].clone()],
+        x: bx[0],
+        y: bx[1],
+        heat: Some(Heat { grid, values: values.to_vec() }),
+        fills,
+        curves,
+    }
+}
+
+/// `value.png` and `.svg` (a 2-D problem's): the value data W̃ on a `side × side` grid over
+/// X_learn, with a colour bar.
+pub fn write_heat_map(stem: &Path, problem: &Problem, side: usize, grid_values: &[f64]) -> Result<(), String> {
+    let panel = heat_panel(problem, None, side, grid_values, &[]);
+    let legend = if panel.fills.is_empty() { vec![] } else { safe_legend().into() };
+    let title = format!("{}: value data W over X_learn ({side} × {side} grid)", problem.name);
+    figure::save(&Figure { title, panels: vec![panel], legend, colour_bar: Some("W".into()) }, stem)
+}
+
+/// `levels_<mode>.png` and `.svg`: the value data W̃ (left) beside the trained ω_nn (right)
+/// on the same grid of X_learn, each with the level sets 0.1, 0.2, …, 0.9 in white.
+pub fn write_level_sets(
+    stem: &Path,
+    problem: &Problem,
+    mode: &str,
     side: usize,
     truth: &[f64],
     network: &[f64],
-) -> std::io::Result<()> {
+) -> Result<(), String> {
     let levels: Vec<f64> = (1..10).map(|k| k as f64 / 10.0).collect();
-    let mut img = Raster::new(2 * PX + 16 + BAR + BAR_LABELS, PX, [255, 255, 255]);
-    draw_panel(&mut img, 0, problem, &problem.learn, side, truth, &levels);
-    draw_panel(&mut img, PX + 8, problem, &problem.learn, side, network, &levels);
-    draw_colour_bar(&mut img, 2 * PX + 16);
-    img.save_png(path)
-}
-
-/// One heat-map panel at horizontal offset `x0`: the values bilinearly interpolated between
-/// cell centres, contours at `levels`, X's complement greyed and its boundary in red.
-fn draw_panel(
-    img: &mut Raster,
-    x0: usize,
-    problem: &Problem,
-    bx: &[[f64; 2]],
-    side: usize,
-    grid_values: &[f64],
-    levels: &[f64],
-) {
-    let g = (!problem.safe.is_empty()).then(|| Tape::compile(&problem.safe, problem.n()));
-    let mut unsafe_px = vec![false; PX * PX];
-    let mut band = vec![0usize; PX * PX];
-    for py in 0..PX {
-        for px in 0..PX {
-            let v = interpolate(grid_values, side, px, PX - 1 - py);
-            band[py * PX + px] = levels.iter().filter(|&&l| v >= l).count();
-            img.set(x0 + px, py, viridis(v));
-            if let Some(g) = &g {
-                let x = [
-                    bx[0][0] + (bx[0][1] - bx[0][0]) * (px as f64 + 0.5) / PX as f64,
-                    bx[1][0] + (bx[1][1] - bx[1][0]) * ((PX - 1 - py) as f64 + 0.5) / PX as f64,
-                ];
-                let gv: Vec<f64> = g.eval_vec(&x);
-                unsafe_px[py * PX + px] = !gv.iter().all(|&v| v < 1.0);
-            }
-        }
+    let panels = vec![
+        heat_panel(problem, Some("value data W".into()), side, truth, &levels),
+        heat_panel(problem, Some(format!("network ω_nn ({mode})")), side, network, &levels),
+    ];
+    let mut legend = vec![LegendEntry {
+        label: "level sets 0.1, 0.2, …, 0.9 (white)".into(),
+        colour: RGBColor(170, 170, 170).into(),
+        swatch: Swatch::Line,
+    }];
+    if !panels[0].fills.is_empty() {
+        legend.extend(safe_legend());
     }
-    let edge = |grid: &dyn Fn(usize) -> bool, px: usize, py: usize| {
-        let here = grid(py * PX + px);
-        (px + 1 < PX && grid(py * PX + px + 1) != here) || (py + 1 < PX && grid((py + 1) * PX + px) != here)
-    };
-    for py in 0..PX {
-        for px in 0..PX {
-            let u = unsafe_px[py * PX + px];
-            if u {
-                img.blend(x0 + px, py, [128, 128, 128], 0.6);
-            }
-            if edge(&|i| band[i] % 2 == 1, px, py) {
-                img.set(x0 + px, py, [255, 255, 255]);
-            }
-            if edge(&|i| unsafe_px[i], px, py) {
-                img.set(x0 + px, py, [220, 30, 30]);
-            }
-        }
-    }
-}
-
-/// The grid value at pixel (px, py) (py upwards), bilinear between cell centres.
-fn interpolate(values: &[f64], side: usize, px: usize, py: usize) -> f64 {
-    let coord = |p: usize| ((p as f64 + 0.5) * side as f64 / PX as f64 - 0.5).clamp(0.0, (side - 1) as f64);
-    let (u, v) = (coord(px), coord(py));
-    let (i, j) = ((u.floor() as usize).min(side.saturating_sub(2)), (v.floor() as usize).min(side.saturating_sub(2)));
-    let (a, b) = (u - i as f64, v - j as f64);
-    let at = |i: usize, j: usize| values[j.min(side - 1) * side + i.min(side - 1)];
-    (1.0 - b) * ((1.0 - a) * at(i, j) + a * at(i + 1, j)) + b * ((1.0 - a) * at(i, j + 1) + a * at(i + 1, j + 1))
-}
-
-/// The colour scale from 0 (bottom) to 1 (top), labelled at 0, 0.5 and 1.
-fn draw_colour_bar(img: &mut Raster, x0: usize) {
-    for py in 0..PX {
-        let c = viridis(1.0 - py as f64 / (PX - 1) as f64);
-        for bxp in 0..BAR {
-            img.set(x0 + bxp, py, c);
-        }
-    }
-    let labels = [("1", 0), ("0.5", (PX - font::HEIGHT) / 2), ("0", PX - font::HEIGHT)];
-    for (text, y) in labels {
-        img.text(x0 + BAR + 3, y, text, [0, 0, 0], 1);
-    }
+    let title = format!("{}: value data and the {mode} network on X_learn", problem.name);
+    figure::save(&Figure { title, panels, legend, colour_bar: Some("value".into()) }, stem)
 }
 
 /// `loss_<mode>.csv`: one row per iteration.
@@ -145,93 +140,96 @@ pub fn write_loss_csv(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()> 
     f.flush()
 }
 
-/// The loss curve on a log scale: total (black), data term (blue), physics term (orange),
-/// monotonicity term (green, where it is on), one grey line per decade (labelled at the
-/// left), a dashed line where Adam hands over to L-BFGS, and a legend.
-pub fn write_loss_plot(path: &Path, curve: &[CurvePoint]) -> std::io::Result<()> {
-    const W: usize = 720;
-    const H: usize = 400;
-    const M: usize = 20;
-    /// The left margin, wide enough for a decade's label ("1e-10").
-    const LEFT: usize = 40;
-    let mut img = Raster::new(W, H, [255, 255, 255]);
-    type Series = (fn(&CurvePoint) -> f64, Rgb);
-    let all: [(Series, &str); 4] = [
-        ((|c| c.loss.data, [40, 90, 200]), "L_d (data)"),
-        ((|c| c.loss.physics, [230, 120, 20]), "L_pi (physics)"),
-        ((|c| c.loss.monotone, [30, 150, 60]), "L_m (monotone)"),
-        ((|c| c.loss.total, [0, 0, 0]), "total"),
-    ];
-    // A term that is off (zero throughout) is neither drawn nor named.
-    let (series, names): (Vec<Series>, Vec<&str>) =
-        all.into_iter().filter(|((f, _), _)| curve.iter().any(|c| f(c) != 0.0)).unzip();
-    let logs = curve.iter().flat_map(|c| series.iter().map(move |(f, _)| f(c))).filter(|v| *v > 0.0).map(f64::log10);
-    let (lo, hi) = logs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
-    if curve.is_empty() || !lo.is_finite() {
-        return img.save_png(path);
-    }
-    let (lo, hi) = (lo.floor(), hi.ceil().max(lo.floor() + 1.0));
-    let x_of = |k: usize| LEFT + (W - LEFT - M) * k / curve.len().max(2).saturating_sub(1);
-    let y_of = |v: f64| {
-        let t = ((v.max(1e-300).log10() - lo) / (hi - lo)).clamp(0.0, 1.0);
-        (H - M) as f64 - t * (H - 2 * M) as f64
-    };
-    let grey = [150, 150, 150];
-    for d in 0..=(hi - lo) as usize {
-        let y = y_of(10f64.powf(lo + d as f64)).round() as usize;
-        (LEFT..W - M).for_each(|x| img.set(x, y, [210, 210, 210]));
-        img.text(4, y.saturating_sub(3), &format!("1e{}", lo as i64 + d as i64), grey, 1);
-    }
-    if let Some(k) = curve.iter().position(|c| c.optimiser == "lbfgs") {
-        (M..H - M).filter(|y| y % 8 < 4).for_each(|y| img.set(x_of(k), y, grey));
-        let label = "Adam | L-BFGS";
-        img.text(x_of(k).saturating_sub(font::text_width(label, 1) / 2).max(LEFT), 6, label, grey, 1);
-    }
-    // The first and last iteration under the ends of the curve, "iteration" between them.
-    let (first, last) = (curve[0].iteration.to_string(), curve[curve.len() - 1].iteration.to_string());
-    img.text(LEFT, H - M + 4, &first, grey, 1);
-    img.text((W - font::text_width("iteration", 1)) / 2, H - M + 4, "iteration", grey, 1);
-    img.text(W - M - font::text_width(&last, 1), H - M + 4, &last, grey, 1);
-    for (k, ((_, colour), name)) in series.iter().zip(names).enumerate() {
-        let (x, y) = (W - M - 130, 4 + 12 * k);
-        (x..x + 16).for_each(|x| img.set(x, y + 3, *colour));
-        img.text(x + 22, y, name, [0, 0, 0], 1);
-    }
-    for (f, colour) in series {
-        for (k, pair) in curve.windows(2).enumerate() {
-            let (a, b) = ((x_of(k) as f64, y_of(f(&pair[0]))), (x_of(k + 1) as f64, y_of(f(&pair[1]))));
-            img.line(a, b, colour);
-        }
-    }
-    img.save_png(path)
+/// The loss curve of one training on a log scale: the total (black), the data term (blue),
+/// the physics term (orange), the monotonicity term (green, where it is on), a dashed line
+/// where Adam hands over to L-BFGS, and a legend.
+struct LossPlot<'a> {
+    title: String,
+    curve: &'a [CurvePoint],
 }
 
-/// Standard base64 (RFC 4648, with padding), for embedding PNGs in SVG.
-pub fn base64(bytes: &[u8]) -> String {
-    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
-        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
-        for k in 0..4 {
-            if k <= chunk.len() {
-                out.push(ALPHABET[(n >> (18 - 6 * k) & 63) as usize] as char);
-            } else {
-                out.push('=');
-            }
-        }
+type Series = (fn(&CurvePoint) -> f64, RGBColor, &'static str);
+
+impl LossPlot<'_> {
+    /// The terms to draw: a term that is off (zero throughout) is neither drawn nor named.
+    fn series(&self) -> Vec<Series> {
+        let all: [Series; 4] = [
+            (|c| c.loss.data, RGBColor(40, 90, 200), "L_d (data)"),
+            (|c| c.loss.physics, RGBColor(230, 120, 20), "L_pi (physics)"),
+            (|c| c.loss.monotone, RGBColor(30, 150, 60), "L_m (monotone)"),
+            (|c| c.loss.total, BLACK, "total"),
+        ];
+        all.into_iter().filter(|(f, _, _)| self.curve.iter().any(|c| f(c) > 0.0)).collect()
     }
-    out
+
+    /// The decades the positive losses span, [10^lo, 10^hi].
+    fn decades(&self, series: &[Series]) -> Option<(f64, f64)> {
+        let logs = self.curve.iter().flat_map(|c| series.iter().map(move |(f, _, _)| f(c)));
+        let logs = logs.filter(|v| *v > 0.0 && v.is_finite()).map(f64::log10);
+        let (lo, hi) = logs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+        lo.is_finite().then(|| (lo.floor(), hi.ceil().max(lo.floor() + 1.0)))
+    }
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn base64_matches_rfc_4648_vectors() {
-        let cases =
-            [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foob", "Zm9vYg=="), ("fooba", "Zm9vYmE=")];
-        for (plain, encoded) in cases {
-            assert_eq!(super::base64(plain.as_bytes()), encoded);
-        }
+impl Drawing for LossPlot<'_> {
+    fn size(&self) -> (u32, u32) {
+        (760, 440)
     }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, _fine: bool) -> Drawn<DB> {
+        root.fill(&WHITE)?;
+        let series = self.series();
+        let (Some((lo, hi)), Some(first), Some(last)) = (self.decades(&series), self.curve.first(), self.curve.last())
+        else {
+            root.draw(&Text::new(format!("{}: no loss recorded", self.title), (12, 12), (SANS, 20)))?;
+            return Ok(());
+        };
+        let iterations = first.iteration as f64..(last.iteration as f64).max(first.iteration as f64 + 1.0);
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, (SANS, 20))
+            .margin(12)
+            .x_label_area_size(44)
+            .y_label_area_size(70)
+            .build_cartesian_2d(iterations, (10f64.powf(lo)..10f64.powf(hi)).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("iteration")
+            .y_desc("loss")
+            .label_style((SANS, 14))
+            .axis_desc_style((SANS, 16))
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .bold_line_style(RGBColor(225, 225, 225))
+            .max_light_lines(0)
+            .draw()?;
+        let grey = RGBColor(120, 120, 120);
+        if let Some(handover) = self.curve.iter().find(|c| c.optimiser == "lbfgs") {
+            let x = handover.iteration as f64;
+            let line = [(x, 10f64.powf(lo)), (x, 10f64.powf(hi))];
+            chart
+                .draw_series(DashedLineSeries::new(line, 6, 4, grey.stroke_width(1)))?
+                .label("Adam → L-BFGS")
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], grey));
+        }
+        for (f, colour, name) in series {
+            let points = self.curve.iter().map(|c| (c.iteration as f64, f(c))).filter(|(_, v)| *v > 0.0);
+            chart
+                .draw_series(LineSeries::new(points, colour.stroke_width(if name == "total" { 2 } else { 1 })))?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], colour.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .label_font((SANS, 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(grey)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+        Ok(())
+    }
+}
+
+/// `loss_<mode>.png` and `.svg`.
+pub fn write_loss_plot(stem: &Path, title: &str, curve: &[CurvePoint]) -> Result<(), String> {
+    figure::save(&LossPlot { title: title.to_string(), curve }, stem)
 }
