@@ -129,8 +129,9 @@ fn assert_report_and_certificates(report: &Value, dir: &Path) -> usize {
     let spread = &report["value_spread"];
     let median = spread["median"].as_f64().unwrap();
     assert!(spread["staying"].as_u64().unwrap() > 0 && (0.1..=0.9).contains(&median), "{spread}");
-    // Both networks trained with the α the value data used (the file's: the examples give it).
-    assert!(report["alpha_scaling"].is_null());
+    // Both networks trained with the α the value data used: the file's, whose values the pilot
+    // found well spread.
+    assert_eq!(report["alpha_scaling"]["factor"], 1.0, "{}", report["alpha_scaling"]);
     for t in report["training"].as_array().unwrap() {
         assert_eq!(t["alpha"], report["alpha"], "{}", t["mode"]);
     }

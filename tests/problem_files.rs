@@ -319,14 +319,16 @@ fn every_example_file_loads_under_its_own_name() {
 }
 
 #[test]
-fn alpha_is_scaled_by_default_only_where_the_file_gives_none() {
-    let scaled = |text: &str| Problem::from_str(text, "s.toml").unwrap().value.scale_alpha;
-    assert!(scaled(BASE), "no alpha: the default 0.1*nu, centred");
+fn alpha_is_scaled_where_its_values_crowd_unless_the_file_says() {
+    use zubov::problem::AlphaScale;
+    let scale = |text: &str| Problem::from_str(text, "s.toml").unwrap().value.scale_alpha;
+    assert_eq!(scale(BASE), AlphaScale::Auto, "no alpha: the default 0.1*nu");
     assert_eq!(Problem::from_str(BASE, "s.toml").unwrap().value.alpha_text, "0.1*nu");
     let given = BASE.replace("[domain]\n", "[value]\nalpha = \"0.1*nu\"\n[domain]\n");
-    assert!(!scaled(&given), "a given alpha keeps its scale");
-    assert!(scaled(&given.replace("alpha = \"0.1*nu\"\n", "alpha = \"0.1*nu\"\nscale_alpha = true\n")));
-    assert!(!scaled(&BASE.replace("[domain]\n", "[value]\nscale_alpha = false\n[domain]\n")));
+    assert_eq!(scale(&given), AlphaScale::Auto, "a given alpha too");
+    let with = |setting: &str| given.replace("alpha = \"0.1*nu\"\n", &format!("alpha = \"0.1*nu\"\n{setting}\n"));
+    assert_eq!(scale(&with("scale_alpha = true")), AlphaScale::Centre);
+    assert_eq!(scale(&with("scale_alpha = false")), AlphaScale::Keep);
     expect_error("[domain]\n", "[value]\nscale_alpha = \"yes\"\n[domain]\n", 11, "invalid type");
 }
 

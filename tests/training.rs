@@ -233,8 +233,9 @@ fn train_refines_on_its_level_searchs_counterexamples() {
     let dir = std::env::temp_dir().join(format!("zubov-refine-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let source = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/van_der_pol.toml");
-    let text = std::fs::read_to_string(source).unwrap().replace("[train]\n", "[train]\nrefine = { rounds = 2 }\n");
-    assert!(text.contains("refine = { rounds = 2 }"), "test setup: van_der_pol.toml has a [train] table");
+    let text = std::fs::read_to_string(source).unwrap();
+    assert!(!text.contains("[train]"), "test setup: van_der_pol.toml has no [train] table");
+    let text = text + "\n[train]\nrefine = { rounds = 2 }\n";
     let file = dir.join("vdp.toml");
     std::fs::write(&file, text).unwrap();
     let out = zubov().arg("train").arg(&file).args(["--quick", "--out"]).arg(&dir).output().unwrap();

@@ -74,13 +74,14 @@ fn the_suggested_alpha_centres_the_value_data() {
 
 #[test]
 fn the_line_the_warning_suggests_silences_it() {
-    // van_der_pol.toml with the default alpha: `zubov simulate` (at --quick sizes) warns that
-    // the value data crowd near 1 and names a line; that line in the file ends the warning.
+    // van_der_pol.toml with alpha's scale pinned (`scale_alpha = false`): `zubov simulate` (at
+    // --quick sizes) warns that the value data crowd near 1 and names a line; that line in
+    // the file ends the warning.
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/van_der_pol.toml");
     let text = std::fs::read_to_string(path).unwrap();
-    let shipped_line = "alpha = \"0.155*(0.1*nu)\"";
+    let shipped_line = "alpha = \"0.1*nu\"";
     assert!(text.contains(shipped_line));
-    let default = text.replace(shipped_line, "alpha = \"0.1*nu\"");
+    let default = text.replace(shipped_line, "alpha = \"0.1*nu\"\nscale_alpha = false");
     let out = std::env::temp_dir().join(format!("zubov-spread-{}", std::process::id()));
     let simulate = |text: &str| zubov::pipeline::simulate(&problem(text).quick(), &out, true).unwrap();
     let crowded = simulate(&default);
@@ -91,32 +92,42 @@ fn the_line_the_warning_suggests_silences_it() {
     let line = &warnings[0][start..warnings[0].find(" (docs/").unwrap()];
     assert_eq!(line, format!("alpha = \"{}*(0.1*nu)\"", crowded.value_spread.rounded_factor()));
     let centred = simulate(&default.replace("alpha = \"0.1*nu\"", line));
+    assert!(centred.alpha_scaling.is_none(), "a pinned scale runs no pilot");
     assert!(centred.warnings().is_empty(), "{:?}", centred.warnings());
     assert!((centred.value_spread.median - 0.5).abs() < 0.05, "{:?}", centred.value_spread);
     std::fs::remove_dir_all(&out).ok();
 }
 
 #[test]
-fn without_an_alpha_the_default_is_centred_before_the_value_data() {
-    // van_der_pol.toml without its alpha line: 0.1*nu, whose value data crowd near 1 (the
-    // test above), is scaled by the pilot's factor, and the value data come out centred.
+fn alpha_is_centred_before_the_value_data_where_its_values_crowd() {
+    // van_der_pol.toml as shipped (alpha = 0.1*nu, whose value data crowd near 1: the test
+    // above) and without its alpha line (the default, the same 0.1*nu): α is scaled by the
+    // pilot's factor, and the value data come out centred.
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/van_der_pol.toml");
-    let text = std::fs::read_to_string(path).unwrap().replace("alpha = \"0.155*(0.1*nu)\"\n", "");
+    let shipped = std::fs::read_to_string(path).unwrap();
     let out = std::env::temp_dir().join(format!("zubov-centred-{}", std::process::id()));
-    let s = zubov::pipeline::simulate(&problem(&text).quick(), &out, true).unwrap();
-    let scaling = s.alpha_scaling.as_ref().expect("scaled");
-    assert!(scaling.pilot_median > 0.95 && scaling.factor > 0.05 && scaling.factor < 0.3, "{scaling:?}");
-    assert_eq!(s.alpha, format!("{}*(0.1*nu)", scaling.factor));
-    assert!(s.warnings().is_empty(), "{:?}", s.warnings());
-    assert!((s.value_spread.median - 0.5).abs() < 0.1, "{:?}", s.value_spread);
-    // A file that gives alpha keeps it.
-    let kept = zubov::pipeline::simulate(
-        &problem(&text.replace("[value]\n", "[value]\nalpha = \"0.2*nu\"\n")).quick(),
-        &out,
-        true,
-    )
-    .unwrap();
-    assert!(kept.alpha_scaling.is_none() && kept.alpha == "0.2*nu");
+    let simulate = |text: &str| zubov::pipeline::simulate(&problem(text).quick(), &out, true).unwrap();
+    for text in [shipped.clone(), shipped.replace("alpha = \"0.1*nu\"\n", "")] {
+        let s = simulate(&text);
+        let scaling = s.alpha_scaling.as_ref().expect("a pilot");
+        assert!(scaling.pilot_median > 0.95 && scaling.factor > 0.05 && scaling.factor < 0.3, "{scaling:?}");
+        assert!(scaling.reason.starts_with(&format!("multiplied by {}", scaling.factor)), "{scaling:?}");
+        assert_eq!(s.alpha, format!("{}*(0.1*nu)", scaling.factor));
+        assert!(s.warnings().is_empty(), "{:?}", s.warnings());
+        assert!((s.value_spread.median - 0.5).abs() < 0.1, "{:?}", s.value_spread);
+    }
+    // An α whose values are well spread keeps its scale (the factor 1, and why); one the file
+    // pins keeps it with no pilot.
+    let spread = shipped.replace("alpha = \"0.1*nu\"", "alpha = \"0.015*nu\"");
+    let kept = simulate(&spread);
+    let scaling = kept.alpha_scaling.as_ref().expect("a pilot");
+    assert!(scaling.factor == 1.0 && scaling.reason.contains("well spread"), "{scaling:?}");
+    assert_eq!(kept.alpha, "0.015*nu");
+    let pinned = simulate(&shipped.replace("alpha = \"0.1*nu\"", "alpha = \"0.1*nu\"\nscale_alpha = false"));
+    assert!(pinned.alpha_scaling.is_none() && pinned.alpha == "0.1*nu");
+    // `scale_alpha = true` centres even well-spread values.
+    let centred = simulate(&spread.replace("alpha = \"0.015*nu\"", "alpha = \"0.015*nu\"\nscale_alpha = true"));
+    assert!(centred.alpha_scaling.as_ref().is_some_and(|s| s.factor != 1.0), "{:?}", centred.alpha_scaling);
     std::fs::remove_dir_all(&out).ok();
 }
 

@@ -14,7 +14,7 @@ pub use ellipsoid::{ellipsoids, Ellipsoids};
 use crate::lyapunov::initial_nu;
 use crate::nn::Mlp;
 use crate::problem::expr::Expr;
-use crate::problem::{Problem, SignalKind};
+use crate::problem::{AlphaScale, Problem, SignalKind};
 use crate::progress;
 use crate::report;
 use crate::sim::{
@@ -190,44 +190,54 @@ pub fn simulate(problem: &Problem, out: &Path, quick: bool) -> Result<SimulateSu
     Ok(simulate_with_nu(&problem, &nu, scaling, out, quick, start)?.0)
 }
 
-/// How `centre_alpha` scaled α: the factor, and the pilot's size and median W̃ before it.
+/// What `centre_alpha` decided: the factor on α (1 where it kept α's scale), the pilot's
+/// size and median W̃ before it, and why, in words.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct AlphaScaling {
     pub factor: f64,
     pub pilot_points: usize,
     pub pilot_median: f64,
+    pub reason: String,
 }
 
 /// The most points of the pilot value data that choose α's factor.
 const PILOT_POINTS: usize = 1000;
 
 /// The problem with α multiplied by the factor that moves the median W̃ of a pilot sample to
-/// about 0.5 (`ValueSpread::alpha_factor`, three digits), where `[value] scale_alpha` asks
-/// for it (the default when the file gives no α); else the problem as it is. The pilot: W̃
-/// with `nu` (the robust one, as `simulate` and `run` use it; asked for only when there is a
-/// pilot) at up to `PILOT_POINTS` uniform points of X_learn drawn apart from the training's.
-/// A pilot of which no sample stays in X keeps α's scale.
+/// about 0.5 (`ValueSpread::alpha_factor`, three digits) where `[value] scale_alpha` asks for
+/// it: by default where the pilot's values crowd (median outside [0.1, 0.9]), always with
+/// `scale_alpha = true`; with `false` the problem as it is, and no pilot. The pilot: W̃ with
+/// `nu` (the robust one, as `simulate`, `train` and `run` use it, so all three choose the
+/// same factor) at up to `PILOT_POINTS` uniform points of X_learn drawn apart from the
+/// training's. A pilot of which no sample stays in X keeps α's scale.
 pub fn centre_alpha(
     problem: &Problem,
     nu: impl FnOnce() -> Result<Expr, String>,
 ) -> Result<(Problem, Option<AlphaScaling>), String> {
-    if !problem.value.scale_alpha {
+    let mode = problem.value.scale_alpha;
+    if mode == AlphaScale::Keep {
         return Ok((problem.clone(), None));
     }
     let count = PILOT_POINTS.min(problem.train.data_points);
     let points = uniform_points(&problem.learn, count, problem.train.seed ^ 0x9170);
     let spread = ValueSpread::of(&value_data_for(problem, &nu()?, points, "alpha's scale")?.values);
-    let factor = Some(spread.rounded_factor()).filter(|f| spread.staying > 0 && f.is_finite()).unwrap_or(1.0);
+    let median = format!("median W {:.3} where the trajectories stay in X, at {count} pilot points", spread.median);
+    let factor = Some(spread.rounded_factor()).filter(|f| spread.staying > 0 && f.is_finite());
+    let (factor, reason) = match factor {
+        None => (1.0, format!("kept at its scale: no trajectory stays in X at {count} pilot points")),
+        Some(_) if mode == AlphaScale::Auto && spread.is_well_spread() => {
+            (1.0, format!("kept at its scale: the values are well spread, {median}, inside [0.1, 0.9]"))
+        }
+        Some(factor) => (factor, format!("multiplied by {factor} to centre the value data: {median}")),
+    };
     let mut scaled = problem.clone();
-    scaled.value.alpha = Expr::mul(Expr::num(factor), problem.value.alpha.clone());
-    scaled.value.alpha_text = format!("{factor}*({})", problem.value.alpha_text);
-    scaled.value.scale_alpha = false;
-    eprintln!(
-        "alpha scaled by {factor} to centre the value data (median W {:.3} where the trajectories stay in X, at \
-         {count} pilot points): alpha = \"{}\"",
-        spread.median, scaled.value.alpha_text
-    );
-    Ok((scaled, Some(AlphaScaling { factor, pilot_points: count, pilot_median: spread.median })))
+    scaled.value.scale_alpha = AlphaScale::Keep;
+    if factor != 1.0 {
+        scaled.value.alpha = Expr::mul(Expr::num(factor), problem.value.alpha.clone());
+        scaled.value.alpha_text = format!("{factor}*({})", problem.value.alpha_text);
+    }
+    eprintln!("alpha {reason}: alpha = \"{}\"", scaled.value.alpha_text);
+    Ok((scaled, Some(AlphaScaling { factor, pilot_points: count, pilot_median: spread.median, reason })))
 }
 
 /// `simulate` with ν (named by `alpha`) already known, e.g. from the ellipsoid stage, for a
@@ -880,7 +890,7 @@ fn sizes_markdown(report: &serde_json::Value) -> String {
     let (v, t, d, l) = (&z["value_data"], &z["training"], &z["empirical_doa"], &z["levels"]);
     let mode = if z["quick"].as_bool() == Some(true) { "--quick" } else { "full" };
     format!(
-        "\nSizes ({mode}): value data at {} points × {} trajectories × {} steps ({} signals) with alpha = \"{}\"; \
+        "\nSizes ({mode}): value data at {} points × {} trajectories × {} steps ({} signals) with alpha = \"{}\"{}; \
          networks {} trained on {} collocation points, {} Adam epochs then up to {} L-BFGS iterations; empirical \
          DOA at {} points × {} signals × {} steps; level search on {} samples, volumes by {} points.\n",
         v["points"],
@@ -888,6 +898,10 @@ fn sizes_markdown(report: &serde_json::Value) -> String {
         v["horizon"],
         v["signals"].as_str().unwrap_or("?"),
         report["alpha"].as_str().unwrap_or("?"),
+        match report["alpha_scaling"]["reason"].as_str() {
+            Some(reason) => format!(" (alpha {reason})"),
+            None => " (alpha as the file gives it: scale_alpha = false)".into(),
+        },
         t["hidden"],
         t["collocation_points"],
         t["adam_epochs"],

@@ -5,8 +5,8 @@ use super::control::{self, Control, ControlGain};
 use super::expr::{parse, parse_literal, Expr};
 use super::spec::*;
 use super::{
-    DoaSettings, Embedding, GammaMode, Initial, Lemma, LevelSettings, Problem, Refine, Restarts, SignalKind, SizeLines,
-    TrainSettings, ValueSettings,
+    AlphaScale, DoaSettings, Embedding, GammaMode, Initial, Lemma, LevelSettings, Problem, Refine, Restarts,
+    SignalKind, SizeLines, TrainSettings, ValueSettings,
 };
 use crate::num::Interval;
 use std::collections::HashMap;
@@ -624,8 +624,12 @@ fn value_settings(
             Some(_) => format!("{}:{}", ctx.file, ctx.line(alpha_spec.span().start)),
             None => ctx.file.to_string(),
         },
-        // The scale of a given α is the user's; the default's is centred (docs/problem-file.md, The scale of alpha).
-        scale_alpha: v.scale_alpha.as_ref().map_or(v.alpha.is_none(), |s| *s.get_ref()),
+        // α's scale is chosen where its values crowd, unless the file says (docs/problem-file.md, The scale of alpha).
+        scale_alpha: match v.scale_alpha.as_ref().map(|s| *s.get_ref()) {
+            None => AlphaScale::Auto,
+            Some(true) => AlphaScale::Centre,
+            Some(false) => AlphaScale::Keep,
+        },
         horizon: positive(ctx, &v.horizon, 500, "horizon")?,
         trajectories: positive(ctx, &v.trajectories, 1000, "trajectories")?,
         embedding,

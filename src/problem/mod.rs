@@ -113,14 +113,26 @@ pub struct ValueSettings {
     /// found later (α ≤ 0 at a sample point) point there.
     pub alpha_at: String,
     /// Whether α is multiplied, before any value data are used, by the factor that moves
-    /// the median W̃ of a pilot sample to about 0.5 (`pipeline::centre_alpha`). Default:
-    /// when the file gives no α.
-    pub scale_alpha: bool,
+    /// the median W̃ of a pilot sample to about 0.5 (`pipeline::centre_alpha`).
+    pub scale_alpha: AlphaScale,
     pub horizon: usize,
     pub trajectories: usize,
     pub embedding: Embedding,
     pub signals: SignalKind,
     pub seed: u64,
+}
+
+/// `[value] scale_alpha`: when the pilot's factor multiplies α.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AlphaScale {
+    /// The default: where the pilot's median W̃ lies outside the well-spread range
+    /// [0.1, 0.9] (`sim::spread::ValueSpread::is_well_spread`), where the values crowd.
+    Auto,
+    /// Always (`scale_alpha = true`).
+    Centre,
+    /// Never (`scale_alpha = false`): α as the file gives it.
+    Keep,
 }
 
 #[derive(Clone, Debug)]
