@@ -128,7 +128,7 @@ struct Output {
 struct VerifyArgs {
     /// Problem file ([system], [safe] and [domain] are used).
     problem: PathBuf,
-    /// The network V, in zubov's network JSON (PyTorch's weight order, out × in).
+    /// The network V, in zubov's network JSON (PyTorch's weight order, out × in; tanh, relu, leaky_relu, sigmoid, softplus or identity layers).
     #[arg(long)]
     network: PathBuf,
     /// LO ≤ V ≤ HI ⇒ V∘f − V ≤ −ε (< 0 when ε = 0), g < 1, f ∈ X_v. `LO:max` finds the

@@ -311,3 +311,36 @@ fn no_command_replaces_what_it_should_not() {
     assert_eq!(peer_inclusion(&out, &["--force"]).status.code(), Some(0));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A ReLU network trained elsewhere: V = |x1| + |x2| as relu(±x1) + relu(±x2), for the
+/// contraction x⁺ = x/2 on [−1, 1]². V(f) − V = −V/2, so its decrease on 0.1 ≤ V ≤ 1 is
+/// proved (and the certificate, ReLU layers and all, re-checks); {V ≤ 1.5} reaches x1 = 1,
+/// so its inclusion in {x1 < 0.9} is refuted with a real point, and {V ≤ 0.8}'s is proved.
+#[test]
+fn verify_proves_and_refutes_a_relu_networks_claims() {
+    let problem = "name = \"halving\"\n[system]\nstate = [\"x1\", \"x2\"]\nmap = [\"x1/2\", \"x2/2\"]\n\
+                   [domain]\nlearn = [[-1, 1], [-1, 1]]\n";
+    let (dir, file) = problem_file("relu", "halving.toml", problem);
+    let network = r#"{"activation": "relu", "layers": [
+        {"weight": [[1, 0], [-1, 0], [0, 1], [0, -1]], "bias": [0, 0, 0, 0]},
+        {"weight": [[1, 1, 1, 1]], "bias": [0]}]}"#;
+    std::fs::write(dir.join("relu.json"), network).unwrap();
+    let verify = |args: &[&str]| {
+        let mut cmd = zubov();
+        cmd.arg("verify").arg(&file).arg("--network").arg(dir.join("relu.json")).args(args);
+        cmd.arg("--out").arg(dir.join("certificate.json")).arg("--force").output().unwrap()
+    };
+    let decrease = verify(&["--decrease", "0.1:1"]);
+    assert_eq!(decrease.status.code(), Some(0), "{}", String::from_utf8_lossy(&decrease.stdout));
+    let checked = zubov().arg("check").arg(dir.join("certificate.json")).output().unwrap();
+    assert_eq!(checked.status.code(), Some(0), "{}", String::from_utf8_lossy(&checked.stdout));
+    let saved = std::fs::read_to_string(dir.join("certificate.json")).unwrap();
+    assert!(saved.contains("\"relu\""), "the certificate names the activation");
+    let inside = verify(&["--inclusion", "0.8", "--into", "x1 < 0.9"]);
+    assert_eq!(inside.status.code(), Some(0), "{}", String::from_utf8_lossy(&inside.stdout));
+    let outside = verify(&["--inclusion", "1.5", "--into", "x1 < 0.9"]);
+    let text = String::from_utf8_lossy(&outside.stdout);
+    assert_eq!(outside.status.code(), Some(1), "{text}");
+    assert!(text.contains("counterexample"), "{text}");
+    std::fs::remove_dir_all(&dir).ok();
+}

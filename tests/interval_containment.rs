@@ -530,6 +530,21 @@ fn awkward_ops() -> Vec<(&'static str, Expr)> {
         ("1/x", Expr::div(Expr::one(), x.clone())),
         ("y*log(x)", Expr::mul(y.clone(), call(Func::Ln, x.clone()))),
     ]);
+    // The networks' activations, as the verifier encloses them (kinks at 0 for the ReLUs and
+    // inside softplus's abs), of x and of a pre-activation x − y.
+    use zubov::nn::Activation;
+    let activations = [
+        Activation::Relu,
+        Activation::LeakyRelu(0.01),
+        Activation::LeakyRelu(0.5),
+        Activation::Sigmoid,
+        Activation::Softplus,
+        Activation::Identity,
+    ];
+    for a in activations {
+        ops.push((a.name(), a.expr(x.clone())));
+        ops.push((a.name(), a.expr(Expr::sub(x.clone(), y.clone()))));
+    }
     ops
 }
 

@@ -219,11 +219,14 @@ fn an_alternative_may_not_stand_in_a_premise_or_have_its_own() {
 fn random_network(seed: u64, inputs: usize, width: usize) -> Mlp {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
-    let mut layer = |fan_in: usize, fan_out: usize| Layer {
-        weight: (0..fan_out).map(|_| (0..fan_in).map(|_| rng.gen_range(-1.5..1.5)).collect()).collect(),
-        bias: (0..fan_out).map(|_| rng.gen_range(-0.5..0.5)).collect(),
+    let mut layer = |fan_in: usize, fan_out: usize| {
+        let weight = (0..fan_out).map(|_| (0..fan_in).map(|_| rng.gen_range(-1.5..1.5)).collect()).collect();
+        Layer::new(weight, (0..fan_out).map(|_| rng.gen_range(-0.5..0.5)).collect())
     };
-    Mlp { activation: "tanh".into(), layers: vec![layer(inputs, width), layer(width, width), layer(width, 1)] }
+    Mlp {
+        activation: zubov::nn::Activation::Tanh,
+        layers: vec![layer(inputs, width), layer(width, width), layer(width, 1)],
+    }
 }
 
 fn example(name: &str) -> Problem {
@@ -272,26 +275,65 @@ fn nothing_is_proved_that_dense_sampling_refutes() {
                 Claim::DecreaseOutside { c2: nu_hi, hi, epsilon: 0.0, cap: None },
                 Claim::DecreaseOutside { c2: nu_lo, hi, epsilon: 0.0, cap: Some(nu_hi) },
             ];
-            for claim in claims {
-                for mode in [Enclosure::Both, Enclosure::SecondOrder] {
-                    let v = verify_claim(&view, &subject, &claim, mode, &quick_limits()).unwrap();
-                    let (cond, outcome) = v.outcomes.last().unwrap();
-                    match outcome {
-                        Outcome::Proved { .. } => {
-                            proved += 1;
-                            assert_not_refuted_by_sampling(cond, trial, &format!("{name}: {claim:?} {mode:?}"));
-                        }
-                        Outcome::Refuted { point, .. } => {
-                            refuted += 1;
-                            assert!(violated_at(cond, &enclosures_at(cond, point)), "{name}: {claim:?} at {point:?}");
-                        }
-                        Outcome::Unknown { .. } => {}
-                    }
-                }
-            }
+            let (p, r) = judged_against_sampling(&view, &subject, &claims, trial, name);
+            (proved, refuted) = (proved + p, refuted + r);
         }
     }
     assert!(proved >= 6 && refuted >= 6, "a mix of verdicts: {proved} proved, {refuted} refuted");
+}
+
+/// The same for networks of the other activations, whose kinks (ReLU) and compositions
+/// (sigmoid, softplus) the verifier encloses through max, abs, exp and ln.
+#[test]
+fn nothing_is_proved_for_any_activation_that_dense_sampling_refutes() {
+    use zubov::nn::Activation;
+    let activations = [Activation::Relu, Activation::LeakyRelu(0.1), Activation::Sigmoid, Activation::Softplus];
+    let (mut proved, mut refuted) = (0, 0);
+    for (k, name) in ["two_machine", "polynomial"].iter().enumerate() {
+        let view = ProblemView::of(&example(name));
+        for (trial, &activation) in activations.iter().enumerate() {
+            let net = Mlp { activation, ..random_network(500 + 10 * k as u64 + trial as u64, 2, 6) };
+            let subject = Subject { network: Some(net.clone()), nu: None, nu_weight: None };
+            let (lo, hi) = levels(&view.verify, |p| net.forward(p), 0.3, 0.4 + 0.1 * trial as f64);
+            let claims = [
+                Claim::Decrease { function: Function::V, lo, hi, epsilon: 0.0 },
+                Claim::Inclusion { level: lo, into: view.v_at_f(), bound: hi, strict: true },
+            ];
+            let (p, r) = judged_against_sampling(&view, &subject, &claims, trial as u64, activation.name());
+            (proved, refuted) = (proved + p, refuted + r);
+        }
+    }
+    assert!(proved >= 2 && refuted >= 2, "a mix of verdicts: {proved} proved, {refuted} refuted");
+}
+
+/// Each claim verified under two enclosures: every proof survives dense sampling and every
+/// counterexample is real. How many conditions were proved and refuted.
+fn judged_against_sampling(
+    view: &ProblemView,
+    subject: &Subject,
+    claims: &[Claim],
+    trial: u64,
+    what: &str,
+) -> (usize, usize) {
+    let (mut proved, mut refuted) = (0, 0);
+    for claim in claims {
+        for mode in [Enclosure::Both, Enclosure::SecondOrder] {
+            let v = verify_claim(view, subject, claim, mode, &quick_limits()).unwrap();
+            let (cond, outcome) = v.outcomes.last().unwrap();
+            match outcome {
+                Outcome::Proved { .. } => {
+                    proved += 1;
+                    assert_not_refuted_by_sampling(cond, trial, &format!("{what}: {claim:?} {mode:?}"));
+                }
+                Outcome::Refuted { point, .. } => {
+                    refuted += 1;
+                    assert!(violated_at(cond, &enclosures_at(cond, point)), "{what}: {claim:?} at {point:?}");
+                }
+                Outcome::Unknown { .. } => {}
+            }
+        }
+    }
+    (proved, refuted)
 }
 
 /// No point of 120 000 (Halton and uniform) satisfies the premise and violates a conclusion.
@@ -326,7 +368,7 @@ fn outside(a: &Atom, e: Interval) -> bool {
 
 /// V = x1, one linear layer: the network of the soundness review's counterexamples.
 fn identity_network() -> Mlp {
-    Mlp { activation: "tanh".into(), layers: vec![Layer { weight: vec![vec![1.0, 0.0]], bias: vec![0.0] }] }
+    Mlp { activation: zubov::nn::Activation::Tanh, layers: vec![Layer::new(vec![vec![1.0, 0.0]], vec![0.0])] }
 }
 
 /// A problem on [−1, 1]² with this map and no disturbance.

@@ -14,13 +14,13 @@ pub fn initial_network(widths: &[usize], seed: u64) -> Mlp {
         .map(|w| {
             let (fan_in, fan_out) = (w[0], w[1]);
             let a = (6.0 / (fan_in + fan_out) as f64).sqrt();
-            Layer {
-                weight: (0..fan_out).map(|_| (0..fan_in).map(|_| rng.gen_range(-a..a)).collect()).collect(),
-                bias: vec![0.0; fan_out],
-            }
+            Layer::new(
+                (0..fan_out).map(|_| (0..fan_in).map(|_| rng.gen_range(-a..a)).collect()).collect(),
+                vec![0.0; fan_out],
+            )
         })
         .collect();
-    Mlp { activation: "tanh".into(), layers }
+    Mlp { activation: crate::nn::Activation::Tanh, layers }
 }
 
 /// Fit `net` to `targets` at `inputs` (mean squared error) under `schedule`; returns the loss.

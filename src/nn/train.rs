@@ -54,10 +54,10 @@ impl Shape {
         let layers = (0..self.layers())
             .map(|l| {
                 let (w, b) = self.layer(theta, l);
-                Layer { weight: w.chunks(self.widths[l]).map(|r| r.to_vec()).collect(), bias: b.to_vec() }
+                Layer::new(w.chunks(self.widths[l]).map(|r| r.to_vec()).collect(), b.to_vec())
             })
             .collect();
-        Mlp { activation: "tanh".into(), layers }
+        Mlp { activation: crate::nn::Activation::Tanh, layers }
     }
 }
 
