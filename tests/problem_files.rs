@@ -297,6 +297,8 @@ fn every_example_file_loads_under_its_own_name() {
         .collect();
     names.sort();
     let expected = [
+        "cubic",
+        "duffing",
         "pendulum",
         "polynomial",
         "rational",
@@ -312,7 +314,7 @@ fn every_example_file_loads_under_its_own_name() {
         assert_eq!(&p.name, name, "the file's name key");
         assert!(p.verify_beyond_learn().is_empty(), "{name}: {:?}", p.verify_beyond_learn());
     }
-    // The files outside the paper: a closed loop with two disturbances, and an open one.
+    // The files outside the paper: a closed loop with two disturbances, and open ones.
     let pendulum = example("pendulum");
     assert_eq!((pendulum.m(), pendulum.control.as_ref().unwrap().method), (2, "lqr"));
     assert!(example("van_der_pol").control.is_none());
