@@ -14,7 +14,7 @@ use zubov::problem::Problem;
 use zubov::verify::certificate::{check, scenario_of, Certificate};
 use zubov::verify::claims::{Claim, Function, ProblemView};
 use zubov::verify::{
-    largest_decrease, smt2, verify_claim, Band, Enclosure, Limits, Nu, Outcome, Outside, Subject, Verified,
+    largest_decrease, smt2, verify_claim, Band, Enclosure, Limits, Nu, Outcome, Outside, Subject, Verdict, Verified,
 };
 
 /// `println!` that ends the process quietly, with the status a SIGPIPE would give, when
@@ -712,12 +712,12 @@ fn shorten(s: &str) -> String {
 fn finish(v: Verified, out: PathBuf) -> Result<(), Failure> {
     say!("verdict   {}", v.verdict());
     match (v.verdict(), v.certificate) {
-        ("proved", Some(cert)) => {
+        (Verdict::Proved, Some(cert)) => {
             cert.save(&out)?;
             say!("certificate written to {} (re-check: zubov check {})", out.display(), out.display());
             Ok(())
         }
-        ("refuted", _) => Err(Failure::Verdict(1)),
+        (Verdict::Refuted, _) => Err(Failure::Verdict(1)),
         _ => Err(Failure::Verdict(3)),
     }
 }

@@ -11,7 +11,7 @@ use zubov::sim::{halton_points, uniform_points};
 use zubov::verify::certificate::{check, Certificate};
 use zubov::verify::claims::{Claim, Function, ProblemView};
 use zubov::verify::{
-    search, verify_claim, Atom, Condition, ConditionSpec, Enclosure, Functions, Limits, Nu, Outcome, Subject,
+    search, verify_claim, Atom, Condition, ConditionSpec, Enclosure, Functions, Limits, Nu, Outcome, Subject, Verdict,
 };
 
 fn quick_limits() -> Limits {
@@ -93,7 +93,7 @@ fn a_search_that_builds_on_a_lower_levels_proof_agrees_with_one_from_scratch() {
         let warm = search_from(&cond, Enclosure::default(), &quick_limits(), Some(&prior));
         let cold = search(&cond, Enclosure::default(), &quick_limits());
         assert_eq!(warm.verdict(), cold.verdict(), "level {hi}");
-        assert_eq!(warm.verdict(), if holds { "proved" } else { "refuted" }, "level {hi}");
+        assert_eq!(warm.verdict(), if holds { Verdict::Proved } else { Verdict::Refuted }, "level {hi}");
         if let Outcome::Proved { tree: warm_tree, hints: warm_hints, shares: warm_shares, .. } = &warm {
             // Every leaf of the extended tree closes under the new condition, by the
             // enclosures its hint names on its part's atoms alone (reused leaves keep their
@@ -473,7 +473,7 @@ fn peer_head_to_head_verdicts() {
     let limits = Limits::default();
     let inclusion =
         verify_claim(&view, &Subject::network(&net), &peer_inclusion(), Enclosure::default(), &limits).unwrap();
-    assert_eq!(inclusion.verdict(), "proved");
+    assert_eq!(inclusion.verdict(), Verdict::Proved);
     check(inclusion.certificate.as_ref().unwrap()).unwrap();
 
     let published = Claim::Decrease { function: Function::V, lo: PEER_C1, hi: 0.478515625, epsilon: 0.0 };
@@ -487,7 +487,7 @@ fn peer_head_to_head_verdicts() {
 
     let smaller = Claim::Decrease { function: Function::V, lo: PEER_C1, hi: 0.4765625, epsilon: 0.0 };
     let v = verify_claim(&view, &Subject::network(&net), &smaller, Enclosure::default(), &limits).unwrap();
-    assert_eq!(v.verdict(), "proved");
+    assert_eq!(v.verdict(), Verdict::Proved);
     let cert = v.certificate.unwrap();
     let report = check(&cert).unwrap();
     assert!(report.leaves > 100);
@@ -730,7 +730,7 @@ fn a_leaf_that_relies_on_a_premise_upper_bound_is_judged_again_when_it_rises() {
     assert!(hints == "w" || hints == "W", "{hints}");
     let prior = Prior { spec: &low.spec, tree: &tree, hints: &hints, shares: &shares, reopenable: &reopenable };
     let warm = search_from(&band(0.65), Enclosure::default(), &limits, Some(&prior));
-    assert_eq!(warm.verdict(), "refuted");
+    assert_eq!(warm.verdict(), Verdict::Refuted);
 }
 
 /// With `nu_weight` λ, `V` is the network plus λ·ν in every condition, and the certificate
@@ -755,9 +755,9 @@ fn a_weighted_value_is_the_network_plus_lambda_nu_and_its_certificate_says_so() 
     // The network alone (within ±1e-3) does not decrease on its own range.
     let own = Claim::Decrease { function: Function::V, lo: -0.01, hi: 0.01, epsilon: 0.0 };
     let v = verify_claim(&view, &alone, &own, Enclosure::default(), &limits).unwrap();
-    assert_eq!(v.verdict(), "refuted", "the network alone does not decrease");
+    assert_eq!(v.verdict(), Verdict::Refuted, "the network alone does not decrease");
     let v = verify_claim(&view, &weighted, &claim, Enclosure::default(), &limits).unwrap();
-    assert_eq!(v.verdict(), "proved", "V = network + 2 nu decreases");
+    assert_eq!(v.verdict(), Verdict::Proved, "V = network + 2 nu decreases");
     // The tape's V at a point is the network's value plus 2ν.
     let (cond, _) = v.outcomes.last().unwrap();
     let x = [0.3, -0.2];
@@ -772,7 +772,7 @@ fn a_weighted_value_is_the_network_plus_lambda_nu_and_its_certificate_says_so() 
     // With λ = 0.8 the band reaches ν beyond E_c2, where ν's decrease fails: the claim is
     // false, and the certificate with its λ changed to 0.8 must not check.
     let low = Subject { nu_weight: Some(0.8), ..weighted.clone() };
-    assert_eq!(verify_claim(&view, &low, &claim, Enclosure::default(), &limits).unwrap().verdict(), "refuted");
+    assert_eq!(verify_claim(&view, &low, &claim, Enclosure::default(), &limits).unwrap().verdict(), Verdict::Refuted);
     assert!(check(&Certificate { subject: low, ..cert.clone() }).is_err(), "accepted with λ = 0.8");
     let no_nu = Subject { nu: None, ..weighted };
     assert!(no_nu.functions(&view.states).unwrap_err().contains("needs both a network and a nu"));

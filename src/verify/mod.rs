@@ -11,7 +11,7 @@ pub mod search;
 pub mod smt2;
 
 pub use enclose::{BoxStatus, Closure, Enclosure, Evaluator, Form, Part};
-pub use search::{search, Limits, Outcome, SearchStats};
+pub use search::{search, Limits, Outcome, SearchStats, Verdict};
 
 use crate::nn::Mlp;
 use crate::problem::expr::{parse_with, Expr, Tape};
@@ -476,16 +476,10 @@ pub struct Verified {
 }
 
 impl Verified {
-    /// refuted if any condition is, else unknown if any is, else proved.
-    pub fn verdict(&self) -> &'static str {
-        let has = |v: &str| self.outcomes.iter().any(|(_, o)| o.verdict() == v);
-        if has("refuted") {
-            "refuted"
-        } else if has("unknown") {
-            "unknown"
-        } else {
-            "proved"
-        }
+    /// The worst of the conditions' verdicts: refuted if any condition is, else unknown if
+    /// any is, else proved.
+    pub fn verdict(&self) -> Verdict {
+        self.outcomes.iter().map(|(_, o)| o.verdict()).max().unwrap_or(Verdict::Proved)
     }
 
     /// The verdict with what the searches spent together (`SearchStats::summary`), and where

@@ -66,8 +66,35 @@ impl SearchStats {
     }
 
     /// `verdict` with what was spent: `proved in 12.3 s (45678 boxes)`.
-    pub fn summary(&self, verdict: &str) -> String {
+    pub fn summary(&self, verdict: Verdict) -> String {
         format!("{verdict} in {:.1} s ({} boxes)", self.seconds, self.boxes)
+    }
+}
+
+/// What a search concluded, ordered from best to worst, so that a claim's verdict is the
+/// worst of its conditions' (`Verified::verdict`): one refutation refutes the claim, one
+/// condition left open leaves it unknown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Verdict {
+    Proved,
+    Unknown,
+    Refuted,
+}
+
+impl Verdict {
+    pub fn name(self) -> &'static str {
+        match self {
+            Verdict::Proved => "proved",
+            Verdict::Unknown => "unknown",
+            Verdict::Refuted => "refuted",
+        }
+    }
+}
+
+impl std::fmt::Display for Verdict {
+    /// The name, padded as the format asks (`{:<8}`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
     }
 }
 
@@ -154,11 +181,11 @@ impl Outcome {
         }
     }
 
-    pub fn verdict(&self) -> &'static str {
+    pub fn verdict(&self) -> Verdict {
         match self {
-            Outcome::Proved { .. } => "proved",
-            Outcome::Refuted { .. } => "refuted",
-            Outcome::Unknown { .. } => "unknown",
+            Outcome::Proved { .. } => Verdict::Proved,
+            Outcome::Refuted { .. } => Verdict::Refuted,
+            Outcome::Unknown { .. } => Verdict::Unknown,
         }
     }
 
@@ -672,9 +699,19 @@ mod tests {
     #[test]
     fn a_summary_says_what_a_search_spent() {
         let stats = SearchStats { boxes: 45678, seconds: 12.34, ..SearchStats::default() };
-        assert_eq!(stats.summary("proved"), "proved in 12.3 s (45678 boxes)");
+        assert_eq!(stats.summary(Verdict::Proved), "proved in 12.3 s (45678 boxes)");
         let refuted = Outcome::Refuted { point: vec![0.0], stats };
         assert_eq!(refuted.summary(), "refuted in 12.3 s (45678 boxes)");
+    }
+
+    /// A claim's verdict is the worst of its conditions': the order says which is worse, and
+    /// the printed name keeps the width a table asks for.
+    #[test]
+    fn verdicts_are_ordered_from_proved_to_refuted() {
+        assert!(Verdict::Proved < Verdict::Unknown && Verdict::Unknown < Verdict::Refuted);
+        let worst = [Verdict::Unknown, Verdict::Proved, Verdict::Refuted, Verdict::Proved].into_iter().max();
+        assert_eq!(worst, Some(Verdict::Refuted));
+        assert_eq!(format!("[{:<8}]", Verdict::Proved), "[proved  ]");
     }
 
     #[test]
