@@ -14,6 +14,9 @@ pub enum LevelVerdict {
     /// Not verified: the budget for the whole search is spent, so it ends here, and the
     /// level is not recorded as an attempt.
     BudgetSpent,
+    /// Not verified: no level this low is worth a proof (its set would enlarge nothing), so
+    /// the search ends here, and the level is not recorded as an attempt.
+    NotWorthIt,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -60,7 +63,7 @@ pub fn largest_level(
     }
     loop {
         let verdict = verify(level);
-        if verdict == LevelVerdict::BudgetSpent {
+        if matches!(verdict, LevelVerdict::BudgetSpent | LevelVerdict::NotWorthIt) {
             return (best, attempts);
         }
         attempts.push(Attempt { level, verdict: format!("{verdict:?}") });
@@ -71,7 +74,7 @@ pub fn largest_level(
                 descent = descent.map(|step| 2.0 * step);
             }
             LevelVerdict::Unknown => (upper, descent) = (level, None),
-            LevelVerdict::BudgetSpent => unreachable!("the search has ended"),
+            LevelVerdict::BudgetSpent | LevelVerdict::NotWorthIt => unreachable!("the search has ended"),
         }
         let lower = best.unwrap_or(lo);
         if upper - lower <= tolerance || attempts.len() >= 64 {
@@ -106,6 +109,26 @@ mod tests {
         assert!(attempts.len() < 30);
         let (none, _) = largest_level(0.1, 1.0, false, 1e-3, |_| LevelVerdict::Unknown);
         assert_eq!(none, None);
+    }
+
+    /// A search told that no level this low is worth a proof ends there, keeping the best
+    /// level proved above it, and the level is not an attempt.
+    #[test]
+    fn a_search_ends_where_levels_are_not_worth_a_proof() {
+        let unknown_above = |l: f64| match l {
+            l if l < 0.5 => LevelVerdict::NotWorthIt,
+            l if l > 0.9 => LevelVerdict::Unknown,
+            _ => LevelVerdict::Proved,
+        };
+        let (best, attempts) = largest_level(0.1, 1.0, false, 1e-4, unknown_above);
+        assert!(best.is_some_and(|b| (0.5..=0.9).contains(&b)), "{best:?}");
+        let (none, attempts_low) = largest_level(0.1, 1.0, false, 1e-4, |l| match l < 0.5 {
+            true => LevelVerdict::NotWorthIt,
+            false => LevelVerdict::Refuted { counterexample_level: 0.4 },
+        });
+        assert_eq!(none, None);
+        assert_eq!(attempts_low.len(), 1, "one refutation, then the skipped level is no attempt: {attempts_low:?}");
+        assert!(attempts.iter().all(|a| a.verdict != "NotWorthIt"));
     }
 
     #[test]
