@@ -27,7 +27,16 @@ pub enum Activation {
 }
 
 impl Activation {
-    pub const NAMES: [&'static str; 6] = ["tanh", "relu", "leaky_relu", "sigmoid", "softplus", "identity"];
+    /// Every activation, `leaky_relu` with PyTorch's default slope: the one table that names
+    /// them (`named` reads a name through it, errors list it).
+    pub const ALL: [Activation; 6] = [
+        Activation::Tanh,
+        Activation::Relu,
+        Activation::LeakyRelu(DEFAULT_NEGATIVE_SLOPE),
+        Activation::Sigmoid,
+        Activation::Softplus,
+        Activation::Identity,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -42,15 +51,14 @@ impl Activation {
 
     /// The activation of a name (`leaky_relu` with PyTorch's default slope).
     pub fn named(name: &str) -> Result<Activation, String> {
-        Ok(match name {
-            "tanh" => Activation::Tanh,
-            "relu" => Activation::Relu,
-            "leaky_relu" => Activation::LeakyRelu(DEFAULT_NEGATIVE_SLOPE),
-            "sigmoid" => Activation::Sigmoid,
-            "softplus" => Activation::Softplus,
-            "identity" => Activation::Identity,
-            _ => return Err(format!("activation \"{name}\" is not supported (one of {})", Self::NAMES.join(", "))),
-        })
+        Self::ALL
+            .into_iter()
+            .find(|a| a.name() == name)
+            .ok_or_else(|| format!("activation \"{name}\" is not supported (one of {})", Self::names().join(", ")))
+    }
+
+    fn names() -> Vec<&'static str> {
+        Self::ALL.map(Activation::name).to_vec()
     }
 
     /// A leaky ReLU's slope must keep it the max of z and s·z.
@@ -116,7 +124,7 @@ impl<'de> Deserialize<'de> for Activation {
         let written = Written::deserialize(deserializer).map_err(|_| {
             serde::de::Error::custom(format!(
                 "an activation is a name ({}) or {{\"leaky_relu\": slope}}",
-                Activation::NAMES.join(", ")
+                Activation::names().join(", ")
             ))
         })?;
         let activation = match written {

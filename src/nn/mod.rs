@@ -67,14 +67,6 @@ impl Mlp {
         self.layers[i].activation.unwrap_or(if last { Activation::Identity } else { self.activation })
     }
 
-    /// Whether every hidden layer is tanh and the output linear: the networks zubov trains.
-    pub fn is_tanh(&self) -> bool {
-        (0..self.layers.len()).all(|i| {
-            let last = i + 1 == self.layers.len();
-            self.activation_of(i) == if last { Activation::Identity } else { Activation::Tanh }
-        })
-    }
-
     /// Dimensions agree layer to layer, the output is a scalar, every number is finite.
     pub fn validate(&self) -> Result<(), String> {
         if self.layers.is_empty() {
@@ -202,7 +194,6 @@ mod tests {
             (0..3).map(|i| net.activation_of(i)).collect::<Vec<_>>(),
             [Activation::Relu, Activation::LeakyRelu(0.2), Activation::Sigmoid]
         );
-        assert!(!net.is_tanh() && tiny().is_tanh());
         let x = [0.3, -0.7];
         let h1 = [(0.3f64 + 0.7 + 0.1).max(0.0), (0.15f64 - 1.4 - 0.2).max(0.0)];
         let z2 = [h1[0] + h1[1], -h1[0] + 0.5 * h1[1] + 0.3];
@@ -215,14 +206,6 @@ mod tests {
 
     #[test]
     fn activations_are_the_functions_they_name() {
-        let all = [
-            Activation::Tanh,
-            Activation::Relu,
-            Activation::LeakyRelu(0.01),
-            Activation::Sigmoid,
-            Activation::Softplus,
-            Activation::Identity,
-        ];
         let meant = |a: Activation, z: f64| match a {
             Activation::Tanh => z.tanh(),
             Activation::Relu => z.max(0.0),
@@ -237,7 +220,7 @@ mod tests {
             Activation::Softplus => (1.0 + z.exp()).ln(),
             Activation::Identity => z,
         };
-        for a in all {
+        for a in Activation::ALL {
             for z in [-30.0, -3.0, -0.5, 0.0, 0.25, 2.0, 30.0] {
                 let (got, want) = (a.apply(z), meant(a, z));
                 assert!((got - want).abs() <= 1e-14 * (1.0 + want.abs()), "{}({z}) = {got}, not {want}", a.name());

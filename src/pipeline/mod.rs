@@ -444,10 +444,10 @@ pub fn simulation_check(problem: &Problem, points: &[Vec<f64>]) -> SimulationChe
     }
 }
 
-/// Cell centres of a `side × side` grid over a 2-D box, row-major from the bottom row.
+/// Cell centres of a `side × side` grid over a 2-D box, row-major from the bottom row: the
+/// nodes of the heat maps' `report::figure::Grid`, which draws values at them.
 pub fn grid_points(bx: &[[f64; 2]], side: usize) -> Vec<Vec<f64>> {
-    let coord = |[lo, hi]: [f64; 2], i: usize| lo + (hi - lo) * (i as f64 + 0.5) / side as f64;
-    (0..side).flat_map(|j| (0..side).map(move |i| vec![coord(bx[0], i), coord(bx[1], j)])).collect()
+    report::figure::Grid::square(bx[0], bx[1], side).nodes().into_iter().map(|(x, y)| vec![x, y]).collect()
 }
 
 fn with_bar<T>(len: usize, label: &str, work: impl FnOnce(&(dyn Fn() + Sync)) -> T) -> T {

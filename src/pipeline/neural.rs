@@ -523,16 +523,6 @@ impl Reach {
         self.points.iter().filter(inside).count() as f64 / self.points.len().max(1) as f64
     }
 
-    /// The least sampled level whose set covers more of X_v than E_c2 (+∞ where no level's
-    /// set does): a level search need try nothing below it, whose sets cover no more.
-    fn least_level_beyond_e_c2(&self, cap: Option<f64>) -> f64 {
-        let mut levels: Vec<f64> = self.points.iter().map(|p| p.0).filter(|v| v.is_finite()).collect();
-        levels.sort_by(f64::total_cmp);
-        // `below` grows with the level: the first level past E_c2's fraction, by bisection.
-        let k = levels.partition_point(|&l| !(self.below(l, cap) > self.e_c2));
-        levels.get(k).copied().unwrap_or(f64::INFINITY)
-    }
-
     /// The cap on ν for the decrease outside E_c2 up to `level`: `NU_CAP_MARGIN` times the
     /// largest ν at a point where ω_nn ≤ `level`; none where that bounds no point's ν.
     fn nu_cap(&self, level: f64) -> Option<f64> {
@@ -631,8 +621,8 @@ fn chain_certificate<const N: usize>(
 /// is not searched where the largest set it could certify covers no more of X_v than E_c2 by
 /// sampling: no level in it can enlarge the certified region (12 s of refuted attempts on the
 /// two-machine example's nominal network under Scenario 2); and the bisection stops at the
-/// first level below which the same holds (150 s of proofs of sets a tenth of E_c2 on the
-/// rigid rod's robust network under Scenario 2).
+/// first level it reaches of which the same holds (150 s of proofs of sets a tenth of E_c2
+/// on the rigid rod's robust network under Scenario 2).
 fn largest_band(
     band: &Band,
     reach: &Reach,
@@ -640,33 +630,31 @@ fn largest_band(
     log: &mut Vec<String>,
     label: &dyn Fn(f64) -> String,
 ) -> Result<(Option<(f64, ProvedClaim)>, f64), String> {
-    let top = band_top(band)?;
-    let most = reach.below(top.level, band.outside.and_then(|o| o.cap));
-    if !(most > reach.e_c2) {
-        log.push(format!(
-            "{} not searched: its set covers {most:.3} of X_v by sampling, no more than E_c2's {:.3}",
-            label(top.level),
+    let cap = band.outside.and_then(|o| o.cap);
+    let worth = |level: f64| reach.below(level, cap) > reach.e_c2;
+    let not_searched = |level: f64| {
+        format!(
+            "{} not searched: its set covers {:.3} of X_v by sampling, no more than E_c2's {:.3}",
+            label(level),
+            reach.below(level, cap),
             reach.e_c2
-        ));
+        )
+    };
+    let top = band_top(band)?;
+    if !worth(top.level) {
+        log.push(not_searched(top.level));
         return Ok((None, top.level));
     }
     let first = log.len();
-    // Below this level a set covers no more than E_c2 either: the bisection stops there.
-    let floor = reach.least_level_beyond_e_c2(band.outside.and_then(|o| o.cap));
-    let found = largest_decrease_from(band, top, floor, Enclosure::default(), limits, &mut |hi, cond, o| {
+    let found = largest_decrease_from(band, top, &worth, Enclosure::default(), limits, &mut |hi, cond, o| {
         log.push(format!("{}: {}{}", label(hi), o.summary(), o.unknown_note(cond)));
     })?;
     let candidate = found.candidate;
     if found.candidate_violated {
         log.insert(first, format!("{}: violated at a sampled point, not searched", label(candidate)));
     }
-    if let Some(hi) = found.stopped_at_floor {
-        let covers = reach.below(hi, band.outside.and_then(|o| o.cap));
-        log.push(format!(
-            "{} not searched: its set covers {covers:.3} of X_v by sampling, no more than E_c2's {:.3}",
-            label(hi),
-            reach.e_c2
-        ));
+    if let Some(hi) = found.stopped_at {
+        log.push(not_searched(hi));
     }
     let proved = found.best.zip(found.proved.and_then(|v| v.proved));
     Ok((proved, candidate))
@@ -690,13 +678,6 @@ mod tests {
         assert_eq!([0.0, 0.1, 0.2, 0.3, 0.4].map(|l| outside.below(l, None)), [0.5, 0.5, 0.75, 0.75, 1.0]);
         // Within ν ≤ 2.5 the second point is not in the set at any level.
         assert_eq!([0.2, 0.4].map(|l| outside.below(l, Some(2.5))), [0.5, 0.75]);
-        // The least level whose set covers more than E_c2's half: 0.2 (0.75), and 0.4 within
-        // the cap (0.75 there too); none where E_c2 covers everything.
-        assert_eq!(seed.least_level_beyond_e_c2(None), 0.2);
-        assert_eq!(outside.least_level_beyond_e_c2(None), 0.2);
-        assert_eq!(outside.least_level_beyond_e_c2(Some(2.5)), 0.4);
-        let all = Reach { e_c2: 1.0, ..outside };
-        assert_eq!(all.least_level_beyond_e_c2(None), f64::INFINITY);
     }
 
     /// The paper's lemma without an ω1 says which way it failed, and what needs none.

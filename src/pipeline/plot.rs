@@ -58,6 +58,7 @@ pub fn write_roa_plots(out: &Path, sets: &RoaSets, quick: bool) -> Result<(), St
         colour: DOA_FILL.into(),
         swatch: Swatch::Fill,
     }];
+    // Each panel fills the DOA, then X's complement where the panel shows some (`panel`).
     if panels.iter().any(|panel| panel.fills.len() > 1) {
         legend.extend(safe_legend());
     }

@@ -86,8 +86,7 @@ impl Grid {
 
     /// The rectangle (lower left, upper right) of the cells from column i0 to i1 of row j.
     fn cells(&self, j: usize, [i0, i1]: [usize; 2]) -> [(f64, f64); 2] {
-        let (lo, hi) = (self.at([i0 as f64 - 0.5, j as f64 - 0.5]), self.at([i1 as f64 + 0.5, j as f64 + 0.5]));
-        [lo, hi]
+        [self.at([i0 as f64 - 0.5, j as f64 - 0.5]), self.at([i1 as f64 + 0.5, j as f64 + 0.5])]
     }
 
     /// The flagged cells as one rectangle per run of neighbours in a row: what a region's
@@ -117,6 +116,7 @@ pub struct Heat {
 }
 
 /// A region flagged on a grid, filled.
+#[derive(Clone)]
 pub struct Fill {
     pub grid: Grid,
     pub inside: Vec<bool>,
@@ -124,6 +124,7 @@ pub struct Fill {
 }
 
 /// Polylines in data coordinates.
+#[derive(Clone)]
 pub struct Curve {
     pub lines: Vec<Vec<(f64, f64)>>,
     pub colour: RGBColor,
@@ -319,7 +320,7 @@ fn bilinear(values: &[f64], [nx, ny]: [usize; 2], u: f64, v: f64) -> f64 {
     (1.0 - b) * ((1.0 - a) * at(i, j) + a * at(i + 1, j)) + b * ((1.0 - a) * at(i, j + 1) + a * at(i + 1, j + 1))
 }
 
-pub fn viridis(v: f64) -> RGBColor {
+fn viridis(v: f64) -> RGBColor {
     ViridisRGB.get_color(v.clamp(0.0, 1.0) as f32)
 }
 

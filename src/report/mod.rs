@@ -24,21 +24,21 @@ pub fn write_value_csv(path: &Path, problem: &Problem, points: &[Vec<f64>], valu
 }
 
 /// The boundary of the safe set X (red) and its complement (greyed), for figures over a box.
-pub const SAFE_BOUNDARY: RGBColor = RGBColor(220, 30, 30);
-pub const UNSAFE_FILL: RGBColor = RGBColor(128, 128, 128);
+const SAFE_BOUNDARY: RGBColor = RGBColor(220, 30, 30);
+const UNSAFE_FILL: RGBColor = RGBColor(128, 128, 128);
 /// Nodes per side of the grid on which X's boundary is traced (between nodes, by bisection).
 const SAFE_GRID: usize = 120;
 const FILL_REFINEMENT: usize = 3;
 
 /// The safe set X = {g(x) < 1} as a test on states; None where the problem sets no g.
-pub fn safe_set(problem: &Problem) -> Option<impl Fn(&[f64]) -> bool + Sync> {
+fn safe_set(problem: &Problem) -> Option<impl Fn(&[f64]) -> bool + Sync> {
     let g = (!problem.safe.is_empty()).then(|| Tape::compile(&problem.safe, problem.n()))?;
     Some(move |x: &[f64]| g.eval_vec::<f64>(x).iter().all(|&v| v < 1.0))
 }
 
-/// X's complement greyed and its boundary, over the 2-D box `bx` of a 2-D problem; none
-/// where the problem has no safe set or the box lies inside it. `embed` maps a point of the
-/// box to the state (the other coordinates of a slice).
+/// X's complement greyed and its boundary, over the 2-D box `bx` of a panel; none where the
+/// problem has no safe set or the panel lies inside it. `embed` maps a point of the box to
+/// the state (a 2-D problem's point itself, or a slice with the other coordinates fixed).
 pub fn safe_layers(
     problem: &Problem,
     bx: [[f64; 2]; 2],
@@ -68,18 +68,34 @@ pub fn safe_legend() -> [LegendEntry; 2] {
     ]
 }
 
+/// X_learn of a 2-D problem, the box its heat maps cover.
+fn learn_box(problem: &Problem) -> [[f64; 2]; 2] {
+    [problem.learn[0], problem.learn[1]]
+}
+
+/// `safe_layers` over X_learn of a 2-D problem, computed once for all of a figure's panels.
+fn learn_safe_layers(problem: &Problem) -> Option<(Fill, Curve)> {
+    safe_layers(problem, learn_box(problem), SAFE_GRID, &|(x, y)| vec![x, y])
+}
+
 /// Values in [0, 1] on a `side × side` grid of cell centres over X_learn (row 0 at the
-/// bottom, as `grid_points` lays them), drawn as a heat map with X's complement greyed and
-/// its boundary; with white contours at `levels`.
-fn heat_panel(problem: &Problem, caption: Option<String>, side: usize, values: &[f64], levels: &[f64]) -> Panel {
-    let bx = [problem.learn[0], problem.learn[1]];
+/// bottom: `Grid::nodes`, as `pipeline::grid_points` lays them), drawn as a heat map with
+/// `safe`, X's complement greyed and its boundary; with white contours at `levels`.
+fn heat_panel(
+    problem: &Problem,
+    caption: Option<String>,
+    (side, values): (usize, &[f64]),
+    levels: &[f64],
+    safe: Option<&(Fill, Curve)>,
+) -> Panel {
+    let bx = learn_box(problem);
     let grid = Grid::square(bx[0], bx[1], side);
     let mut curves: Vec<Curve> =
         levels.iter().map(|&l| Curve { lines: grid.level_curves(values, l), colour: WHITE, width: 1 }).collect();
     let mut fills = Vec::new();
-    if let Some((fill, boundary)) = safe_layers(problem, bx, SAFE_GRID, &|(x, y)| vec![x, y]) {
-        fills.push(fill);
-        curves.push(boundary);
+    if let Some((fill, boundary)) = safe {
+        fills.push(fill.clone());
+        curves.push(boundary.clone());
     }
     Panel {
         caption,
@@ -95,8 +111,9 @@ fn heat_panel(problem: &Problem, caption: Option<String>, side: usize, values: &
 /// `value.png` and `.svg` (a 2-D problem's): the value data W̃ on a `side × side` grid over
 /// X_learn, with a colour bar.
 pub fn write_heat_map(stem: &Path, problem: &Problem, side: usize, grid_values: &[f64]) -> Result<(), String> {
-    let panel = heat_panel(problem, None, side, grid_values, &[]);
-    let legend = if panel.fills.is_empty() { vec![] } else { safe_legend().into() };
+    let safe = learn_safe_layers(problem);
+    let legend = if safe.is_some() { safe_legend().into() } else { vec![] };
+    let panel = heat_panel(problem, None, (side, grid_values), &[], safe.as_ref());
     let title = format!("{}: value data W over X_learn ({side} × {side} grid)", problem.name);
     figure::save(&Figure { title, panels: vec![panel], legend, colour_bar: Some("W".into()) }, stem)
 }
@@ -112,16 +129,17 @@ pub fn write_level_sets(
     network: &[f64],
 ) -> Result<(), String> {
     let levels: Vec<f64> = (1..10).map(|k| k as f64 / 10.0).collect();
+    let safe = learn_safe_layers(problem);
     let panels = vec![
-        heat_panel(problem, Some("value data W".into()), side, truth, &levels),
-        heat_panel(problem, Some(format!("network ω_nn ({mode})")), side, network, &levels),
+        heat_panel(problem, Some("value data W".into()), (side, truth), &levels, safe.as_ref()),
+        heat_panel(problem, Some(format!("network ω_nn ({mode})")), (side, network), &levels, safe.as_ref()),
     ];
     let mut legend = vec![LegendEntry {
         label: "level sets 0.1, 0.2, …, 0.9 (white)".into(),
         colour: RGBColor(170, 170, 170).into(),
         swatch: Swatch::Line,
     }];
-    if !panels[0].fills.is_empty() {
+    if safe.is_some() {
         legend.extend(safe_legend());
     }
     let title = format!("{}: value data and the {mode} network on X_learn", problem.name);

@@ -551,8 +551,8 @@ pub struct LargestBand {
     pub attempts: Vec<crate::levels::Attempt>,
     /// The verification at `best`, with its certificate.
     pub proved: Option<Verified>,
-    /// The level below the search's floor that the bisection reached, where it stopped.
-    pub stopped_at_floor: Option<f64>,
+    /// The level the bisection reached that was not worth a proof, where it stopped.
+    pub stopped_at: Option<f64>,
 }
 
 /// Where the decrease outside E_c2 is stated (`Claim::DecreaseOutside`): ν(x) ≥ c2, and
@@ -599,7 +599,7 @@ pub fn largest_decrease(
     limits: &Limits,
     each: &mut dyn FnMut(f64, &Condition, &Outcome),
 ) -> Result<LargestBand, String> {
-    largest_decrease_from(band, band_top(band)?, f64::NEG_INFINITY, mode, limits, each)
+    largest_decrease_from(band, band_top(band)?, &|_| true, mode, limits, each)
 }
 
 /// The band's sampled top (`decrease_candidate`), at most its `cap`; a capped top is not a
@@ -610,12 +610,12 @@ pub fn band_top(band: &Band) -> Result<SampledTop, String> {
     Ok(if top.level <= cap { top } else { SampledTop { level: cap, violated: false } })
 }
 
-/// `largest_decrease` from the band's top already sampled (`band_top`), trying no level
-/// below `floor` (the search stops where the bisection reaches one).
+/// `largest_decrease` from the band's top already sampled (`band_top`), trying only levels
+/// `worth` a proof (the search stops where the bisection reaches one that is not).
 pub fn largest_decrease_from(
     band: &Band,
     top: SampledTop,
-    floor: f64,
+    worth: &dyn Fn(f64) -> bool,
     mode: Enclosure,
     limits: &Limits,
     each: &mut dyn FnMut(f64, &Condition, &Outcome),
@@ -627,10 +627,10 @@ pub fn largest_decrease_from(
     let SampledTop { level: candidate, violated: candidate_violated } = top;
     let band_cond = band_condition(band)?;
     let mut proved: Option<Verified> = None;
-    let (mut error, mut stopped_at_floor) = (None, None);
+    let (mut error, mut stopped_at) = (None, None);
     let (best, attempts) = largest_level(lo, candidate, candidate_violated, tolerance, |hi| {
-        if hi < floor {
-            stopped_at_floor = Some(hi);
+        if !worth(hi) {
+            stopped_at = Some(hi);
             return LevelVerdict::NotWorthIt;
         }
         // Past a shared budget's end a search would judge nothing; none starts.
@@ -669,6 +669,6 @@ pub fn largest_decrease_from(
     });
     match error {
         Some(e) => Err(e),
-        None => Ok(LargestBand { candidate, candidate_violated, best, attempts, proved, stopped_at_floor }),
+        None => Ok(LargestBand { candidate, candidate_violated, best, attempts, proved, stopped_at }),
     }
 }
